@@ -1,0 +1,373 @@
+//! Every iceoryx2 service of the system: versioned name, payload type and QoS.
+//!
+//! Processes open services only through [`open`] and [`open_camera`], so every
+//! side asks for the same QoS and type (iceoryx2 refuses to open a service with
+//! other settings). A layout change to a payload bumps the `v1` in its name.
+//! `prefix` namespaces a whole system (e.g. one per parallel experiment or
+//! test); production uses `""`.
+
+use core::fmt::Debug;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+use crate::error::{Error, Result};
+use crate::msg::{CameraFrameHeader, MAX_FRAME_BYTES};
+
+/// The shared-memory service type every process uses.
+pub type Ipc = ipc::Service;
+
+/// One publish-subscribe service and its quality of service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceSpec {
+    /// Versioned name, e.g. `duqim/v1/panda/state`.
+    pub name: &'static str,
+    /// The payload's type name (its `ZeroCopySend::type_name`).
+    pub payload: &'static str,
+    /// Samples a late subscriber receives on connecting.
+    pub history: usize,
+    /// Samples buffered per subscriber before the oldest is overwritten.
+    pub subscriber_buffer: usize,
+    /// Subscribers allowed.
+    pub max_subscribers: usize,
+    /// Publishers allowed.
+    pub max_publishers: usize,
+    /// Largest slice in elements, for slice payloads; 0 for fixed-size payloads.
+    pub max_slice_len: usize,
+}
+
+const fn fixed(
+    name: &'static str,
+    payload: &'static str,
+    history: usize,
+    buffer: usize,
+) -> ServiceSpec {
+    ServiceSpec {
+        name,
+        payload,
+        history,
+        subscriber_buffer: buffer,
+        max_subscribers: 8,
+        max_publishers: 2,
+        max_slice_len: 0,
+    }
+}
+
+/// Joint and gripper state, every tick (1 kHz). Publisher: sim or robot link.
+pub const PANDA_STATE: ServiceSpec = fixed("duqim/v1/panda/state", "duqim::v1::JointState", 1, 4);
+/// Torques, one per state. Publisher: controller; subscriber: sim or robot link.
+pub const TORQUE_COMMAND: ServiceSpec = fixed(
+    "duqim/v1/panda/torque_command",
+    "duqim::v1::TorqueCommand",
+    0,
+    4,
+);
+/// Franka Hand commands. Publisher: controller (relaying the planner).
+pub const GRIPPER_COMMAND: ServiceSpec = fixed(
+    "duqim/v1/panda/gripper_command",
+    "duqim::v1::GripperCommand",
+    1,
+    4,
+);
+/// RGB-D frames: [`CameraFrameHeader`] + `[u8]` slice. Publisher: sim or camera driver.
+pub const CAMERA_FRAME: ServiceSpec = ServiceSpec {
+    name: "duqim/v1/camera/frame",
+    payload: "[u8] + duqim::v1::CameraFrameHeader",
+    history: 1,
+    subscriber_buffer: 2,
+    max_subscribers: 4,
+    max_publishers: 1,
+    max_slice_len: MAX_FRAME_BYTES,
+};
+/// "Take a picture now". Publisher: planner.
+pub const CAMERA_REQUEST: ServiceSpec =
+    fixed("duqim/v1/camera/request", "duqim::v1::CameraRequest", 0, 4);
+/// Scene estimates. Publisher: perception; subscriber: planner.
+pub const SCENE: ServiceSpec = fixed(
+    "duqim/v1/perception/scene",
+    "duqim::v1::SceneEstimate",
+    1,
+    4,
+);
+/// Simulator ground truth. Subscribers: the scorer and the oracle only.
+pub const GROUND_TRUTH: ServiceSpec =
+    fixed("duqim/v1/sim/ground_truth", "duqim::v1::GroundTruth", 1, 4);
+/// Motion requests. Publisher: planner; subscriber: controller.
+pub const MOTION_REQUEST: ServiceSpec = fixed(
+    "duqim/v1/controller/motion_request",
+    "duqim::v1::MotionRequest",
+    0,
+    8,
+);
+/// Motion outcomes. Publisher: controller; subscriber: planner.
+pub const MOTION_STATUS: ServiceSpec = fixed(
+    "duqim/v1/controller/motion_status",
+    "duqim::v1::MotionStatus",
+    1,
+    16,
+);
+/// Controller health at 1 Hz. Publisher: controller.
+pub const CONTROLLER_STATUS: ServiceSpec = fixed(
+    "duqim/v1/controller/status",
+    "duqim::v1::ControllerStatus",
+    1,
+    4,
+);
+
+/// Every service, for tools and tests.
+pub const ALL: &[ServiceSpec] = &[
+    PANDA_STATE,
+    TORQUE_COMMAND,
+    GRIPPER_COMMAND,
+    CAMERA_FRAME,
+    CAMERA_REQUEST,
+    SCENE,
+    GROUND_TRUTH,
+    MOTION_REQUEST,
+    MOTION_STATUS,
+    CONTROLLER_STATUS,
+];
+
+fn ipc_error(spec: &ServiceSpec, what: impl Debug) -> Error {
+    Error::Ipc {
+        service: spec.name,
+        detail: format!("{what:?}"),
+    }
+}
+
+fn service_name(prefix: &str, spec: &ServiceSpec) -> Result<ServiceName> {
+    let full = format!("{prefix}{}", spec.name);
+    ServiceName::new(&full).map_err(|e| ipc_error(spec, e))
+}
+
+/// Opens (or creates) a fixed-size service with `spec`'s QoS. `T` must be the
+/// spec's payload type; a mismatch is an error, not a silent second service.
+pub fn open<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    prefix: &str,
+    spec: &ServiceSpec,
+) -> Result<PortFactory<Ipc, T, ()>> {
+    // SAFETY: `type_name` is a plain accessor generated by the derive.
+    let type_name = unsafe { <T as ZeroCopySend>::type_name() };
+    if spec.max_slice_len != 0 || type_name != spec.payload {
+        return Err(Error::Ipc {
+            service: spec.name,
+            detail: format!(
+                "payload type {type_name} does not match the spec's {}",
+                spec.payload
+            ),
+        });
+    }
+    node.service_builder(&service_name(prefix, spec)?)
+        .publish_subscribe::<T>()
+        .history_size(spec.history)
+        .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
+        .max_subscribers(spec.max_subscribers)
+        .max_publishers(spec.max_publishers)
+        .open_or_create()
+        .map_err(|e| ipc_error(spec, e))
+}
+
+/// Opens (or creates) the camera frame service: `[u8]` slices with a [`CameraFrameHeader`].
+pub fn open_camera(
+    node: &Node<Ipc>,
+    prefix: &str,
+) -> Result<PortFactory<Ipc, [u8], CameraFrameHeader>> {
+    let spec = &CAMERA_FRAME;
+    node.service_builder(&service_name(prefix, spec)?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<CameraFrameHeader>()
+        .history_size(spec.history)
+        .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
+        .max_subscribers(spec.max_subscribers)
+        .max_publishers(spec.max_publishers)
+        .open_or_create()
+        .map_err(|e| ipc_error(spec, e))
+}
+
+/// A camera publisher whose every slice is preallocated for the largest frame,
+/// so publishing never allocates.
+pub fn camera_publisher(
+    service: &PortFactory<Ipc, [u8], CameraFrameHeader>,
+) -> Result<Publisher<Ipc, [u8], CameraFrameHeader>> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(CAMERA_FRAME.max_slice_len)
+        .allocation_strategy(AllocationStrategy::Static)
+        .create()
+        .map_err(|e| ipc_error(&CAMERA_FRAME, e))
+}
+
+/// A node named `name` (e.g. `duqim-sim`), with iceoryx2's logging at
+/// warnings (`IOX2_LOG_LEVEL` overrides) and its default configuration given
+/// explicitly, so no process looks for, or warns about, a config file.
+pub fn node(name: &str) -> Result<Node<Ipc>> {
+    set_log_level_from_env_or(LogLevel::Warn);
+    let node_name = NodeName::new(name).map_err(|e| Error::Ipc {
+        service: "node",
+        detail: format!("{name}: {e:?}"),
+    })?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&Config::default())
+        .create::<Ipc>()
+        .map_err(|e| Error::Ipc {
+            service: "node",
+            detail: format!("{e:?}"),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    //! Conformance: every service opens with its spec, carries its payload
+    //! across a publisher/subscriber pair unchanged, and refuses the wrong type.
+
+    use super::*;
+    use crate::msg::*;
+    use crate::panda::READY;
+
+    fn prefix(test: &str) -> String {
+        format!("test-{}-{test}/", std::process::id())
+    }
+
+    fn round_trip<T: Debug + ZeroCopySend + Copy + PartialEq + 'static>(
+        node: &Node<Ipc>,
+        prefix: &str,
+        spec: &ServiceSpec,
+        value: T,
+    ) {
+        let service = open::<T>(node, prefix, spec).unwrap();
+        let subscriber = service.subscriber_builder().create().unwrap();
+        let publisher = service.publisher_builder().create().unwrap();
+        let sample = publisher.loan_uninit().unwrap().write_payload(value);
+        sample.send().unwrap();
+        let got = subscriber.receive().unwrap().expect("a sample");
+        assert_eq!(*got.payload(), value, "{}", spec.name);
+    }
+
+    #[test]
+    fn names_are_versioned_unique_and_payloads_named() {
+        let mut names: Vec<_> = ALL.iter().map(|s| s.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), ALL.len());
+        for s in ALL {
+            assert!(s.name.starts_with("duqim/v1/"), "{}", s.name);
+            assert!(s.payload.contains("duqim::v1::"), "{}", s.payload);
+        }
+    }
+
+    #[test]
+    fn every_fixed_size_service_carries_its_payload() {
+        let node = node("duqim-shared-conformance").unwrap();
+        let p = prefix("fixed");
+        round_trip(&node, &p, &PANDA_STATE, {
+            let mut s = JointState::at_rest(READY);
+            s.seq = 42;
+            s
+        });
+        round_trip(
+            &node,
+            &p,
+            &TORQUE_COMMAND,
+            TorqueCommand {
+                seq: 1,
+                state_seq: 42,
+                stamp_ns: 7,
+                tau: [1.0, -2.0, 3.0, -4.0, 0.5, 0.25, -0.125],
+            },
+        );
+        round_trip(
+            &node,
+            &p,
+            &GRIPPER_COMMAND,
+            GripperCommand::new(3, GripperAction::Grasp, 0.03, 0.05, 20.0),
+        );
+        round_trip(&node, &p, &CAMERA_REQUEST, CameraRequest { seq: 9 });
+        let mut scene = SceneEstimate::empty();
+        scene.n_objects = 2;
+        scene.adjacency[0][1] = 0.75;
+        round_trip(&node, &p, &SCENE, scene);
+        let mut gt = GroundTruth::empty();
+        gt.support[3][1] = 1;
+        round_trip(&node, &p, &GROUND_TRUTH, gt);
+        round_trip(
+            &node,
+            &p,
+            &MOTION_REQUEST,
+            MotionRequest {
+                id: 5,
+                kind: MotionKind::JointTarget.code(),
+                _pad: 0,
+                q_target: READY,
+                velocity_scale: 0.5,
+                acceleration_scale: 0.5,
+            },
+        );
+        round_trip(
+            &node,
+            &p,
+            &MOTION_STATUS,
+            MotionStatus {
+                request_id: 5,
+                state: MotionState::Finished.code(),
+                error: MotionError::None.code(),
+                stamp_ns: 1,
+                remaining_s: 0.0,
+                q: READY,
+            },
+        );
+        round_trip(
+            &node,
+            &p,
+            &CONTROLLER_STATUS,
+            ControllerStatus {
+                ticks: 1000,
+                ..Default::default()
+            },
+        );
+    }
+
+    #[test]
+    fn the_wrong_payload_type_is_refused() {
+        let node = node("duqim-shared-wrong-type").unwrap();
+        let err = open::<TorqueCommand>(&node, &prefix("wrong"), &PANDA_STATE).unwrap_err();
+        assert!(err.to_string().contains("does not match"), "{err}");
+    }
+
+    #[test]
+    fn a_full_camera_frame_crosses_zero_copy() {
+        let node = node("duqim-shared-camera").unwrap();
+        let service = open_camera(&node, &prefix("camera")).unwrap();
+        let subscriber = service.subscriber_builder().create().unwrap();
+        let publisher = camera_publisher(&service).unwrap();
+        let (w, h) = (MAX_IMAGE_WIDTH, MAX_IMAGE_HEIGHT);
+        let layout = FrameLayout::rgbd(w as usize, h as usize);
+        let mut sample = publisher.loan_slice_uninit(layout.len()).unwrap();
+        *sample.user_header_mut() = CameraFrameHeader {
+            seq: 1,
+            stamp_ns: 2,
+            joint_state_seq: 3,
+            width: w,
+            height: h,
+            encoding: PixelEncoding::Rgb8Depth32.code(),
+            _pad: 0,
+            intrinsics: Intrinsics::d435_like(w, h),
+            camera_pose: Pose::IDENTITY,
+            depth_min: 0.1,
+            depth_max: 3.0,
+        };
+        let sample = sample.write_from_fn(|i| (i % 251) as u8);
+        sample.send().unwrap();
+        let got = subscriber.receive().unwrap().expect("a frame");
+        let layout_back = got.user_header().validate(got.payload().len()).unwrap();
+        assert_eq!(layout_back, layout);
+        assert!(
+            got.payload()
+                .iter()
+                .enumerate()
+                .all(|(i, &b)| b == (i % 251) as u8)
+        );
+    }
+}
