@@ -71,10 +71,13 @@ impl<'a> MatrixRef<'a> {
         }
         let m = Self { data, n, stride };
         for i in 0..n {
-            for (j, &p) in m.row(i).iter().enumerate() {
-                if i != j {
-                    check_probability(p)?;
-                }
+            let row = m.row(i);
+            // Branch-free scan (vectorises); the slow path names the bad value.
+            let bad = row
+                .iter()
+                .fold(false, |bad, &p| bad | !(0.0..=1.0).contains(&p));
+            if bad {
+                row.iter().try_for_each(|&p| check_probability(p))?;
             }
         }
         Ok(m)
@@ -135,27 +138,50 @@ fn check_out(what: &'static str, got: usize, expected: usize) -> Result<()> {
 pub fn safe_grasp_log_probs(a: MatrixRef<'_>, out: &mut [f32]) -> Result<()> {
     let n = a.len();
     check_out("safe-grasp output length", out.len(), n)?;
-    // Column products, accumulated row by row for cache-friendly access.
-    let mut prod = [1.0f64; MAX_RAW];
-    let mut logs = [0.0f64; MAX_RAW];
-    for j in 0..n {
-        let row = a.row(j);
-        for (i, &p) in row.iter().enumerate() {
-            if i != j {
-                prod[i] *= f64::from(1.0 - p);
+    // Columns in blocks of COL_BLOCK, rows streamed: cache-friendly, and the
+    // small accumulators stay in registers and vectorise.
+    const COL_BLOCK: usize = 64;
+    for c0 in (0..n).step_by(COL_BLOCK) {
+        let width = COL_BLOCK.min(n - c0);
+        let mut prod = [1.0f64; COL_BLOCK];
+        let mut logs = [0.0f64; COL_BLOCK];
+        for j in 0..n {
+            let row = &a.row(j)[c0..c0 + width];
+            for (k, &p) in row.iter().enumerate() {
+                prod[k] *= f64::from(1.0 - p);
+            }
+            // Undo the diagonal factor: an object does not rest on itself.
+            if (c0..c0 + width).contains(&j) {
+                let d = f64::from(1.0 - row[j - c0]);
+                prod[j - c0] = if d > 0.0 {
+                    prod[j - c0] / d
+                } else {
+                    diag_free(a, j, j)
+                };
+            }
+            if (j + 1) % LOG_CHUNK == 0 || j + 1 == n {
+                for k in 0..width {
+                    logs[k] += prod[k].ln();
+                    prod[k] = 1.0;
+                }
             }
         }
-        if (j + 1) % LOG_CHUNK == 0 || j + 1 == n {
-            for i in 0..n {
-                logs[i] += prod[i].ln();
-                prod[i] = 1.0;
-            }
+        for k in 0..width {
+            out[c0 + k] = logs[k] as f32;
         }
-    }
-    for i in 0..n {
-        out[i] = logs[i] as f32;
     }
     Ok(())
+}
+
+/// The chunk product of column `i` without its diagonal factor, recomputed when
+/// that factor was exactly 0 (a diagonal of 1) and cannot be divided out.
+#[cold]
+fn diag_free(a: MatrixRef<'_>, i: usize, j_end: usize) -> f64 {
+    let chunk_start = j_end - j_end % LOG_CHUNK;
+    (chunk_start..=j_end)
+        .filter(|&j| j != i)
+        .map(|j| f64::from(1.0 - a.get(j, i)))
+        .product()
 }
 
 /// `P(¬ε_i|I)` for every object (the exponential of eq. 3). `out` needs `n` elements.
@@ -203,8 +229,32 @@ pub const LOGIT_MAX: f32 = 13.815_51;
 
 /// Log-odds of a probability, clamped to `±LOGIT_MAX` (symmetric, so a certain
 /// 1 and a certain 0 cancel exactly).
+#[inline]
 pub fn logit(p: f32) -> f32 {
-    (p / (1.0 - p)).ln().clamp(-LOGIT_MAX, LOGIT_MAX)
+    // Clamping the odds first keeps ln's argument positive and finite.
+    let odds = (p / (1.0 - p)).clamp(ODDS_MIN, ODDS_MAX);
+    ln_positive(odds).clamp(-LOGIT_MAX, LOGIT_MAX)
+}
+
+const ODDS_MIN: f32 = 1.0e-6 / (1.0 - 1.0e-6);
+const ODDS_MAX: f32 = (1.0 - 1.0e-6) / 1.0e-6;
+
+/// Natural logarithm of a positive, finite, normal `f32`, branch-free so that
+/// loops over whole matrices vectorise (libm's `logf` does not). Relative error
+/// below 1e-7: `x = m·2ᵉ` with `m ∈ [√½, √2)`, then the atanh series of
+/// `ln m = 2 atanh((m − 1)/(m + 1))` to the 9th power (|t| ≤ 0.172).
+#[inline]
+fn ln_positive(x: f32) -> f32 {
+    let bits = x.to_bits();
+    // Exponent relative to [√½, √2): offset the mantissa by √½'s bits.
+    let offset = bits.wrapping_sub(0x3f35_04f3);
+    let e = (offset as i32) >> 23;
+    let m = f32::from_bits(bits.wrapping_sub((e as u32) << 23));
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let series =
+        t * (2.0 + t2 * (2.0 / 3.0 + t2 * (2.0 / 5.0 + t2 * (2.0 / 7.0 + t2 * (2.0 / 9.0)))));
+    e as f32 * core::f32::consts::LN_2 + series
 }
 
 /// The logistic function, the inverse of [`logit`].
@@ -289,21 +339,19 @@ pub fn fuse_logits(
     for i in 0..n {
         let row = view.row(i);
         let out_row = &mut out[i * out_stride..i * out_stride + n];
-        for j in 0..n {
-            out_row[j] = if i == j {
-                f32::NEG_INFINITY
-            } else {
-                logit(row[j])
-            };
+        // A plain map first, so the logarithms vectorise.
+        for (o, &p) in out_row.iter_mut().zip(row) {
+            *o = logit(p);
         }
         if let Some(pi) = assoc[i] {
             let prev_row = &prev[usize::from(pi) * prev_stride..];
-            for j in 0..n {
-                if let (Some(pj), true) = (assoc[j], i != j) {
-                    out_row[j] += prev_row[usize::from(pj)];
+            for (o, a) in out_row.iter_mut().zip(assoc) {
+                if let Some(pj) = a {
+                    *o += prev_row[usize::from(*pj)];
                 }
             }
         }
+        out_row[i] = f32::NEG_INFINITY;
     }
     Ok(())
 }
@@ -448,21 +496,10 @@ impl Adjacency {
 
     /// Matrix product `self · other` (same size), diagonal kept as computed.
     fn mul(&self, other: &Self) -> Self {
-        let mut out = Self {
+        Self {
             n: self.n,
-            ..Self::default()
-        };
-        for i in 0..self.n {
-            for k in 0..self.n {
-                let aik = self.a[i][k];
-                if aik != 0.0 {
-                    for j in 0..self.n {
-                        out.a[i][j] += aik * other.a[k][j];
-                    }
-                }
-            }
+            a: matmul(self.n, &self.a, &other.a),
         }
-        out
     }
 
     /// The `k`-th moment `Aᵏ` (`k ≥ 1`): entry `(i, j)` is the (expected number of)
@@ -477,31 +514,61 @@ impl Adjacency {
     }
 
     /// For each object `j`, how many objects it supports directly or indirectly:
-    /// `Σ_i min(1, Σ_{k=1}^{n−1} (Aᵏ)_ij)`. Exact for a certain (0/1) hierarchy;
-    /// an expected count, capped per object, for a probabilistic one.
+    /// `Σ_i min(1, Σ_{k=1}^{K} (Aᵏ)_ij)`, K the first power of two ≥ n − 1.
+    /// An acyclic hierarchy has no chain longer than n − 1, so its higher powers
+    /// vanish: exact for a certain (0/1) hierarchy, an expected count capped per
+    /// object for a probabilistic one.
     pub fn support_counts(&self) -> [f32; MAX_OBJECTS] {
         let n = self.n;
-        let mut reach = [[0.0f32; MAX_OBJECTS]; MAX_OBJECTS];
-        let mut acc = *self;
-        for step in 1..n.max(1) {
-            if step > 1 {
-                acc = acc.mul(self);
+        // Doubling: with S = A + … + Aᵐ and P = Aᵐ, S + P·S sums up to A²ᵐ.
+        // Stops early when P vanishes (a certain hierarchy is nilpotent) or
+        // when every pair is already saturated at 1.
+        let mut sum = self.a;
+        let mut power = self.a;
+        let mut covered = 1;
+        while covered + 1 < n {
+            if power.iter().all(|row| row.iter().all(|&v| v == 0.0)) {
+                break;
             }
+            let saturated = (0..n).all(|i| (0..n).all(|j| i == j || sum[i][j] >= 1.0));
+            if saturated {
+                break;
+            }
+            let next = matmul(n, &power, &sum);
             for i in 0..n {
-                for j in 0..n {
-                    reach[i][j] += acc.a[i][j];
+                for j in 0..MAX_OBJECTS {
+                    sum[i][j] += next[i][j];
                 }
             }
+            power = matmul(n, &power, &power);
+            covered *= 2;
         }
         let mut counts = [0.0; MAX_OBJECTS];
         for (j, c) in counts.iter_mut().enumerate().take(n) {
-            *c = (0..n)
-                .filter(|&i| i != j)
-                .map(|i| reach[i][j].min(1.0))
-                .sum();
+            *c = (0..n).filter(|&i| i != j).map(|i| sum[i][j].min(1.0)).sum();
         }
         counts
     }
+}
+
+/// `a · b` of the top-left `n × n` blocks (entries beyond `n` must be 0). The
+/// inner loop always runs the full fixed width so it vectorises.
+fn matmul(
+    n: usize,
+    a: &[[f32; MAX_OBJECTS]; MAX_OBJECTS],
+    b: &[[f32; MAX_OBJECTS]; MAX_OBJECTS],
+) -> [[f32; MAX_OBJECTS]; MAX_OBJECTS] {
+    let mut out = [[0.0f32; MAX_OBJECTS]; MAX_OBJECTS];
+    for i in 0..n {
+        for k in 0..n {
+            let aik = a[i][k];
+            let (row, b_row) = (&mut out[i], &b[k]);
+            for j in 0..MAX_OBJECTS {
+                row[j] += aik * b_row[j];
+            }
+        }
+    }
+    out
 }
 
 /// A multi-view posterior adjacency matrix (eq. 4), kept in log-odds so that
@@ -900,10 +967,70 @@ mod tests {
     }
 
     #[test]
+    fn fast_ln_matches_std() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        for _ in 0..100_000 {
+            let x = 10f32.powf(rng.random_range(-7.0f32..7.0));
+            let (fast, std) = (ln_positive(x), x.ln());
+            assert!(
+                (fast - std).abs() <= 2e-7 * std.abs().max(1.0),
+                "{x}: {fast} vs {std}"
+            );
+        }
+        for x in [ODDS_MIN, ODDS_MAX, 1.0, 0.5, 2.0, core::f32::consts::SQRT_2] {
+            assert!((ln_positive(x) - x.ln()).abs() <= 2e-6, "{x}");
+        }
+    }
+
+    #[test]
+    fn eq3_ignores_the_diagonal_even_when_it_is_one() {
+        let mut data = vec![0.0f32; 9];
+        data[0] = 1.0; // A[0][0]
+        data[3] = 0.5; // A[1][0]
+        let mut out = [0.0; 3];
+        safe_grasp_log_probs(MatrixRef::new(&data, 3).unwrap(), &mut out).unwrap();
+        assert!((out[0] - 0.5f32.ln()).abs() < 1e-7, "{}", out[0]);
+        assert_eq!(out[1], 0.0);
+    }
+
+    #[test]
     fn logit_clamp_is_symmetric_and_matches_eps() {
         assert_eq!(logit(1.0), -logit(0.0));
         assert!((logit(1.0) - ((1.0f64 - 1e-6) / 1e-6).ln() as f32).abs() < 1e-4);
         assert!((sigmoid(logit(0.3)) - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn support_counts_match_the_plain_power_sum_on_acyclic_matrices() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for n in [2usize, 5, 9, 17, 32] {
+            // Strictly "lower" objects support "higher" ones only: acyclic.
+            let a = Adjacency::from_fn(n, |i, j| {
+                if i < j {
+                    rng.random_range(0.0..0.3)
+                } else {
+                    0.0
+                }
+            })
+            .unwrap();
+            let mut reach = vec![vec![0.0f64; n]; n];
+            for k in 1..n {
+                let p = a.power(k as u32);
+                for i in 0..n {
+                    for j in 0..n {
+                        reach[i][j] += f64::from(p[i][j]);
+                    }
+                }
+            }
+            let fast = a.support_counts();
+            for j in 0..n {
+                let naive: f64 = (0..n)
+                    .filter(|&i| i != j)
+                    .map(|i| reach[i][j].min(1.0))
+                    .sum();
+                assert!((f64::from(fast[j]) - naive).abs() < 1e-4, "n={n} j={j}");
+            }
+        }
     }
 
     #[test]
