@@ -8,7 +8,15 @@ if ! command -v cargo >/dev/null 2>&1; then
   exit 2
 fi
 
-# Unit, conformance and doc tests of every crate, and each criterion bench
-# once in test mode (a smoke test: it proves the benches still run).
-cargo test --workspace --all-targets --locked
-cargo test --workspace --doc --locked
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+
+# Doc tests, then unit and conformance tests of every crate, and each criterion
+# bench once in test mode (a smoke test: it proves the benches still run).
+cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
+cargo test --workspace --all-targets --locked 2>&1 | tee -a "$log"
+
+# One closing line over every test binary.
+passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s+=$1} END {print s+0}')
+failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s+=$1} END {print s+0}')
+echo "total: $passed passed, $failed failed"
