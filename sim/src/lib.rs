@@ -1,4 +1,16 @@
 //! `duqim-sim`: the rapier3d stand-in for the Panda, its bins and its camera.
 //!
-//! Not built yet (issue 3): this crate is a workspace member so that the
-//! workspace layout is fixed from the start.
+//! Module tree:
+//! - [`scene`]: object catalogue, the TOML scene format and the seeded
+//!   generators of the two experiment families (orderly stacks, random piles).
+//! - [`world`]: the physics world (table, bin, drop-off box, objects) and its
+//!   ground truth (direct-support graph from contacts, events).
+//!
+//! Only the scorer and the labelled oracle may read ground truth; every other
+//! process sees what a real robot would.
+
+pub mod error;
+pub mod scene;
+pub mod world;
+
+pub use error::{Result, SimError};

@@ -1,0 +1,228 @@
+//! Object families: the kinds of objects scenes are drawn from.
+
+use duqim_shared::msg::ShapeKind;
+use serde::Deserialize;
+
+/// A surface pattern, rendered procedurally by the camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Texture {
+    /// One colour.
+    Plain,
+    /// Parallel stripes (labels, corrugated board).
+    Stripes,
+    /// A checkerboard (printed packaging).
+    Checker,
+    /// Value noise (wood, cardboard).
+    Noise,
+}
+
+/// What a family is for when stacks are built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Large and flat: goes under other objects.
+    Support,
+    /// Small: goes on top, or in the middle of a stack if it is a box.
+    Top,
+}
+
+/// One family of objects and the ranges its instances are drawn from.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectFamily {
+    /// Name, e.g. `"board"`.
+    pub name: String,
+    /// Primitive shape: `box`, `cylinder`, `plate` or `tube`.
+    #[serde(deserialize_with = "de_shape")]
+    pub shape: ShapeKind,
+    /// Smallest half extents (m); for cylinders and tubes `[r, r, half length]`.
+    pub half_min: [f32; 3],
+    /// Largest half extents (m).
+    pub half_max: [f32; 3],
+    /// Density (kg/m³); mass follows from the volume.
+    pub density: f32,
+    /// Coulomb friction.
+    pub friction: f32,
+    /// Colours to choose from, sRGB 0–255.
+    pub colours: Vec<[u8; 3]>,
+    /// Textures to choose from.
+    pub textures: Vec<Texture>,
+    /// Whether instances break or spill on hard impacts.
+    #[serde(default)]
+    pub fragile: bool,
+    /// Impact speed a fragile instance survives (m/s).
+    #[serde(default = "default_impact")]
+    pub max_impact_speed: f32,
+    /// Stacking role.
+    pub role: Role,
+    /// Relative frequency in random piles.
+    #[serde(default = "default_weight")]
+    pub weight: f32,
+}
+
+fn default_impact() -> f32 {
+    1.0
+}
+
+fn default_weight() -> f32 {
+    1.0
+}
+
+/// Serde reader for [`ShapeKind`] (a shared wire enum without serde).
+pub(crate) fn de_shape<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ShapeKind, D::Error> {
+    let s = String::deserialize(d)?;
+    parse_shape(&s).map_err(serde::de::Error::custom)
+}
+
+/// Parses `box`, `cylinder`, `plate` or `tube`.
+pub(crate) fn parse_shape(s: &str) -> Result<ShapeKind, String> {
+    match s {
+        "box" => Ok(ShapeKind::Box),
+        "cylinder" => Ok(ShapeKind::Cylinder),
+        "plate" => Ok(ShapeKind::Plate),
+        "tube" => Ok(ShapeKind::Tube),
+        other => Err(format!(
+            "unknown shape \"{other}\"; expected one of box, cylinder, plate, tube"
+        )),
+    }
+}
+
+/// The default catalogue: every object fits the Franka Hand's 80 mm stroke
+/// across its narrowest horizontal side; supports are large and flat, so a
+/// grasp-quality-only policy is drawn to them (what the paper's experiment tests).
+pub fn default_catalogue() -> Vec<ObjectFamily> {
+    use Texture::*;
+    let fam = |name: &str,
+               shape,
+               half_min,
+               half_max,
+               density,
+               colours: &[[u8; 3]],
+               textures: &[Texture],
+               fragile,
+               role| ObjectFamily {
+        name: name.into(),
+        shape,
+        half_min,
+        half_max,
+        density,
+        friction: 0.8,
+        colours: colours.to_vec(),
+        textures: textures.to_vec(),
+        fragile,
+        max_impact_speed: if fragile { 0.6 } else { 3.0 },
+        role,
+        weight: 1.0,
+    };
+    vec![
+        fam(
+            "board",
+            ShapeKind::Plate,
+            [0.08, 0.028, 0.006],
+            [0.11, 0.034, 0.010],
+            650.0,
+            &[[170, 120, 70], [200, 200, 190], [60, 90, 160]],
+            &[Noise, Plain],
+            false,
+            Role::Support,
+        ),
+        fam(
+            "package",
+            ShapeKind::Box,
+            [0.05, 0.028, 0.02],
+            [0.08, 0.034, 0.035],
+            250.0,
+            &[[190, 150, 100], [230, 230, 225], [200, 60, 50]],
+            &[Stripes, Checker, Noise],
+            false,
+            Role::Support,
+        ),
+        fam(
+            "box",
+            ShapeKind::Box,
+            [0.018, 0.018, 0.015],
+            [0.032, 0.032, 0.028],
+            400.0,
+            &[
+                [40, 150, 70],
+                [230, 190, 40],
+                [120, 60, 160],
+                [30, 140, 200],
+            ],
+            &[Plain, Checker, Stripes],
+            false,
+            Role::Top,
+        ),
+        fam(
+            "can",
+            ShapeKind::Cylinder,
+            [0.022, 0.022, 0.03],
+            [0.03, 0.03, 0.045],
+            500.0,
+            &[[200, 30, 40], [180, 180, 190], [30, 80, 170]],
+            &[Stripes, Plain],
+            false,
+            Role::Top,
+        ),
+        fam(
+            "bottle",
+            ShapeKind::Cylinder,
+            [0.02, 0.02, 0.05],
+            [0.026, 0.026, 0.07],
+            700.0,
+            &[[40, 170, 90], [220, 220, 240], [150, 90, 40]],
+            &[Plain, Stripes],
+            true,
+            Role::Top,
+        ),
+        fam(
+            "tube",
+            ShapeKind::Tube,
+            [0.012, 0.012, 0.05],
+            [0.017, 0.017, 0.07],
+            900.0,
+            &[[240, 240, 240], [230, 80, 60], [60, 120, 220]],
+            &[Stripes, Plain],
+            true,
+            Role::Top,
+        ),
+    ]
+}
+
+/// Checks a family's numbers; names the family and field on error.
+pub(crate) fn validate_family(f: &ObjectFamily) -> Result<(), String> {
+    let name = &f.name;
+    for k in 0..3 {
+        let (lo, hi) = (f.half_min[k], f.half_max[k]);
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+            return Err(format!(
+                "family \"{name}\": half_min[{k}] = {lo} and half_max[{k}] = {hi} must be positive, finite, min ≤ max"
+            ));
+        }
+        if hi > 0.25 {
+            return Err(format!(
+                "family \"{name}\": half_max[{k}] = {hi} m does not fit the bin (at most 0.25)"
+            ));
+        }
+    }
+    let checks = [
+        ("density", f.density, 1.0, 20_000.0),
+        ("friction", f.friction, 0.0, 2.0),
+        ("max_impact_speed", f.max_impact_speed, 0.0, 100.0),
+        ("weight", f.weight, 0.0, 1e6),
+    ];
+    for (field, v, lo, hi) in checks {
+        if !(v.is_finite() && v >= lo && v <= hi) {
+            return Err(format!(
+                "family \"{name}\": {field} = {v} is outside [{lo}, {hi}]"
+            ));
+        }
+    }
+    if f.colours.is_empty() || f.textures.is_empty() {
+        return Err(format!(
+            "family \"{name}\": colours and textures need at least one entry"
+        ));
+    }
+    Ok(())
+}

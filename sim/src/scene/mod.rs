@@ -1,0 +1,117 @@
+//! Scenes: what objects exist, how they look, and where they start.
+//!
+//! A scene is either generated from a family and a seed, with an optional
+//! catalogue override, or listed object by object (hand-built scenes). Both
+//! come from one TOML format, see [`SceneFile`].
+
+mod catalogue;
+mod file;
+pub(crate) mod generate;
+
+pub use catalogue::{ObjectFamily, Texture, default_catalogue};
+pub use file::{ExplicitObject, SceneFile};
+pub use generate::{Family, generate};
+
+use duqim_shared::msg::ShapeKind;
+use glam::{Quat, Vec3};
+
+/// The bin: inner floor centre in the base frame, inner half sizes, wall height (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BinGeometry {
+    /// Centre of the inner floor (top face of the floor slab).
+    pub centre: Vec3,
+    /// Inner half sizes along x and y.
+    pub half_inner: [f32; 2],
+    /// Wall height above the floor.
+    pub wall_height: f32,
+    /// Wall and floor thickness.
+    pub thickness: f32,
+}
+
+/// The bin the experiments clear, in front of the robot on the table (z = 0).
+pub const BIN: BinGeometry = BinGeometry {
+    centre: Vec3::new(0.5, 0.0, 0.01),
+    half_inner: [0.17, 0.22],
+    wall_height: 0.10,
+    thickness: 0.01,
+};
+
+/// The drop-off box cleared objects go to, to the robot's left.
+pub const DROP_OFF: BinGeometry = BinGeometry {
+    centre: Vec3::new(0.25, 0.45, 0.01),
+    half_inner: [0.12, 0.10],
+    wall_height: 0.08,
+    thickness: 0.01,
+};
+
+impl BinGeometry {
+    /// True if the point lies above the inner floor and inside the walls.
+    pub fn contains_xy(&self, p: Vec3, margin: f32) -> bool {
+        (p.x - self.centre.x).abs() <= self.half_inner[0] - margin
+            && (p.y - self.centre.y).abs() <= self.half_inner[1] - margin
+    }
+}
+
+/// One object of a scene, fully specified.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectSpec {
+    /// Family name (e.g. `"box"`, `"plate"`).
+    pub family: String,
+    /// Primitive shape.
+    pub shape: ShapeKind,
+    /// Half extents (box/plate) or `[r, r, half height]` (cylinder/tube), m.
+    pub half_extents: Vec3,
+    /// Mass (kg).
+    pub mass: f32,
+    /// Coulomb friction coefficient.
+    pub friction: f32,
+    /// Base colour, linear RGB in [0, 1].
+    pub colour: [f32; 3],
+    /// Surface pattern.
+    pub texture: Texture,
+    /// Breaks or spills above `max_impact_speed`.
+    pub fragile: bool,
+    /// Largest impact speed it survives (m/s).
+    pub max_impact_speed: f32,
+}
+
+impl ObjectSpec {
+    /// Half height of the object when it stands in its placement orientation.
+    pub fn half_height(&self) -> f32 {
+        self.half_extents.z
+    }
+
+    /// Radius of a bounding circle of its footprint (m).
+    pub fn footprint_radius(&self) -> f32 {
+        match self.shape {
+            ShapeKind::Box | ShapeKind::Plate => {
+                (self.half_extents.x.powi(2) + self.half_extents.y.powi(2)).sqrt()
+            }
+            ShapeKind::Cylinder | ShapeKind::Tube => self.half_extents.x,
+        }
+    }
+}
+
+/// An object and where it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedObject {
+    /// The object.
+    pub spec: ObjectSpec,
+    /// Start position of its centre, base frame.
+    pub position: Vec3,
+    /// Start orientation.
+    pub rotation: Quat,
+}
+
+/// A whole scene ready to be built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Where it came from (`"orderly"`, `"random"`, `"explicit"`).
+    pub family: String,
+    /// The seed it was generated from (0 for explicit scenes).
+    pub seed: u64,
+    /// Objects in spawn order (lower ones first).
+    pub objects: Vec<PlacedObject>,
+    /// Whether the objects must be dropped and settled before use (random piles).
+    pub settle: bool,
+}

@@ -1,0 +1,62 @@
+//! The fixed environment: table, bin and drop-off box.
+
+use rapier3d::prelude::*;
+
+use crate::scene::{BIN, BinGeometry, DROP_OFF};
+
+/// Collider `user_data` of environment parts; objects use `index + 1`.
+pub(crate) const ENVIRONMENT: u128 = 0;
+
+/// Half sizes of the table top, centred under the bin; its top face is z = 0.
+const TABLE_HALF: Vector = Vector::new(0.6, 0.8, 0.02);
+
+/// Adds the table, the bin and the drop-off box as fixed colliders.
+pub(crate) fn build(world: &mut PhysicsWorld) {
+    let table = world.insert_body(RigidBodyBuilder::fixed());
+    let top = ColliderBuilder::cuboid(TABLE_HALF.x, TABLE_HALF.y, TABLE_HALF.z)
+        .translation(Vector::new(0.4, 0.0, -TABLE_HALF.z))
+        .friction(0.7)
+        .user_data(ENVIRONMENT);
+    world.insert_collider(top, Some(table));
+    container(world, &BIN, table);
+    container(world, &DROP_OFF, table);
+}
+
+/// A floor slab and four walls; the inner floor's top face is at `g.centre.z`.
+fn container(world: &mut PhysicsWorld, g: &BinGeometry, parent: RigidBodyHandle) {
+    let t = g.thickness * 0.5;
+    let (hx, hy) = (g.half_inner[0], g.half_inner[1]);
+    let h = g.wall_height * 0.5;
+    let c = g.centre;
+    let parts = [
+        // Floor.
+        (
+            Vector::new(hx + 2.0 * t, hy + 2.0 * t, t),
+            Vector::new(c.x, c.y, c.z - t),
+        ),
+        // Walls at ±x and ±y.
+        (
+            Vector::new(t, hy + 2.0 * t, h),
+            Vector::new(c.x - hx - t, c.y, c.z + h),
+        ),
+        (
+            Vector::new(t, hy + 2.0 * t, h),
+            Vector::new(c.x + hx + t, c.y, c.z + h),
+        ),
+        (
+            Vector::new(hx, t, h),
+            Vector::new(c.x, c.y - hy - t, c.z + h),
+        ),
+        (
+            Vector::new(hx, t, h),
+            Vector::new(c.x, c.y + hy + t, c.z + h),
+        ),
+    ];
+    for (half, at) in parts {
+        let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
+            .translation(at)
+            .friction(0.6)
+            .user_data(ENVIRONMENT);
+        world.insert_collider(collider, Some(parent));
+    }
+}

@@ -1,0 +1,299 @@
+//! The physics world: environment, objects, stepping, and ground truth.
+//!
+//! dt = 1 ms, gravity along −z of the base frame (`panda_link0`), f32 physics.
+//! Any NaN or runaway velocity stops the run with [`SimError::Diverged`].
+
+mod environment;
+mod truth;
+
+pub use truth::SUPPORT_NORMAL_MIN_Z;
+
+use duqim_shared::MAX_OBJECTS;
+use duqim_shared::msg::{GroundTruth, ObjectTruth, Pose, object_flags};
+use glam::{DQuat, Vec3};
+use rapier3d::prelude::*;
+
+use crate::error::{Result, SimError};
+use crate::scene::generate::vertical_half;
+use crate::scene::{BIN, DROP_OFF, ObjectSpec, Scene};
+
+/// Simulation step (s).
+pub const DT: f32 = 0.001;
+
+/// Speeds above this (m/s or rad/s) mean the integration blew up.
+const RUNAWAY_SPEED: f32 = 50.0;
+
+/// A velocity change within one step larger than this (m/s) is an impact.
+const IMPACT_DV: f32 = 0.25;
+
+/// One dynamic object and what the simulator tracks about it.
+#[derive(Debug, Clone)]
+pub struct SimObject {
+    /// Its description.
+    pub spec: ObjectSpec,
+    /// The rigid body.
+    pub body: RigidBodyHandle,
+    /// The collider.
+    pub collider: ColliderHandle,
+    /// [`object_flags`] bits other than position-derived ones (fragile, broken).
+    pub sticky_flags: u8,
+    /// True once taken out of the world (e.g. by a test or a reset).
+    pub removed: bool,
+    last_velocity: Vec3,
+}
+
+/// The simulated world.
+pub struct World {
+    physics: PhysicsWorld,
+    objects: Vec<SimObject>,
+    tick: u64,
+    broken_events: u32,
+    fell_events: u32,
+}
+
+impl World {
+    /// The environment with the scene's objects; random piles are dropped one
+    /// by one and settled, so the returned world is at rest.
+    pub fn new(scene: &Scene) -> Result<Self> {
+        if scene.objects.len() > MAX_OBJECTS {
+            return Err(SimError::ImpossibleScene(format!(
+                "{} objects exceed the {MAX_OBJECTS} the ground truth can describe",
+                scene.objects.len()
+            )));
+        }
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.integration_parameters.dt = DT;
+        environment::build(&mut physics);
+        let mut world = Self {
+            physics,
+            objects: Vec::with_capacity(scene.objects.len()),
+            tick: 0,
+            broken_events: 0,
+            fell_events: 0,
+        };
+        for placed in &scene.objects {
+            let mut position = placed.position;
+            if scene.settle {
+                // Drop from just above whatever is already there.
+                position.z = world.highest_point() + vertical_half(&placed.spec) * 1.5 + 0.02;
+            }
+            world.spawn(&placed.spec, position, placed.rotation);
+            if scene.settle {
+                world.settle(1.5)?;
+            }
+        }
+        world.settle(2.0)?;
+        // Settling is not part of the episode: impacts while dropping do not count.
+        for o in &mut world.objects {
+            o.sticky_flags &= !object_flags::BROKEN;
+        }
+        world.broken_events = 0;
+        world.fell_events = 0;
+        Ok(world)
+    }
+
+    fn spawn(&mut self, spec: &ObjectSpec, position: Vec3, rotation: glam::Quat) {
+        let index = self.objects.len();
+        let body = RigidBodyBuilder::dynamic()
+            .pose(rapier3d::math::Pose::from_parts(position, rotation))
+            .ccd_enabled(true)
+            .build();
+        let body = self.physics.insert_body(body);
+        let h = spec.half_extents;
+        let builder = match spec.shape {
+            duqim_shared::msg::ShapeKind::Box | duqim_shared::msg::ShapeKind::Plate => {
+                ColliderBuilder::cuboid(h.x, h.y, h.z)
+            }
+            // Parry's cylinder runs along y; ours along local z.
+            duqim_shared::msg::ShapeKind::Cylinder => ColliderBuilder::cylinder(h.z, h.x)
+                .rotation(Vector::new(core::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+            duqim_shared::msg::ShapeKind::Tube => {
+                ColliderBuilder::capsule_z((h.z - h.x).max(1e-3), h.x)
+            }
+        };
+        let collider = builder
+            .mass(spec.mass)
+            .friction(spec.friction)
+            .restitution(0.0)
+            .user_data(index as u128 + 1)
+            .build();
+        let collider = self.physics.insert_collider(collider, Some(body));
+        self.objects.push(SimObject {
+            spec: spec.clone(),
+            body,
+            collider,
+            sticky_flags: if spec.fragile {
+                object_flags::FRAGILE
+            } else {
+                0
+            },
+            removed: false,
+            last_velocity: Vec3::ZERO,
+        });
+    }
+
+    /// Top of the highest object (or of the bin floor), m.
+    fn highest_point(&self) -> f32 {
+        self.objects
+            .iter()
+            .filter(|o| !o.removed)
+            .map(|o| self.physics.colliders[o.collider].compute_aabb().maxs.z)
+            .fold(BIN.centre.z, f32::max)
+    }
+
+    /// One 1 ms step. Tracks impacts (fragile objects break) and rejects divergence.
+    pub fn step(&mut self) -> Result<()> {
+        self.physics.step();
+        self.tick += 1;
+        // rapier quietly resets and disables bodies that went non-finite: that
+        // must stop the run, not pass unnoticed.
+        let quarantine = self.physics.quarantine();
+        if let Some(&body) = quarantine.bodies().first() {
+            let which = self.objects.iter().position(|o| o.body == body);
+            return Err(SimError::Diverged {
+                tick: self.tick,
+                what: match which {
+                    Some(i) => format!(
+                        "object {i} ({}) went non-finite",
+                        self.objects[i].spec.family
+                    ),
+                    None => "a robot or environment body went non-finite".into(),
+                },
+            });
+        }
+        if !quarantine.colliders().is_empty() {
+            return Err(SimError::Diverged {
+                tick: self.tick,
+                what: "a collider's geometry went non-finite".into(),
+            });
+        }
+        for o in self.objects.iter_mut().filter(|o| !o.removed) {
+            let rb = &self.physics.bodies[o.body];
+            let (p, v, w) = (rb.translation(), rb.linvel(), rb.angvel());
+            if !(p.is_finite() && v.is_finite() && w.is_finite())
+                || v.length() > RUNAWAY_SPEED
+                || w.length() > RUNAWAY_SPEED * 10.0
+            {
+                return Err(SimError::Diverged {
+                    tick: self.tick,
+                    what: format!("object {} at {p}, velocity {v}", o.spec.family),
+                });
+            }
+            let dv = (v - o.last_velocity).length();
+            if dv > IMPACT_DV
+                && o.spec.fragile
+                && dv > o.spec.max_impact_speed
+                && o.sticky_flags & object_flags::BROKEN == 0
+            {
+                o.sticky_flags |= object_flags::BROKEN;
+                self.broken_events += 1;
+            }
+            o.last_velocity = v;
+        }
+        Ok(())
+    }
+
+    /// Steps until every object is at rest (or `max_seconds` pass). Returns
+    /// whether it came to rest.
+    pub fn settle(&mut self, max_seconds: f32) -> Result<bool> {
+        let mut calm = 0;
+        for _ in 0..(max_seconds / DT) as usize {
+            self.step()?;
+            let moving = self.objects.iter().filter(|o| !o.removed).any(|o| {
+                let rb = &self.physics.bodies[o.body];
+                !rb.is_sleeping() && (rb.linvel().length() > 0.005 || rb.angvel().length() > 0.05)
+            });
+            calm = if moving { 0 } else { calm + 1 };
+            if calm >= 50 {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// Takes object `i` out of the world (as if lifted away instantly).
+    pub fn remove_object(&mut self, i: usize) {
+        if let Some(o) = self.objects.get_mut(i).filter(|o| !o.removed) {
+            o.removed = true;
+            self.physics.remove_body_with_colliders(o.body, true);
+            self.physics.wake_up_all(true);
+        }
+    }
+
+    /// The objects, in scene order (index = ground-truth index).
+    pub fn objects(&self) -> &[SimObject] {
+        &self.objects
+    }
+
+    /// Ticks stepped so far.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Centre position of object `i` (m), `None` if removed or unknown.
+    pub fn object_position(&self, i: usize) -> Option<Vec3> {
+        let o = self.objects.get(i).filter(|o| !o.removed)?;
+        Some(self.physics.bodies[o.body].translation())
+    }
+
+    /// The direct-support graph from contacts: `g[i][j]` iff `i` rests directly on `j`.
+    pub fn support_graph(&self) -> [[u8; MAX_OBJECTS]; MAX_OBJECTS] {
+        truth::support_graph(&self.physics)
+    }
+
+    /// The full ground-truth snapshot (visibility is filled in by the camera).
+    pub fn ground_truth(&mut self) -> GroundTruth {
+        let mut gt = GroundTruth::empty();
+        gt.tick = self.tick;
+        gt.stamp_ns = self.tick * 1_000_000;
+        gt.n_objects = self.objects.len() as u32;
+        gt.support = self.support_graph();
+        for (i, o) in self.objects.iter().enumerate() {
+            let mut t = ObjectTruth {
+                id: i as u32,
+                shape: o.spec.shape.code(),
+                half_extents: o.spec.half_extents.as_dvec3().to_array(),
+                flags: o.sticky_flags,
+                ..Default::default()
+            };
+            if o.removed {
+                t.flags |= object_flags::CLEARED;
+            } else {
+                let rb = &self.physics.bodies[o.body];
+                let (p, q) = (rb.translation(), *rb.rotation());
+                t.pose = Pose {
+                    position: p.as_dvec3().to_array(),
+                    orientation: DQuat::from_xyzw(q.x.into(), q.y.into(), q.z.into(), q.w.into())
+                        .normalize()
+                        .to_array(),
+                };
+                t.flags |= location_flags(p);
+            }
+            if t.flags & object_flags::FELL != 0 && o.sticky_flags & object_flags::FELL == 0 {
+                self.fell_events += 1;
+            }
+            gt.objects[i] = t;
+        }
+        for (o, t) in self.objects.iter_mut().zip(gt.objects.iter()) {
+            o.sticky_flags |= t.flags & object_flags::FELL;
+        }
+        gt.broken_events = self.broken_events;
+        gt.fell_events = self.fell_events;
+        gt
+    }
+}
+
+/// Where a point is: in the bin, in the drop-off box, or fallen elsewhere.
+fn location_flags(p: Vec3) -> u8 {
+    if BIN.contains_xy(p, -0.005) && p.z > BIN.centre.z - 0.01 {
+        object_flags::IN_BIN
+    } else if DROP_OFF.contains_xy(p, -0.005) && p.z > DROP_OFF.centre.z - 0.01 {
+        object_flags::CLEARED
+    } else {
+        object_flags::FELL
+    }
+}
+
+#[cfg(test)]
+mod tests;

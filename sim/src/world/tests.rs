@@ -1,0 +1,137 @@
+use super::*;
+use crate::scene::{Family, SceneFile, default_catalogue, generate};
+
+/// Board on the bin floor, a box on the board, a can on the box; a lone box beside.
+const STACK: &str = r#"
+[[objects]]
+name = "board"
+shape = "plate"
+half_extents = [0.09, 0.03, 0.008]
+position = [0.5, -0.05, 0.0185]
+[[objects]]
+name = "box"
+shape = "box"
+half_extents = [0.025, 0.025, 0.02]
+position = [0.5, -0.05, 0.0475]
+[[objects]]
+name = "can"
+shape = "cylinder"
+half_extents = [0.02, 0.02, 0.03]
+position = [0.5, -0.05, 0.098]
+[[objects]]
+name = "lone"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.5, 0.12, 0.031]
+"#;
+
+fn stack_world() -> World {
+    let scene = SceneFile::parse(STACK, "stack").unwrap().build().unwrap();
+    World::new(&scene).unwrap()
+}
+
+#[test]
+fn a_hand_built_stack_yields_exactly_its_support_graph() {
+    let mut world = stack_world();
+    let g = world.support_graph();
+    let mut expected = [[0u8; MAX_OBJECTS]; MAX_OBJECTS];
+    expected[1][0] = 1; // box on board
+    expected[2][1] = 1; // can on box
+    assert_eq!(g, expected);
+    let gt = world.ground_truth();
+    assert!(gt.supports_any(0) && gt.supports_any(1) && !gt.supports_any(2) && !gt.supports_any(3));
+    for o in gt.objects() {
+        assert!(o.flags & object_flags::IN_BIN != 0, "{o:?}");
+    }
+    assert!(gt.validate().is_ok());
+}
+
+#[test]
+fn removing_a_support_makes_the_object_on_top_fall() {
+    let mut world = stack_world();
+    let before = world.object_position(2).unwrap().z;
+    world.remove_object(1);
+    world.settle(2.0).unwrap();
+    let after = world.object_position(2).unwrap().z;
+    // The can drops by the box's height (0.04 m), onto the board.
+    assert!((before - after - 0.04).abs() < 0.01, "{before} -> {after}");
+    let g = world.support_graph();
+    assert_eq!(g[2][0], 1, "the can now rests on the board");
+    let gt = world.ground_truth();
+    assert!(gt.objects[1].flags & object_flags::CLEARED != 0);
+}
+
+#[test]
+fn random_piles_settle_in_the_bin_and_are_deterministic() {
+    let cat = default_catalogue();
+    let scene = generate(Family::Random, 5, &cat, Family::Random.default_counts()).unwrap();
+    let mut a = World::new(&scene).unwrap();
+    let mut b = World::new(&scene).unwrap();
+    let (ga, gb) = (a.ground_truth(), b.ground_truth());
+    assert_eq!(ga, gb, "same scene, same bytes");
+    let in_bin = ga
+        .objects()
+        .iter()
+        .filter(|o| o.flags & object_flags::IN_BIN != 0)
+        .count();
+    assert_eq!(in_bin, scene.objects.len(), "everything lands in the bin");
+    // A pile has stacking.
+    let edges: usize = ga.support.iter().flatten().map(|&v| usize::from(v)).sum();
+    assert!(edges >= 2, "{edges} support edges");
+}
+
+#[test]
+fn orderly_scenes_keep_their_stacks() {
+    let cat = default_catalogue();
+    let mut stacked = 0;
+    for seed in 0..6 {
+        let scene = generate(Family::Orderly, seed, &cat, (3, 6)).unwrap();
+        let mut w = World::new(&scene).unwrap();
+        let gt = w.ground_truth();
+        assert!(
+            gt.objects()
+                .iter()
+                .all(|o| o.flags & object_flags::IN_BIN != 0),
+            "seed {seed}"
+        );
+        if gt.support.iter().flatten().any(|&v| v != 0) {
+            stacked += 1;
+        }
+    }
+    assert!(
+        stacked >= 5,
+        "{stacked}/6 orderly scenes have a support edge"
+    );
+}
+
+#[test]
+fn a_hard_drop_breaks_a_fragile_object() {
+    let text = r#"
+[[objects]]
+shape = "cylinder"
+half_extents = [0.025, 0.025, 0.06]
+position = [0.5, 0.0, 0.071]
+fragile = true
+"#;
+    let scene = SceneFile::parse(text, "bottle").unwrap().build().unwrap();
+    let mut world = World::new(&scene).unwrap();
+    assert_eq!(world.ground_truth().broken_events, 0);
+    let body = world.objects[0].body;
+    let rb = &mut world.physics.bodies[body];
+    let mut pose = *rb.position();
+    pose.translation.z += 0.4;
+    rb.set_position(pose, true);
+    world.settle(2.0).unwrap();
+    let gt = world.ground_truth();
+    assert_eq!(gt.broken_events, 1);
+    assert!(gt.objects[0].flags & object_flags::BROKEN != 0);
+}
+
+#[test]
+fn divergence_is_reported_not_ignored() {
+    let mut world = stack_world();
+    let body = world.objects[3].body;
+    world.physics.bodies[body].set_linvel(Vector::new(f32::NAN, 0.0, 0.0), true);
+    let err = world.step().unwrap_err();
+    assert!(matches!(err, SimError::Diverged { .. }), "{err}");
+}
