@@ -3,12 +3,14 @@
 //! Module tree:
 //! - [`scene`]: object catalogue, the TOML scene format and the seeded
 //!   generators of the two experiment families (orderly stacks, random piles).
+//! - [`camera`]: the eye-in-hand RGB-D camera (ray casting, shading, noise).
 //! - [`world`]: the physics world (table, bin, drop-off box, objects) and its
 //!   ground truth (direct-support graph from contacts, events).
 //!
 //! Only the scorer and the labelled oracle may read ground truth; every other
 //! process sees what a real robot would.
 
+pub mod camera;
 pub mod error;
 pub mod scene;
 pub mod world;

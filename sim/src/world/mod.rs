@@ -3,7 +3,7 @@
 //! dt = 1 ms, gravity along −z of the base frame (`panda_link0`), f32 physics.
 //! Any NaN or runaway velocity stops the run with [`SimError::Diverged`].
 
-mod environment;
+pub(crate) mod environment;
 mod truth;
 
 pub use truth::SUPPORT_NORMAL_MIN_Z;
@@ -212,6 +212,11 @@ impl World {
         Ok(false)
     }
 
+    /// Wakes every body (sleeping bodies cost almost nothing to step).
+    pub fn wake_all(&mut self) {
+        self.physics.wake_up_all(true);
+    }
+
     /// Takes object `i` out of the world (as if lifted away instantly).
     pub fn remove_object(&mut self, i: usize) {
         if let Some(o) = self.objects.get_mut(i).filter(|o| !o.removed) {
@@ -224,6 +229,11 @@ impl World {
     /// The objects, in scene order (index = ground-truth index).
     pub fn objects(&self) -> &[SimObject] {
         &self.objects
+    }
+
+    /// The rapier world, for the camera's ray casts.
+    pub(crate) fn physics(&self) -> &PhysicsWorld {
+        &self.physics
     }
 
     /// Ticks stepped so far.

@@ -3,7 +3,7 @@
 use duqim_shared::MAX_OBJECTS;
 use rapier3d::prelude::*;
 
-use super::environment::ENVIRONMENT;
+use super::environment::{Tag, tag};
 
 /// A contact supports when its normal is within 60° of vertical (cos 60° = 0.5):
 /// steep enough that the lower object carries the upper one's weight.
@@ -13,11 +13,9 @@ pub const SUPPORT_NORMAL_MIN_Z: f32 = 0.5;
 /// contacts between object colliders.
 pub(crate) fn support_graph(world: &PhysicsWorld) -> [[u8; MAX_OBJECTS]; MAX_OBJECTS] {
     let mut g = [[0u8; MAX_OBJECTS]; MAX_OBJECTS];
-    let index = |h: ColliderHandle| {
-        let data = world.colliders.get(h)?.user_data;
-        (data != ENVIRONMENT)
-            .then(|| (data - 1) as usize)
-            .filter(|&i| i < MAX_OBJECTS)
+    let index = |h: ColliderHandle| match tag(world.colliders.get(h)?.user_data) {
+        Tag::Object(i) if i < MAX_OBJECTS => Some(i),
+        _ => None,
     };
     for pair in world.narrow_phase.contact_pairs() {
         let (Some(a), Some(b)) = (index(pair.collider1), index(pair.collider2)) else {

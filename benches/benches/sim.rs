@@ -1,0 +1,44 @@
+//! Simulator hot paths: one physics step with a settled pile, and one RGB-D render.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use duqim_sim::camera::{CameraConfig, look_at, render};
+use duqim_sim::scene::{Family, default_catalogue, generate};
+use duqim_sim::world::World;
+use glam::DVec3;
+use std::hint::black_box;
+
+fn pile(n: usize) -> World {
+    let scene = generate(Family::Random, 11, &default_catalogue(), (n, n)).unwrap();
+    World::new(&scene).unwrap()
+}
+
+fn physics(c: &mut Criterion) {
+    // 20 objects settled in the bin; the arm is not in the world yet (issue 3).
+    let mut world = pile(20);
+    c.bench_function("sim/step_20_objects_no_arm_asleep", |b| {
+        b.iter(|| world.step().unwrap())
+    });
+    // Worst case: every object awake and in contact, as when the arm disturbs the pile.
+    c.bench_function("sim/step_20_objects_no_arm_awake", |b| {
+        b.iter(|| {
+            world.wake_all();
+            world.step().unwrap()
+        })
+    });
+}
+
+fn camera(c: &mut Criterion) {
+    let world = pile(15);
+    let cfg = CameraConfig::d435_like(320, 240);
+    let pose = look_at(DVec3::new(0.2, -0.25, 0.45), DVec3::new(0.5, 0.0, 0.04));
+    let mut seed = 0;
+    c.bench_function("sim/render_rgbd_320x240_15_objects", |b| {
+        b.iter(|| {
+            seed += 1;
+            black_box(render(&world, &pose, &cfg, seed))
+        })
+    });
+}
+
+criterion_group!(benches, physics, camera);
+criterion_main!(benches);

@@ -1,0 +1,326 @@
+//! The eye-in-hand RGB-D camera: ray casting against the colliders.
+//!
+//! Lambertian shading under one directional light with cast shadows and an
+//! ambient term, per-object colours with procedural textures (stripes,
+//! checker, value noise) in object coordinates, sRGB output, and sensor noise:
+//! RGB Gaussian noise and depth noise growing with z² like a stereo camera.
+//! Rows render in parallel on every core; noise is a hash of (seed, pixel), so
+//! the same seed gives the same bytes whatever the thread count.
+
+use duqim_shared::msg::Intrinsics;
+use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3};
+use rapier3d::prelude::*;
+use rayon::prelude::*;
+
+use crate::scene::Texture;
+use crate::world::World;
+use crate::world::environment::{Tag, tag};
+
+/// Camera parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraConfig {
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// Pinhole intrinsics.
+    pub intrinsics: Intrinsics,
+    /// Nearest depth the sensor reports (m).
+    pub depth_min: f32,
+    /// Farthest depth the sensor reports (m).
+    pub depth_max: f32,
+    /// RGB noise standard deviation (0–255 scale).
+    pub rgb_noise: f32,
+    /// Depth noise standard deviation at 1 m (m); scales with z².
+    pub depth_noise: f32,
+    /// Direction towards the light, base frame.
+    pub light_direction: Vec3,
+}
+
+impl Default for CameraConfig {
+    /// D435-like at 320×240.
+    fn default() -> Self {
+        Self::d435_like(320, 240)
+    }
+}
+
+impl CameraConfig {
+    /// RealSense D435-like parameters at `width`×`height`.
+    pub fn d435_like(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            intrinsics: Intrinsics::d435_like(width, height),
+            depth_min: 0.1,
+            depth_max: 3.0,
+            rgb_noise: 2.0,
+            depth_noise: 0.001,
+            light_direction: Vec3::new(0.35, -0.25, 1.0).normalize(),
+        }
+    }
+}
+
+/// One rendered frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// Row-major sRGB triplets.
+    pub rgb: Vec<u8>,
+    /// Row-major depth along the optical axis (m), 0 where nothing valid was seen.
+    pub depth: Vec<f32>,
+    /// Per pixel: object index + 1 of the first hit, 0 for the environment or nothing.
+    /// Ground truth: never sent to a process that a real robot would not have.
+    pub labels: Vec<u8>,
+    /// Per object: visible share of its unoccluded silhouette, [0, 1].
+    pub visible_fraction: Vec<f32>,
+}
+
+fn hash(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn unit(h: u64) -> f32 {
+    ((h >> 40) as f32 + 0.5) / (1u64 << 24) as f32
+}
+
+/// A standard normal sample from a hash (Box–Muller).
+fn gaussian(h: u64) -> f32 {
+    let (a, b) = (unit(h), unit(hash(h)));
+    (-2.0 * a.ln()).sqrt() * (core::f32::consts::TAU * b).cos()
+}
+
+/// Pattern brightness in [0.45, 1] at a point in object coordinates.
+fn texture(t: Texture, p: Vec3, object: usize) -> f32 {
+    match t {
+        Texture::Plain => 1.0,
+        Texture::Stripes => {
+            if ((p.x / 0.008).floor() as i64).rem_euclid(2) == 0 {
+                1.0
+            } else {
+                0.6
+            }
+        }
+        Texture::Checker => {
+            let k = (p / 0.012).floor();
+            if ((k.x + k.y + k.z) as i64).rem_euclid(2) == 0 {
+                1.0
+            } else {
+                0.55
+            }
+        }
+        Texture::Noise => {
+            let k = (p / 0.004).floor();
+            let h = hash(
+                (k.x as i64 as u64).wrapping_mul(73_856_093)
+                    ^ (k.y as i64 as u64).wrapping_mul(19_349_663)
+                    ^ (k.z as i64 as u64).wrapping_mul(83_492_791)
+                    ^ object as u64,
+            );
+            0.75 + 0.25 * unit(h)
+        }
+    }
+}
+
+fn linear_to_srgb(c: f32) -> u8 {
+    let c = c.clamp(0.0, 1.0);
+    let s = if c <= 0.003_130_8 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// `camera_pose` of a camera at `eye` looking at `target`, image rows
+/// running downwards (optical y towards −z of the base where possible).
+pub fn look_at(eye: DVec3, target: DVec3) -> DAffine3 {
+    let z = (target - eye).normalize();
+    let side = z.cross(DVec3::Z);
+    let x = if side.length() > 1e-6 {
+        side.normalize()
+    } else {
+        DVec3::NEG_Y
+    };
+    let y = z.cross(x);
+    DAffine3 {
+        matrix3: DMat3::from_cols(x, y, z),
+        translation: eye,
+    }
+}
+
+/// Renders what a camera at `camera_pose` (`base_T_optical`) sees; deterministic for `seed`.
+pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
+    let (w, h) = (cfg.width as usize, cfg.height as usize);
+    let pose = Affine3A::from_mat3_translation(
+        camera_pose.matrix3.as_mat3(),
+        camera_pose.translation.as_vec3(),
+    );
+    let origin = pose.translation.into();
+    let k = cfg.intrinsics;
+    let physics = world.physics();
+    let objects = world.objects();
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth = vec![0f32; w * h];
+    let mut labels = vec![0u8; w * h];
+    rgb.par_chunks_mut(w * 3)
+        .zip(depth.par_chunks_mut(w))
+        .zip(labels.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(v, ((rgb_row, depth_row), label_row))| {
+            let query = physics.query_pipeline();
+            for u in 0..w {
+                let d_opt = Vec3::new(
+                    ((u as f64 + 0.5 - k.cx) / k.fx) as f32,
+                    ((v as f64 + 0.5 - k.cy) / k.fy) as f32,
+                    1.0,
+                )
+                .normalize();
+                let dir = pose.matrix3 * d_opt;
+                let ray = Ray::new(origin, dir);
+                let px = v * w + u;
+                let noise = hash(seed ^ (px as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+                let mut colour = Vec3::new(0.02, 0.02, 0.025);
+                if let Some((handle, hit)) = query.cast_ray_and_get_normal(&ray, 10.0, true) {
+                    let collider = &physics.colliders[handle];
+                    let point: Vec3 = ray.point_at(hit.time_of_impact);
+                    let normal: Vec3 = hit.normal;
+                    let (base, pattern, label) = match tag(collider.user_data) {
+                        Tag::Object(i) if i < objects.len() => {
+                            let local = collider.position().inverse_transform_point(point);
+                            let o = &objects[i];
+                            (
+                                Vec3::from_array(o.spec.colour),
+                                texture(o.spec.texture, local, i),
+                                i as u8 + 1,
+                            )
+                        }
+                        Tag::Object(_) | Tag::Other => (Vec3::splat(0.5), 1.0, 0),
+                        Tag::Table => (
+                            Vec3::new(0.30, 0.24, 0.18),
+                            texture(Texture::Noise, point, 99),
+                            0,
+                        ),
+                        Tag::Container => (Vec3::new(0.16, 0.20, 0.26), 1.0, 0),
+                    };
+                    let lambert = normal.dot(cfg.light_direction).max(0.0);
+                    let lit = if lambert > 0.0 {
+                        let shadow_ray = Ray::new(point + normal * 1e-4, cfg.light_direction);
+                        if query.cast_ray(&shadow_ray, 10.0, true).is_some() {
+                            0.0
+                        } else {
+                            lambert
+                        }
+                    } else {
+                        0.0
+                    };
+                    colour = base * pattern * (0.22 + 0.78 * lit);
+                    let z = hit.time_of_impact * d_opt.z;
+                    let z_noisy = z + cfg.depth_noise * z * z * gaussian(noise);
+                    depth_row[u] = if (cfg.depth_min..=cfg.depth_max).contains(&z) {
+                        z_noisy
+                    } else {
+                        0.0
+                    };
+                    label_row[u] = label;
+                }
+                for c in 0..3 {
+                    let n = cfg.rgb_noise * gaussian(hash(noise.wrapping_add(c as u64 + 1)));
+                    let v8 = f32::from(linear_to_srgb(colour[c])) + n;
+                    rgb_row[3 * u + c] = v8.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        });
+    let visible_fraction = visibility(world, &pose, cfg, &labels);
+    Frame {
+        width: cfg.width,
+        height: cfg.height,
+        rgb,
+        depth,
+        labels,
+        visible_fraction,
+    }
+}
+
+/// Per object: labelled pixels over the pixels its shape covers when alone.
+fn visibility(world: &World, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8]) -> Vec<f32> {
+    let physics = world.physics();
+    let (w, h) = (cfg.width as usize, cfg.height as usize);
+    let k = cfg.intrinsics;
+    let inverse = pose.inverse();
+    world
+        .objects()
+        .par_iter()
+        .enumerate()
+        .map(|(i, o)| {
+            if o.removed {
+                return 0.0;
+            }
+            let collider = &physics.colliders[o.collider];
+            let aabb = collider.compute_aabb();
+            // The object's pixel box from its AABB corners (whole image if behind).
+            let (mut u0, mut v0, mut u1, mut v1) = (w as f32, h as f32, 0f32, 0f32);
+            for c in aabb.vertices() {
+                let p = inverse.transform_point3(c);
+                if p.z <= 1e-3 {
+                    (u0, v0, u1, v1) = (0.0, 0.0, w as f32, h as f32);
+                    break;
+                }
+                let (u, v) = (
+                    k.fx as f32 * p.x / p.z + k.cx as f32,
+                    k.fy as f32 * p.y / p.z + k.cy as f32,
+                );
+                (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+            }
+            let (u0, v0) = (u0.floor().max(0.0) as usize, v0.floor().max(0.0) as usize);
+            let (u1, v1) = ((u1.ceil() as usize).min(w), (v1.ceil() as usize).min(h));
+            let (mut silhouette, mut seen) = (0u32, 0u32);
+            for v in v0..v1 {
+                for u in u0..u1 {
+                    let d_opt = Vec3::new(
+                        ((u as f64 + 0.5 - k.cx) / k.fx) as f32,
+                        ((v as f64 + 0.5 - k.cy) / k.fy) as f32,
+                        1.0,
+                    )
+                    .normalize();
+                    let ray = Ray::new(pose.translation.into(), pose.matrix3 * d_opt);
+                    if collider
+                        .shape()
+                        .intersects_ray(collider.position(), &ray, 10.0)
+                    {
+                        silhouette += 1;
+                        if labels[v * w + u] == i as u8 + 1 {
+                            seen += 1;
+                        }
+                    }
+                }
+            }
+            if silhouette == 0 {
+                0.0
+            } else {
+                seen as f32 / silhouette as f32
+            }
+        })
+        .collect()
+}
+
+/// Writes the RGB image as a PNG.
+pub fn write_png(frame: &Frame, path: &std::path::Path) -> std::io::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, frame.width, frame.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+    writer
+        .write_image_data(&frame.rgb)
+        .map_err(std::io::Error::other)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,144 @@
+use super::*;
+use crate::scene::SceneFile;
+use glam::DVec3;
+
+const STACK: &str = r#"
+[[objects]]
+name = "board"
+shape = "plate"
+half_extents = [0.09, 0.03, 0.008]
+position = [0.5, -0.05, 0.0185]
+texture = "noise"
+colour = [170, 120, 70]
+[[objects]]
+name = "box"
+shape = "box"
+half_extents = [0.025, 0.025, 0.02]
+position = [0.5, -0.05, 0.0475]
+texture = "checker"
+colour = [40, 150, 70]
+[[objects]]
+name = "can"
+shape = "cylinder"
+half_extents = [0.02, 0.02, 0.03]
+position = [0.5, -0.05, 0.098]
+texture = "stripes"
+colour = [200, 30, 40]
+[[objects]]
+name = "lone"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.5, 0.12, 0.031]
+colour = [230, 190, 40]
+"#;
+
+fn world() -> World {
+    World::new(&SceneFile::parse(STACK, "stack").unwrap().build().unwrap()).unwrap()
+}
+
+fn top_down() -> DAffine3 {
+    look_at(DVec3::new(0.5, 0.0, 0.6), DVec3::new(0.5, 0.0, 0.0))
+}
+
+#[test]
+fn masks_agree_with_visible_fractions() {
+    let w = world();
+    let cfg = CameraConfig::default();
+    for pose in [
+        top_down(),
+        look_at(DVec3::new(0.2, -0.3, 0.45), DVec3::new(0.5, 0.0, 0.05)),
+    ] {
+        let f = render(&w, &pose, &cfg, 1);
+        for i in 0..w.objects().len() {
+            let pixels = f.labels.iter().filter(|&&l| l == i as u8 + 1).count();
+            assert_eq!(
+                pixels == 0,
+                f.visible_fraction[i] == 0.0,
+                "object {i}: {pixels} px, {}",
+                f.visible_fraction[i]
+            );
+            assert!((0.0..=1.0).contains(&f.visible_fraction[i]));
+        }
+    }
+    // From above, the can hides most of the box top, the box part of the board.
+    let f = render(&w, &top_down(), &cfg, 1);
+    assert!(
+        f.visible_fraction[2] > 0.99,
+        "can {}",
+        f.visible_fraction[2]
+    );
+    assert!(
+        f.visible_fraction[1] < 0.9 && f.visible_fraction[1] > 0.1,
+        "box {}",
+        f.visible_fraction[1]
+    );
+    assert!(
+        f.visible_fraction[0] < 1.0 && f.visible_fraction[0] > 0.3,
+        "board {}",
+        f.visible_fraction[0]
+    );
+}
+
+#[test]
+fn looking_away_sees_nothing() {
+    let w = world();
+    let away = look_at(DVec3::new(0.5, 0.0, 0.6), DVec3::new(0.5, 0.0, 2.0));
+    let f = render(&w, &away, &CameraConfig::default(), 1);
+    assert!(f.labels.iter().all(|&l| l == 0));
+    assert!(f.visible_fraction.iter().all(|&v| v == 0.0));
+    assert!(f.depth.iter().all(|&d| d == 0.0));
+}
+
+#[test]
+fn depth_is_metric_and_rendering_is_deterministic() {
+    let w = world();
+    let mut cfg = CameraConfig::default();
+    let f = render(&w, &top_down(), &cfg, 7);
+    assert_eq!(f, render(&w, &top_down(), &cfg, 7), "same seed, same bytes");
+    assert_ne!(
+        f.rgb,
+        render(&w, &top_down(), &cfg, 8).rgb,
+        "noise follows the seed"
+    );
+    // The can's top face is at z ≈ 0.128 + settle; the camera at 0.6 looks straight down.
+    cfg.depth_noise = 0.0;
+    let f = render(&w, &top_down(), &cfg, 7);
+    let k = cfg.intrinsics;
+    let can = w.object_position(2).unwrap();
+    // Project the can's top centre into the image.
+    let p_opt = top_down().inverse().transform_point3(DVec3::new(
+        can.x as f64,
+        can.y as f64,
+        can.z as f64 + 0.03,
+    ));
+    let (u, v) = k.project(p_opt).unwrap();
+    let d = f.depth[v as usize * cfg.width as usize + u as usize];
+    assert!((f64::from(d) - p_opt.z).abs() < 0.003, "{d} vs {}", p_opt.z);
+    assert_eq!(f.labels[v as usize * cfg.width as usize + u as usize], 3);
+}
+
+#[test]
+fn shading_and_shadows_make_stacking_visible() {
+    // A shadow: the floor next to the can, away from the light, is darker than
+    // the open floor far from every object.
+    let w = world();
+    let cfg = CameraConfig {
+        rgb_noise: 0.0,
+        ..Default::default()
+    };
+    let f = render(&w, &top_down(), &cfg, 1);
+    let lum = |x: f64, y: f64, z: f64| {
+        let p = top_down().inverse().transform_point3(DVec3::new(x, y, z));
+        let (u, v) = cfg.intrinsics.project(p).unwrap();
+        let i = 3 * (v as usize * cfg.width as usize + u as usize);
+        f.rgb[i] as u32 + f.rgb[i + 1] as u32 + f.rgb[i + 2] as u32
+    };
+    // The light comes from +x, −y, above: the can (0.1 m above the board)
+    // throws its shadow about (−0.035, +0.025) onto the board.
+    let shadowed = lum(0.462, -0.028, 0.0185 + 0.008);
+    let open = lum(0.57, -0.05, 0.0185 + 0.008);
+    assert!(
+        shadowed * 10 < open * 7,
+        "shadowed {shadowed} vs open {open}"
+    );
+}
