@@ -526,22 +526,25 @@ impl Adjacency {
         let mut sum = self.a;
         let mut power = self.a;
         let mut covered = 1;
-        while covered + 1 < n {
-            if power.iter().all(|row| row.iter().all(|&v| v == 0.0)) {
-                break;
-            }
-            let saturated = (0..n).all(|i| (0..n).all(|j| i == j || sum[i][j] >= 1.0));
-            if saturated {
-                break;
-            }
+        let saturated = |sum: &[[f32; MAX_OBJECTS]; MAX_OBJECTS]| {
+            (0..n).all(|i| (0..n).all(|j| i == j || sum[i][j] >= 1.0))
+        };
+        while covered + 1 < n
+            && !power.iter().all(|row| row.iter().all(|&v| v == 0.0))
+            && !saturated(&sum)
+        {
             let next = matmul(n, &power, &sum);
             for i in 0..n {
                 for j in 0..MAX_OBJECTS {
                     sum[i][j] += next[i][j];
                 }
             }
-            power = matmul(n, &power, &power);
             covered *= 2;
+            // The next power only if another round will use it.
+            if covered + 1 >= n || saturated(&sum) {
+                break;
+            }
+            power = matmul(n, &power, &power);
         }
         let mut counts = [0.0; MAX_OBJECTS];
         for (j, c) in counts.iter_mut().enumerate().take(n) {

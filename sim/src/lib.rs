@@ -15,4 +15,7 @@ pub mod error;
 pub mod scene;
 pub mod world;
 
+#[cfg(test)]
+mod testing;
+
 pub use error::{Result, SimError};

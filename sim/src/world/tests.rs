@@ -1,34 +1,7 @@
 use super::*;
 use crate::scene::{Family, SceneFile, default_catalogue, generate};
 
-/// Board on the bin floor, a box on the board, a can on the box; a lone box beside.
-const STACK: &str = r#"
-[[objects]]
-name = "board"
-shape = "plate"
-half_extents = [0.09, 0.03, 0.008]
-position = [0.5, -0.05, 0.0185]
-[[objects]]
-name = "box"
-shape = "box"
-half_extents = [0.025, 0.025, 0.02]
-position = [0.5, -0.05, 0.0475]
-[[objects]]
-name = "can"
-shape = "cylinder"
-half_extents = [0.02, 0.02, 0.03]
-position = [0.5, -0.05, 0.098]
-[[objects]]
-name = "lone"
-shape = "box"
-half_extents = [0.02, 0.02, 0.02]
-position = [0.5, 0.12, 0.031]
-"#;
-
-fn stack_world() -> World {
-    let scene = SceneFile::parse(STACK, "stack").unwrap().build().unwrap();
-    World::new(&scene).unwrap()
-}
+use crate::testing::stack_world;
 
 #[test]
 fn a_hand_built_stack_yields_exactly_its_support_graph() {
