@@ -154,6 +154,16 @@ pub fn look_at(eye: DVec3, target: DVec3) -> DAffine3 {
     }
 }
 
+/// Unit direction, in the optical frame, of the ray through pixel (u, v)'s centre.
+fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
+    Vec3::new(
+        ((u as f64 + 0.5 - k.cx) / k.fx) as f32,
+        ((v as f64 + 0.5 - k.cy) / k.fy) as f32,
+        1.0,
+    )
+    .normalize()
+}
+
 /// Renders what a camera at `camera_pose` (`base_T_optical`) sees; deterministic for `seed`.
 pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
     let (w, h) = (cfg.width as usize, cfg.height as usize);
@@ -175,12 +185,7 @@ pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u
         .for_each(|(v, ((rgb_row, depth_row), label_row))| {
             let query = physics.query_pipeline();
             for u in 0..w {
-                let d_opt = Vec3::new(
-                    ((u as f64 + 0.5 - k.cx) / k.fx) as f32,
-                    ((v as f64 + 0.5 - k.cy) / k.fy) as f32,
-                    1.0,
-                )
-                .normalize();
+                let d_opt = pixel_direction(&k, u, v);
                 let dir = pose.matrix3 * d_opt;
                 let ray = Ray::new(origin, dir);
                 let px = v * w + u;
@@ -282,12 +287,7 @@ fn visibility(world: &World, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8])
             let (mut silhouette, mut seen) = (0u32, 0u32);
             for v in v0..v1 {
                 for u in u0..u1 {
-                    let d_opt = Vec3::new(
-                        ((u as f64 + 0.5 - k.cx) / k.fx) as f32,
-                        ((v as f64 + 0.5 - k.cy) / k.fy) as f32,
-                        1.0,
-                    )
-                    .normalize();
+                    let d_opt = pixel_direction(&k, u, v);
                     let ray = Ray::new(pose.translation.into(), pose.matrix3 * d_opt);
                     if collider
                         .shape()
