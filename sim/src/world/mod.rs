@@ -3,13 +3,16 @@
 //! dt = 1 ms, gravity along −z of the base frame (`panda_link0`), f32 physics.
 //! Any NaN or runaway velocity stops the run with [`SimError::Diverged`].
 
+mod arm;
 pub(crate) mod environment;
 mod truth;
 
+pub use arm::{ARMATURE, VISCOUS_FRICTION};
 pub use truth::SUPPORT_NORMAL_MIN_Z;
 
 use duqim_shared::MAX_OBJECTS;
 use duqim_shared::msg::{GroundTruth, ObjectTruth, Pose, object_flags};
+use duqim_shared::panda::{JOINTS, Joints, PandaModel};
 use glam::{DQuat, Vec3};
 use rapier3d::prelude::*;
 
@@ -49,6 +52,9 @@ pub struct World {
     tick: u64,
     broken_events: u32,
     fell_events: u32,
+    arm: Option<arm::Arm>,
+    /// Joint torques applied every step until replaced (N·m).
+    tau: Joints,
 }
 
 impl World {
@@ -71,6 +77,8 @@ impl World {
             tick: 0,
             broken_events: 0,
             fell_events: 0,
+            arm: None,
+            tau: [0.0; JOINTS],
         };
         for placed in &scene.objects {
             let mut position = placed.position;
@@ -142,8 +150,35 @@ impl World {
             .fold(BIN.centre.z, f32::max)
     }
 
+    /// Adds the Panda at joint positions `q0`, with `model`'s inertias.
+    pub fn add_arm(&mut self, model: &PandaModel, q0: &Joints) -> Result<()> {
+        duqim_shared::panda::limits::check_position(q0)?;
+        if self.arm.is_some() {
+            return Err(SimError::ImpossibleScene(
+                "the world already has an arm".into(),
+            ));
+        }
+        self.arm = Some(arm::Arm::new(&mut self.physics, model, q0)?);
+        Ok(())
+    }
+
+    /// Joint positions and velocities of the arm, `None` without one.
+    pub fn arm_state(&self) -> Option<(Joints, Joints)> {
+        self.arm.as_ref().map(|a| a.joint_state(&self.physics))
+    }
+
+    /// Sets the joint torques applied from the next step on (N·m); NaN/Inf rejected.
+    pub fn set_torques(&mut self, tau: &Joints) -> Result<()> {
+        duqim_shared::validate::all_finite("joint torque", tau)?;
+        self.tau = *tau;
+        Ok(())
+    }
+
     /// One 1 ms step. Tracks impacts (fragile objects break) and rejects divergence.
     pub fn step(&mut self) -> Result<()> {
+        if let Some(arm) = &self.arm {
+            arm.apply_torques(&mut self.physics, &self.tau);
+        }
         self.physics.step();
         self.tick += 1;
         // rapier quietly resets and disables bodies that went non-finite: that
@@ -151,6 +186,10 @@ impl World {
         let quarantine = self.physics.quarantine();
         if let Some(&body) = quarantine.bodies().first() {
             let which = self.objects.iter().position(|o| o.body == body);
+            let link = self
+                .arm
+                .as_ref()
+                .and_then(|a| a.bodies().iter().position(|&b| b == body));
             return Err(SimError::Diverged {
                 tick: self.tick,
                 what: match which {
@@ -158,7 +197,10 @@ impl World {
                         "object {i} ({}) went non-finite",
                         self.objects[i].spec.family
                     ),
-                    None => "a robot or environment body went non-finite".into(),
+                    None => match link {
+                        Some(l) => format!("arm link {l} went non-finite"),
+                        None => "an environment body went non-finite".into(),
+                    },
                 },
             });
         }
@@ -305,5 +347,7 @@ fn location_flags(p: Vec3) -> u8 {
     }
 }
 
+#[cfg(test)]
+mod arm_tests;
 #[cfg(test)]
 mod tests;
