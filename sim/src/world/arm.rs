@@ -65,7 +65,15 @@ impl Arm {
         let mut frame_parent = [Pose::IDENTITY; JOINTS];
         let step0 = panda::forward(&[0.0; JOINTS]);
         for i in 0..JOINTS {
-            let inertial = model.link(i);
+            // Link 7 carries the hand; its fingers are separate bodies.
+            let inertial = if i == JOINTS - 1 {
+                let f = super::hand::fingers_inertial();
+                model
+                    .link(i)
+                    .combined(&panda::Inertial { mass: -f.mass, ..f })
+            } else {
+                *model.link(i)
+            };
             let mass = MassProperties::with_inertia_matrix(
                 inertial.com.as_vec3(),
                 inertial.mass as f32,
@@ -183,6 +191,11 @@ impl Arm {
             world.bodies[self.bodies[i + 1]].add_torque(t, true);
             world.bodies[self.bodies[i]].add_torque(-t, true);
         }
+    }
+
+    /// Link 7, which carries the hand.
+    pub(crate) fn hand_body(&self) -> RigidBodyHandle {
+        self.bodies[JOINTS]
     }
 
     /// The link bodies (base first).

@@ -130,3 +130,107 @@ fn nan_torques_are_rejected() {
     let mut w2 = World::new(&scene).unwrap();
     assert!(w2.add_arm(&PandaModel::default(), &bad).is_err());
 }
+
+/// Joint impedance with gravity, as the controller will do it (Franka's gains).
+fn impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints) -> Joints {
+    const K: Joints = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0];
+    const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
+    let g = model.gravity(q);
+    core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
+}
+
+fn top_down(x: f64, y: f64, z: f64) -> glam::DAffine3 {
+    glam::DAffine3 {
+        matrix3: glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0)),
+        translation: glam::DVec3::new(x, y, z),
+    }
+}
+
+#[test]
+fn a_parallel_grasp_lifts_a_box_and_holds_it_while_the_arm_moves() {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let text = r#"
+[[objects]]
+shape = "box"
+half_extents = [0.025, 0.02, 0.02]
+position = [0.5, 0.0, 0.0305]
+"#;
+    let scene = crate::scene::SceneFile::parse(text, "box")
+        .unwrap()
+        .build()
+        .unwrap();
+    let mut w = World::new(&scene).unwrap();
+    let model = PandaModel::default();
+    let cfg = panda::IkConfig::default();
+    let z0 = w.object_position(0).unwrap().z as f64;
+    let grasp = panda::solve_ik(&top_down(0.5, 0.0, z0), &READY, &cfg)
+        .unwrap()
+        .q;
+    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z0 + 0.15), &grasp, &cfg)
+        .unwrap()
+        .q;
+    w.add_arm(&model, &grasp).unwrap();
+    let run = |w: &mut World, qd: &Joints, ms: usize| {
+        for _ in 0..ms {
+            let (q, dq) = w.arm_state().unwrap();
+            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
+            w.step().unwrap();
+        }
+    };
+    run(&mut w, &grasp, 200);
+    assert!(
+        (w.object_position(0).unwrap().z as f64 - z0).abs() < 0.003,
+        "the open hand leaves the box alone"
+    );
+    let mut cmd = GripperCommand::new(1, GripperAction::Grasp, 0.04, 0.05, 20.0);
+    cmd.epsilon_inner = 0.005;
+    w.gripper_command(&cmd).unwrap();
+    run(&mut w, &grasp, 1500);
+    let (width, grasped, busy) = w.gripper_state().unwrap();
+    assert!(
+        !busy && grasped,
+        "width {width}, grasped {grasped}, busy {busy}"
+    );
+    assert!((width - 0.04).abs() < 0.005, "{width}");
+    // Lift 15 cm in 1 s, then swing joint 1 by 0.3 rad in 1 s, then hold 1 s.
+    for k in 1..=1000 {
+        let a = k as f64 / 1000.0;
+        let qd: Joints = core::array::from_fn(|i| grasp[i] + a * (lifted[i] - grasp[i]));
+        run(&mut w, &qd, 1);
+    }
+    for k in 1..=1000 {
+        let mut qd = lifted;
+        qd[0] += 0.3 * k as f64 / 1000.0;
+        run(&mut w, &qd, 1);
+    }
+    let mut qd = lifted;
+    qd[0] += 0.3;
+    run(&mut w, &qd, 1000);
+    let p = w.object_position(0).unwrap();
+    let (q, _) = w.arm_state().unwrap();
+    let tcp = panda::tcp_pose(&q).translation;
+    assert!(p.z as f64 > z0 + 0.12, "box at {p}");
+    assert!((p.as_dvec3() - tcp).length() < 0.02, "box {p} vs tcp {tcp}");
+    assert!(w.gripper_state().unwrap().1, "still grasped");
+}
+
+#[test]
+fn gripper_moves_to_a_width_and_rejects_bad_commands() {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let mut w = arm_world();
+    let model = PandaModel::default();
+    w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.03, 0.1, 0.0))
+        .unwrap();
+    for _ in 0..1500 {
+        let (q, dq) = w.arm_state().unwrap();
+        w.set_torques(&impedance(&model, &q, &dq, &READY)).unwrap();
+        w.step().unwrap();
+    }
+    let (width, grasped, busy) = w.gripper_state().unwrap();
+    assert!(
+        (width - 0.03).abs() < 0.002 && !busy && !grasped,
+        "{width} {busy} {grasped}"
+    );
+    let bad = GripperCommand::new(2, GripperAction::Move, 0.2, 0.1, 0.0);
+    assert!(w.gripper_command(&bad).is_err());
+}

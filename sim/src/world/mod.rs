@@ -5,6 +5,7 @@
 
 mod arm;
 pub(crate) mod environment;
+mod hand;
 mod truth;
 
 pub use arm::{ARMATURE, VISCOUS_FRICTION};
@@ -25,6 +26,9 @@ pub const DT: f32 = 0.001;
 
 /// Speeds above this (m/s or rad/s) mean the integration blew up.
 const RUNAWAY_SPEED: f32 = 50.0;
+
+/// Natural frequency of contact constraints between dynamic bodies (Hz).
+const CONTACT_FREQUENCY: f32 = 300.0;
 
 /// A velocity change within one step larger than this (m/s) is an impact.
 const IMPACT_DV: f32 = 0.25;
@@ -53,6 +57,7 @@ pub struct World {
     broken_events: u32,
     fell_events: u32,
     arm: Option<arm::Arm>,
+    hand: Option<hand::Hand>,
     /// Joint torques applied every step until replaced (N·m).
     tau: Joints,
 }
@@ -70,6 +75,12 @@ impl World {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = DT;
+        // Stiffer contacts than rapier's 30 Hz default: a light finger pad
+        // squeezing a light object with 20 N would otherwise sink centimetres in.
+        physics
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = CONTACT_FREQUENCY;
         environment::build(&mut physics);
         let mut world = Self {
             physics,
@@ -78,6 +89,7 @@ impl World {
             broken_events: 0,
             fell_events: 0,
             arm: None,
+            hand: None,
             tau: [0.0; JOINTS],
         };
         for placed in &scene.objects {
@@ -158,8 +170,34 @@ impl World {
                 "the world already has an arm".into(),
             ));
         }
-        self.arm = Some(arm::Arm::new(&mut self.physics, model, q0)?);
+        let arm = arm::Arm::new(&mut self.physics, model, q0)?;
+        self.hand = Some(hand::Hand::new(&mut self.physics, arm.hand_body(), 0.08)?);
+        self.arm = Some(arm);
         Ok(())
+    }
+
+    /// Starts a Franka Hand command; rejects malformed ones with a clear error.
+    pub fn gripper_command(&mut self, cmd: &duqim_shared::msg::GripperCommand) -> Result<()> {
+        let action = cmd.validate()?;
+        let hand = self
+            .hand
+            .as_mut()
+            .ok_or_else(|| SimError::ImpossibleScene("gripper command without an arm".into()))?;
+        hand.command(
+            action,
+            cmd.width,
+            cmd.speed,
+            cmd.force,
+            (cmd.epsilon_inner, cmd.epsilon_outer),
+        );
+        Ok(())
+    }
+
+    /// Gripper opening (m), grasped and busy flags; `None` without an arm.
+    pub fn gripper_state(&self) -> Option<(f64, bool, bool)> {
+        let (arm, hand) = (self.arm.as_ref()?, self.hand.as_ref()?);
+        let width = hand.width(&self.physics, arm.hand_body());
+        Some((f64::from(width), hand.grasped(), hand.busy()))
     }
 
     /// Joint positions and velocities of the arm, `None` without one.
@@ -177,7 +215,11 @@ impl World {
     /// One 1 ms step. Tracks impacts (fragile objects break) and rejects divergence.
     pub fn step(&mut self) -> Result<()> {
         if let Some(arm) = &self.arm {
+            // Joint torques first: they reset the links' torques; the hand adds after.
             arm.apply_torques(&mut self.physics, &self.tau);
+            if let Some(hand) = &mut self.hand {
+                hand.apply(&mut self.physics, arm.hand_body(), DT);
+            }
         }
         self.physics.step();
         self.tick += 1;
