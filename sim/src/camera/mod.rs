@@ -8,13 +8,15 @@
 //! the same seed gives the same bytes whatever the thread count.
 
 use duqim_shared::msg::Intrinsics;
-use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3};
-use rapier3d::prelude::*;
+use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::scene::Texture;
 use crate::world::World;
-use crate::world::environment::{Tag, tag};
+use crate::world::environment::Tag;
+
+mod trace;
+pub use trace::Snapshot;
 
 /// Camera parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,15 +168,24 @@ fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
 
 /// Renders what a camera at `camera_pose` (`base_T_optical`) sees; deterministic for `seed`.
 pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
+    render_snapshot(&world.snapshot(), camera_pose, cfg, seed)
+}
+
+/// Renders a geometry [`Snapshot`] (which may be taken on another thread).
+pub fn render_snapshot(
+    snap: &Snapshot,
+    camera_pose: &DAffine3,
+    cfg: &CameraConfig,
+    seed: u64,
+) -> Frame {
     let (w, h) = (cfg.width as usize, cfg.height as usize);
     let pose = Affine3A::from_mat3_translation(
         camera_pose.matrix3.as_mat3(),
         camera_pose.translation.as_vec3(),
     );
-    let origin = pose.translation.into();
+    let origin = pose.translation;
     let k = cfg.intrinsics;
-    let physics = world.physics();
-    let objects = world.objects();
+    let light = Vec3A::from(cfg.light_direction);
     let mut rgb = vec![0u8; w * h * 3];
     let mut depth = vec![0f32; w * h];
     let mut labels = vec![0u8; w * h];
@@ -183,49 +194,36 @@ pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u
         .zip(labels.par_chunks_mut(w))
         .enumerate()
         .for_each(|(v, ((rgb_row, depth_row), label_row))| {
-            let query = physics.query_pipeline();
             for u in 0..w {
                 let d_opt = pixel_direction(&k, u, v);
-                let dir = pose.matrix3 * d_opt;
-                let ray = Ray::new(origin, dir);
+                let dir = pose.matrix3 * Vec3A::from(d_opt);
                 let px = v * w + u;
                 let noise = hash(seed ^ (px as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
                 let mut colour = Vec3::new(0.02, 0.02, 0.025);
-                if let Some((handle, hit)) = query.cast_ray_and_get_normal(&ray, 10.0, true) {
-                    let collider = &physics.colliders[handle];
-                    let point: Vec3 = ray.point_at(hit.time_of_impact);
-                    let normal: Vec3 = hit.normal;
-                    let (base, pattern, label) = match tag(collider.user_data) {
-                        Tag::Object(i) if i < objects.len() => {
-                            let local = collider.position().inverse_transform_point(point);
-                            let o = &objects[i];
-                            (
-                                Vec3::from_array(o.spec.colour),
-                                texture(o.spec.texture, local, i),
-                                i as u8 + 1,
-                            )
+                if let Some(hit) = snap.nearest(origin, dir, 10.0) {
+                    let point = origin + dir * hit.t;
+                    let (base, pattern, label) = match snap.primitives[hit.index].tag {
+                        Tag::Object(i) if i < snap.appearance.len() => {
+                            let (c, t) = snap.appearance[i];
+                            (c, texture(t, hit.local.into(), i), i as u8 + 1)
                         }
                         Tag::Object(_) | Tag::Other => (Vec3::splat(0.5), 1.0, 0),
                         Tag::Table => (
                             Vec3::new(0.30, 0.24, 0.18),
-                            texture(Texture::Noise, point, 99),
+                            texture(Texture::Noise, point.into(), 99),
                             0,
                         ),
                         Tag::Container => (Vec3::new(0.16, 0.20, 0.26), 1.0, 0),
                     };
-                    let lambert = normal.dot(cfg.light_direction).max(0.0);
-                    let lit = if lambert > 0.0 {
-                        let shadow_ray = Ray::new(point + normal * 1e-4, cfg.light_direction);
-                        if query.cast_ray(&shadow_ray, 10.0, true).is_some() {
-                            0.0
-                        } else {
-                            lambert
-                        }
+                    let lambert = hit.normal.dot(light).max(0.0);
+                    let lit = if lambert > 0.0 && !snap.any(point + hit.normal * 1e-4, light, 10.0)
+                    {
+                        lambert
                     } else {
                         0.0
                     };
                     colour = base * pattern * (0.22 + 0.78 * lit);
-                    let z = hit.time_of_impact * d_opt.z;
+                    let z = hit.t * d_opt.z;
                     let z_noisy = z + cfg.depth_noise * z * z * gaussian(noise);
                     depth_row[u] = if (cfg.depth_min..=cfg.depth_max).contains(&z) {
                         z_noisy
@@ -241,7 +239,7 @@ pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u
                 }
             }
         });
-    let visible_fraction = visibility(world, &pose, cfg, &labels);
+    let visible_fraction = visibility(snap, &pose, cfg, &labels);
     Frame {
         width: cfg.width,
         height: cfg.height,
@@ -253,46 +251,48 @@ pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u
 }
 
 /// Per object: labelled pixels over the pixels its shape covers when alone.
-fn visibility(world: &World, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8]) -> Vec<f32> {
-    let physics = world.physics();
+fn visibility(snap: &Snapshot, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8]) -> Vec<f32> {
     let (w, h) = (cfg.width as usize, cfg.height as usize);
     let k = cfg.intrinsics;
     let inverse = pose.inverse();
-    world
-        .objects()
+    let mut fractions = vec![0.0; snap.appearance.len()];
+    let objects: Vec<(usize, &trace::Primitive)> = snap
+        .primitives
+        .iter()
+        .filter_map(|p| match p.tag {
+            Tag::Object(i) if i < fractions.len() => Some((i, p)),
+            _ => None,
+        })
+        .collect();
+    let results: Vec<(usize, f32)> = objects
         .par_iter()
-        .enumerate()
-        .map(|(i, o)| {
-            if o.removed {
-                return 0.0;
-            }
-            let collider = &physics.colliders[o.collider];
-            let aabb = collider.compute_aabb();
-            // The object's pixel box from its AABB corners (whole image if behind).
-            let (mut u0, mut v0, mut u1, mut v1) = (w as f32, h as f32, 0f32, 0f32);
-            for c in aabb.vertices() {
-                let p = inverse.transform_point3(c);
-                if p.z <= 1e-3 {
-                    (u0, v0, u1, v1) = (0.0, 0.0, w as f32, h as f32);
-                    break;
-                }
-                let (u, v) = (
-                    k.fx as f32 * p.x / p.z + k.cx as f32,
-                    k.fy as f32 * p.y / p.z + k.cy as f32,
-                );
-                (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
-            }
-            let (u0, v0) = (u0.floor().max(0.0) as usize, v0.floor().max(0.0) as usize);
-            let (u1, v1) = ((u1.ceil() as usize).min(w), (v1.ceil() as usize).min(h));
+        .map(|&(i, p)| {
+            // Pixel box of the bounding sphere (whole image if it reaches behind the camera).
+            let c = inverse.transform_point3a(p.centre);
+            let r = p.radius2.sqrt();
+            let (u0, v0, u1, v1) = if c.z - r <= 1e-3 {
+                (0, 0, w, h)
+            } else {
+                let z = c.z - r;
+                let (fx, fy) = (k.fx as f32, k.fy as f32);
+                let (cu, cv) = (fx * c.x / c.z + k.cx as f32, fy * c.y / c.z + k.cy as f32);
+                let (ru, rv) = (fx * r / z * 1.5, fy * r / z * 1.5);
+                (
+                    (cu - ru).floor().clamp(0.0, w as f32) as usize,
+                    (cv - rv).floor().clamp(0.0, h as f32) as usize,
+                    (cu + ru).ceil().clamp(0.0, w as f32) as usize,
+                    (cv + rv).ceil().clamp(0.0, h as f32) as usize,
+                )
+            };
+            let alone = Snapshot {
+                primitives: vec![*p],
+                appearance: Vec::new(),
+            };
             let (mut silhouette, mut seen) = (0u32, 0u32);
             for v in v0..v1 {
                 for u in u0..u1 {
-                    let d_opt = pixel_direction(&k, u, v);
-                    let ray = Ray::new(pose.translation.into(), pose.matrix3 * d_opt);
-                    if collider
-                        .shape()
-                        .intersects_ray(collider.position(), &ray, 10.0)
-                    {
+                    let dir = pose.matrix3 * Vec3A::from(pixel_direction(&k, u, v));
+                    if alone.any(pose.translation, dir, 10.0) {
                         silhouette += 1;
                         if labels[v * w + u] == i as u8 + 1 {
                             seen += 1;
@@ -300,13 +300,20 @@ fn visibility(world: &World, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8])
                     }
                 }
             }
-            if silhouette == 0 {
-                0.0
-            } else {
-                seen as f32 / silhouette as f32
-            }
+            (
+                i,
+                if silhouette == 0 {
+                    0.0
+                } else {
+                    seen as f32 / silhouette as f32
+                },
+            )
         })
-        .collect()
+        .collect();
+    for (i, f) in results {
+        fractions[i] = f;
+    }
+    fractions
 }
 
 /// Writes the RGB image as a PNG.

@@ -315,9 +315,14 @@ impl World {
         &self.objects
     }
 
-    /// The rapier world, for the camera's ray casts.
-    pub(crate) fn physics(&self) -> &PhysicsWorld {
-        &self.physics
+    /// The geometry and object appearance now, for the camera.
+    pub fn snapshot(&self) -> crate::camera::Snapshot {
+        let appearance = self
+            .objects
+            .iter()
+            .map(|o| (Vec3::from_array(o.spec.colour), o.spec.texture))
+            .collect();
+        crate::camera::Snapshot::capture(&self.physics, appearance)
     }
 
     /// Ticks stepped so far.
