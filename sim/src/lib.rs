@@ -13,6 +13,7 @@
 pub mod camera;
 pub mod error;
 pub mod scene;
+pub mod server;
 pub mod world;
 
 #[cfg(test)]

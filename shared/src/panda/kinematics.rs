@@ -55,6 +55,21 @@ pub(crate) fn dh_step(i: usize, s: f64, c: f64) -> DAffine3 {
     }
 }
 
+/// Where the eye-in-hand camera's optical frame sits in the TCP frame (m): to
+/// the side of the fingers (along TCP x, across the closing direction) and
+/// behind them, looking along the approach (optical axes = TCP axes).
+pub const CAMERA_IN_TCP: [f64; 3] = [0.065, 0.0, -0.13];
+
+/// `flange_T_optical` of the eye-in-hand camera.
+pub fn flange_to_camera() -> DAffine3 {
+    flange_to_tcp() * DAffine3::from_translation(DVec3::from_array(CAMERA_IN_TCP))
+}
+
+/// `base_T_optical` of the eye-in-hand camera at joint positions `q`.
+pub fn camera_pose(q: &Joints) -> DAffine3 {
+    forward(q).flange * flange_to_camera()
+}
+
 /// `flange_T_tcp` of the Franka Hand.
 pub fn flange_to_tcp() -> DAffine3 {
     DAffine3::from_rotation_translation(

@@ -15,7 +15,8 @@ pub mod limits;
 pub use dynamics::{Inertial, PandaModel};
 pub use ik::{IkConfig, IkSolution, solve_ik};
 pub use kinematics::{
-    DH, FLANGE_D, Jacobian, LinkPoses, TCP_D, TCP_YAW, flange_to_tcp, forward, jacobian, tcp_pose,
+    CAMERA_IN_TCP, DH, FLANGE_D, Jacobian, LinkPoses, TCP_D, TCP_YAW, camera_pose,
+    flange_to_camera, flange_to_tcp, forward, jacobian, tcp_pose,
 };
 
 /// Degrees of freedom of the arm.

@@ -1,0 +1,148 @@
+//! `duqim-sim`: the simulated Panda, its bins and its camera, as a process.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use duqim_shared::panda::{PandaModel, READY};
+use duqim_sim::camera::CameraConfig;
+use duqim_sim::scene::{Family, SceneFile, default_catalogue, generate};
+use duqim_sim::server::{Clock, ServerConfig, serve};
+use duqim_sim::world::World;
+use duqim_sim::{Result, SimError};
+
+#[derive(Parser)]
+#[command(
+    name = "duqim-sim",
+    version,
+    about = "rapier3d stand-in for the Franka Panda, bins and eye-in-hand RGB-D camera"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Serve the robot, camera and ground truth over iceoryx2.
+    Run(RunArgs),
+}
+
+#[derive(Args)]
+struct SceneArgs {
+    /// A scene file (TOML); overrides --family/--seed.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Scene family to generate.
+    #[arg(long, default_value = "orderly", value_parser = ["orderly", "random"])]
+    family: String,
+    /// Generator seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Wall-clock 1 kHz instead of lockstep.
+    #[arg(long)]
+    realtime: bool,
+    /// Ticks between camera frames (0: only on request).
+    #[arg(long, default_value_t = 100)]
+    camera_period: u64,
+    /// Image width (px).
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height (px).
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Service name prefix (to run several systems side by side).
+    #[arg(long, default_value = "")]
+    prefix: String,
+    /// Stop after this many ticks.
+    #[arg(long)]
+    max_ticks: Option<u64>,
+}
+
+fn build_world(args: &SceneArgs) -> Result<World> {
+    let scene = match &args.scene {
+        Some(path) => SceneFile::load(path)?.build()?,
+        None => {
+            let family: Family = args.family.parse()?;
+            generate(
+                family,
+                args.seed,
+                &default_catalogue(),
+                family.default_counts(),
+            )?
+        }
+    };
+    let mut world = World::new(&scene)?;
+    world.add_arm(&PandaModel::default(), &READY)?;
+    Ok(world)
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    if !(16..=640).contains(&args.width) || !(16..=480).contains(&args.height) {
+        return Err(SimError::ImpossibleScene(format!(
+            "image {}×{} must be within 16×16 ..= 640×480",
+            args.width, args.height
+        )));
+    }
+    let world = build_world(&args.scene)?;
+    let cfg = ServerConfig {
+        prefix: args.prefix.clone(),
+        clock: if args.realtime {
+            Clock::Realtime
+        } else {
+            Clock::Lockstep
+        },
+        camera: CameraConfig::d435_like(args.width, args.height),
+        camera_period: args.camera_period,
+        max_ticks: args.max_ticks,
+        ..ServerConfig::default()
+    };
+    tracing::info!(clock = ?cfg.clock, objects = world.objects().len(), "duqim-sim serving");
+    eprintln!(
+        "duqim-sim: ready ({:?}, {} objects)",
+        cfg.clock,
+        world.objects().len()
+    );
+    let report = serve(world, &PandaModel::default(), &cfg)?;
+    eprintln!(
+        "duqim-sim: stopped after {} ticks; frames {}, missed commands {}, communication errors {}, rejected commands {}",
+        report.ticks,
+        report.frames,
+        report.missed_commands,
+        report.communication_errors,
+        report.rejected_commands
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Run(args) => run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(
+            e @ (SimError::SceneIo { .. }
+            | SimError::SceneFormat { .. }
+            | SimError::ImpossibleScene(_)),
+        ) => {
+            eprintln!("duqim-sim: {e}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("duqim-sim: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,443 @@
+//! `duqim-sim run`: the simulator as a robot on iceoryx2.
+//!
+//! Every tick it publishes the joint and gripper state and applies the torque
+//! command answering it, like the Franka Control Interface. Two clocks:
+//! - **lockstep**: each tick waits for the command that answers its state, so
+//!   runs are deterministic and as fast as the processes allow;
+//! - **realtime**: wall-clock 1 kHz. A late or missing command is handled as
+//!   the robot does: the last torque is held; after `max_missed` ticks in a
+//!   row the arm brakes (gravity plus damping), the state reports `Reflex`, and
+//!   a communication error is counted. On-time commands resume motion.
+//!
+//! Camera frames go out every `camera_period` ticks of simulated time and on
+//! request; in realtime mode they render on a worker thread from a geometry
+//! snapshot so the 1 kHz loop never waits for them. Ground truth goes out with
+//! every frame and at 10 Hz. SIGINT/SIGTERM end the loop cleanly.
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::{
+    CameraFrameHeader, CameraRequest, FrameLayout, GripperCommand, GroundTruth, JointState,
+    PixelEncoding, Pose, RobotMode, TorqueCommand,
+};
+use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
+use duqim_shared::services::{self, Ipc};
+use glam::DAffine3;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::camera::{self, CameraConfig, Frame};
+use crate::error::{Result, SimError};
+use crate::world::World;
+
+/// The clock the simulator runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Clock {
+    /// Each tick waits for its command.
+    Lockstep,
+    /// Wall-clock 1 kHz.
+    Realtime,
+}
+
+/// How to serve.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    /// Service name prefix (namespace); `""` in production.
+    pub prefix: String,
+    /// Lockstep or realtime.
+    pub clock: Clock,
+    /// Camera parameters.
+    pub camera: CameraConfig,
+    /// Ticks between camera frames; 0 sends frames only on request.
+    pub camera_period: u64,
+    /// Consecutive missed commands before braking (libfranka's limit is 20).
+    pub max_missed: u32,
+    /// Stop after this many ticks (`None`: until a signal).
+    pub max_ticks: Option<u64>,
+    /// Damping (N·m·s/rad) while braking.
+    pub brake_damping: f64,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            prefix: String::new(),
+            clock: Clock::Lockstep,
+            camera: CameraConfig::default(),
+            camera_period: 100,
+            max_missed: 20,
+            max_ticks: None,
+            brake_damping: 20.0,
+        }
+    }
+}
+
+/// What a run did, for the exit report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ServeReport {
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Camera frames published.
+    pub frames: u64,
+    /// Realtime: ticks whose command did not arrive in time.
+    pub missed_commands: u64,
+    /// Realtime: times `max_missed` was exceeded (the robot braked).
+    pub communication_errors: u64,
+    /// Malformed commands rejected (NaN, over limits, unknown codes).
+    pub rejected_commands: u64,
+}
+
+fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> SimError {
+    move |e| SimError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+struct Ports {
+    node: Node<Ipc>,
+    state: Publisher<Ipc, JointState, ()>,
+    truth: Publisher<Ipc, GroundTruth, ()>,
+    camera: Publisher<Ipc, [u8], CameraFrameHeader>,
+    torque: Subscriber<Ipc, TorqueCommand, ()>,
+    gripper: Subscriber<Ipc, GripperCommand, ()>,
+    camera_request: Subscriber<Ipc, CameraRequest, ()>,
+}
+
+impl Ports {
+    fn open(prefix: &str) -> Result<Self> {
+        let node = services::node("duqim-sim")?;
+        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?;
+        let truth = services::open::<GroundTruth>(&node, prefix, &services::GROUND_TRUTH)?;
+        let torque = services::open::<TorqueCommand>(&node, prefix, &services::TORQUE_COMMAND)?;
+        let gripper = services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?;
+        let request = services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST)?;
+        let camera = services::open_camera(&node, prefix)?;
+        Ok(Self {
+            state: state
+                .publisher_builder()
+                .create()
+                .map_err(|e| ipc("state publisher")(&e))?,
+            truth: truth
+                .publisher_builder()
+                .create()
+                .map_err(|e| ipc("truth publisher")(&e))?,
+            camera: services::camera_publisher(&camera)?,
+            torque: torque
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("torque subscriber")(&e))?,
+            gripper: gripper
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("gripper subscriber")(&e))?,
+            camera_request: request
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("camera request subscriber")(&e))?,
+            node,
+        })
+    }
+
+    /// False once SIGINT/SIGTERM arrived.
+    fn alive(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_ok()
+    }
+
+    fn publish_state(&self, s: &JointState) -> Result<()> {
+        let sample = self
+            .state
+            .loan_uninit()
+            .map_err(|e| ipc("loan state")(&e))?;
+        sample
+            .write_payload(*s)
+            .send()
+            .map_err(|e| ipc("send state")(&e))?;
+        Ok(())
+    }
+
+    fn publish_truth(&self, t: &GroundTruth) -> Result<()> {
+        let sample = self
+            .truth
+            .loan_uninit()
+            .map_err(|e| ipc("loan ground truth")(&e))?;
+        sample
+            .write_payload(*t)
+            .send()
+            .map_err(|e| ipc("send ground truth")(&e))?;
+        Ok(())
+    }
+
+    fn publish_frame(&self, header: &CameraFrameHeader, frame: &Frame) -> Result<()> {
+        let layout = FrameLayout::rgbd(frame.width as usize, frame.height as usize);
+        let mut sample = self
+            .camera
+            .loan_slice_uninit(layout.len())
+            .map_err(|e| ipc("loan camera frame")(&e))?;
+        *sample.user_header_mut() = *header;
+        let buf = sample.payload_mut();
+        for (d, &s) in buf[layout.rgb.clone()].iter_mut().zip(&frame.rgb) {
+            d.write(s);
+        }
+        for d in &mut buf[layout.rgb.end..layout.depth.start] {
+            d.write(0);
+        }
+        for (d, z) in buf[layout.depth.clone()]
+            .chunks_exact_mut(4)
+            .zip(&frame.depth)
+        {
+            for (b, v) in d.iter_mut().zip(z.to_le_bytes()) {
+                b.write(v);
+            }
+        }
+        // SAFETY: every byte of the slice was written above (RGB, padding, depth
+        // cover 0..layout.len() exactly).
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(|e| ipc("send camera frame")(&e))?;
+        Ok(())
+    }
+}
+
+/// Serves `world` (which must have an arm) until a signal or `max_ticks`.
+pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result<ServeReport> {
+    if world.arm_state().is_none() {
+        return Err(SimError::ImpossibleScene(
+            "serve needs a world with the arm".into(),
+        ));
+    }
+    let ports = Ports::open(&cfg.prefix)?;
+    let mut report = ServeReport::default();
+    let mut tau: Joints = world
+        .arm_state()
+        .map(|(q, _)| model.gravity(&q))
+        .unwrap_or([0.0; JOINTS]);
+    let mut mode = RobotMode::Move;
+    let mut missed: u32 = 0;
+    let mut last_gripper_seq = 0;
+    let mut frame_seq = 0u64;
+    let start = Instant::now();
+    let mut next_tick = start;
+    let (frame_tx, frame_rx) = mpsc::channel::<(CameraFrameHeader, Frame)>();
+    let mut rendering = false;
+    let mut seq = 0u64;
+    // Ground truth once at start, for the scorer and the oracle.
+    ports.publish_truth(&world.ground_truth())?;
+    loop {
+        if cfg.max_ticks.is_some_and(|m| seq >= m) {
+            break;
+        }
+        let (q, dq) = world.arm_state().unwrap_or(([0.0; JOINTS], [0.0; JOINTS]));
+        let (width, grasped, busy) = world.gripper_state().unwrap_or((0.0, false, false));
+        let stamp = match cfg.clock {
+            Clock::Lockstep => world.tick() * 1_000_000,
+            Clock::Realtime => start.elapsed().as_nanos() as u64,
+        };
+        let state = JointState {
+            seq,
+            stamp_ns: stamp,
+            q,
+            dq,
+            tau_measured: tau,
+            tau_commanded: tau,
+            gripper_width: width,
+            robot_mode: mode.code(),
+            gripper_grasped: u8::from(grasped),
+            gripper_busy: u8::from(busy),
+            _pad: [0; 2],
+        };
+        ports.publish_state(&state)?;
+
+        // The command answering this state.
+        let command = match cfg.clock {
+            Clock::Lockstep => {
+                let mut spins = 0u32;
+                loop {
+                    if let Some(c) = newest_answer(&ports.torque, seq, &mut report)? {
+                        break Some(c);
+                    }
+                    spins += 1;
+                    if spins.is_multiple_of(4096) {
+                        if !ports.alive() {
+                            return Ok(finish(report, seq));
+                        }
+                        std::thread::yield_now();
+                    }
+                    core::hint::spin_loop();
+                }
+            }
+            Clock::Realtime => {
+                next_tick += Duration::from_millis(1);
+                let now = Instant::now();
+                if next_tick > now + Duration::from_micros(200) {
+                    // Sleep (watching for signals), then spin the last stretch.
+                    if ports
+                        .node
+                        .wait(next_tick - now - Duration::from_micros(150))
+                        .is_err()
+                    {
+                        return Ok(finish(report, seq));
+                    }
+                }
+                while Instant::now() < next_tick {
+                    core::hint::spin_loop();
+                }
+                newest_answer(&ports.torque, seq, &mut report)?
+            }
+        };
+        match command {
+            Some(c) => {
+                tau = c.tau;
+                missed = 0;
+                mode = RobotMode::Move;
+            }
+            None => {
+                report.missed_commands += 1;
+                missed += 1;
+                if missed == cfg.max_missed + 1 {
+                    report.communication_errors += 1;
+                }
+                if missed > cfg.max_missed {
+                    // Brake: hold against gravity and damp the motion.
+                    mode = RobotMode::Reflex;
+                    let g = model.gravity(&q);
+                    tau = core::array::from_fn(|i| g[i] - cfg.brake_damping * dq[i]);
+                }
+            }
+        }
+        world.set_torques(&tau)?;
+
+        // Gripper: the newest new command.
+        while let Some(s) = ports
+            .gripper
+            .receive()
+            .map_err(|e| ipc("gripper receive")(&e))?
+        {
+            let c = *s.payload();
+            if c.seq != last_gripper_seq {
+                last_gripper_seq = c.seq;
+                if world.gripper_command(&c).is_err() {
+                    report.rejected_commands += 1;
+                }
+            }
+        }
+        let mut wants_frame = cfg.camera_period > 0 && seq.is_multiple_of(cfg.camera_period);
+        while ports
+            .camera_request
+            .receive()
+            .map_err(|e| ipc("camera request receive")(&e))?
+            .is_some()
+        {
+            wants_frame = true;
+        }
+
+        world.step()?;
+        seq += 1;
+
+        if wants_frame {
+            let (q_now, _) = world.arm_state().unwrap_or((q, dq));
+            frame_seq += 1;
+            let header = frame_header(
+                &cfg.camera,
+                frame_seq,
+                stamp,
+                seq,
+                &panda::camera_pose(&q_now),
+            );
+            match cfg.clock {
+                Clock::Lockstep => {
+                    let frame = camera::render(&world, &pose_of(&header), &cfg.camera, frame_seq);
+                    publish_frame_and_truth(&ports, &mut world, &header, &frame, &mut report)?;
+                }
+                Clock::Realtime if !rendering => {
+                    let (snap, cam, tx) = (world.snapshot(), cfg.camera, frame_tx.clone());
+                    rendering = true;
+                    std::thread::spawn(move || {
+                        let frame =
+                            camera::render_snapshot(&snap, &pose_of(&header), &cam, header.seq);
+                        let _ = tx.send((header, frame));
+                    });
+                }
+                Clock::Realtime => {} // one frame in flight at a time
+            }
+        }
+        if let Ok((header, frame)) = frame_rx.try_recv() {
+            rendering = false;
+            publish_frame_and_truth(&ports, &mut world, &header, &frame, &mut report)?;
+        }
+        if seq.is_multiple_of(100) {
+            ports.publish_truth(&world.ground_truth())?;
+        }
+    }
+    Ok(finish(report, seq))
+}
+
+fn finish(mut report: ServeReport, ticks: u64) -> ServeReport {
+    report.ticks = ticks;
+    report
+}
+
+fn pose_of(h: &CameraFrameHeader) -> DAffine3 {
+    h.camera_pose.to_affine()
+}
+
+fn frame_header(
+    cam: &CameraConfig,
+    seq: u64,
+    stamp: u64,
+    state_seq: u64,
+    pose: &DAffine3,
+) -> CameraFrameHeader {
+    CameraFrameHeader {
+        seq,
+        stamp_ns: stamp,
+        joint_state_seq: state_seq,
+        width: cam.width,
+        height: cam.height,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        _pad: 0,
+        intrinsics: cam.intrinsics,
+        camera_pose: Pose::from_affine(pose),
+        depth_min: cam.depth_min,
+        depth_max: cam.depth_max,
+    }
+}
+
+fn publish_frame_and_truth(
+    ports: &Ports,
+    world: &mut World,
+    header: &CameraFrameHeader,
+    frame: &Frame,
+    report: &mut ServeReport,
+) -> Result<()> {
+    ports.publish_frame(header, frame)?;
+    report.frames += 1;
+    let mut truth = world.ground_truth();
+    truth.frame_seq = header.seq;
+    for (o, &v) in truth.objects.iter_mut().zip(&frame.visible_fraction) {
+        o.visible_fraction = v;
+    }
+    ports.publish_truth(&truth)
+}
+
+/// The newest command that answers state `seq`; stale and malformed ones are dropped.
+fn newest_answer(
+    sub: &Subscriber<Ipc, TorqueCommand, ()>,
+    seq: u64,
+    report: &mut ServeReport,
+) -> Result<Option<TorqueCommand>> {
+    let mut answer = None;
+    while let Some(s) = sub.receive().map_err(|e| ipc("torque receive")(&e))? {
+        let c = *s.payload();
+        if c.state_seq != seq {
+            continue;
+        }
+        if c.validate().is_err() {
+            report.rejected_commands += 1;
+            continue;
+        }
+        answer = Some(c);
+    }
+    Ok(answer)
+}

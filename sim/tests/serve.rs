@@ -1,0 +1,246 @@
+//! The simulator as a process: a test controller drives it over iceoryx2.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::*;
+use duqim_shared::panda::{self, JOINTS, PandaModel, READY};
+use duqim_shared::services::{self, Ipc};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// The processes share 2 cores: never run two simulators at once.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+struct Sim(Child);
+
+impl Sim {
+    fn start(prefix: &str, extra: &[&str]) -> Self {
+        let child = Command::new(env!("CARGO_BIN_EXE_duqim-sim"))
+            .args([
+                "run", "--family", "orderly", "--seed", "1", "--prefix", prefix,
+            ])
+            .args(extra)
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start duqim-sim");
+        Self(child)
+    }
+
+    /// SIGTERM, then the exit status within 10 s.
+    fn stop(mut self) -> std::process::ExitStatus {
+        // SAFETY: plain kill(2) on our own child's pid.
+        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+        let t = Instant::now();
+        loop {
+            if let Some(status) = self.0.try_wait().unwrap() {
+                return status;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(10),
+                "duqim-sim ignored SIGTERM"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+    }
+}
+
+struct Controller {
+    _node: Node<Ipc>,
+    state: Subscriber<Ipc, JointState, ()>,
+    torque: Publisher<Ipc, TorqueCommand, ()>,
+    request: Publisher<Ipc, CameraRequest, ()>,
+    camera: Subscriber<Ipc, [u8], CameraFrameHeader>,
+    truth: Subscriber<Ipc, GroundTruth, ()>,
+    model: PandaModel,
+}
+
+impl Controller {
+    fn new(prefix: &str) -> Self {
+        let node = services::node("test-controller").unwrap();
+        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE).unwrap();
+        let torque =
+            services::open::<TorqueCommand>(&node, prefix, &services::TORQUE_COMMAND).unwrap();
+        let request =
+            services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST).unwrap();
+        let camera = services::open_camera(&node, prefix).unwrap();
+        let truth = services::open::<GroundTruth>(&node, prefix, &services::GROUND_TRUTH).unwrap();
+        Self {
+            state: state.subscriber_builder().create().unwrap(),
+            torque: torque.publisher_builder().create().unwrap(),
+            request: request.publisher_builder().create().unwrap(),
+            camera: camera.subscriber_builder().create().unwrap(),
+            truth: truth.subscriber_builder().create().unwrap(),
+            _node: node,
+            model: PandaModel::default(),
+        }
+    }
+
+    /// The next state, waiting up to `timeout`.
+    fn next_state(&self, timeout: Duration) -> Option<JointState> {
+        let t = Instant::now();
+        loop {
+            if let Some(s) = self.state.receive().unwrap() {
+                return Some(*s.payload());
+            }
+            if t.elapsed() > timeout {
+                return None;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    fn answer(&self, s: &JointState) {
+        let cmd = TorqueCommand {
+            seq: s.seq,
+            state_seq: s.seq,
+            stamp_ns: 0,
+            tau: self.model.gravity(&s.q),
+        };
+        self.torque.send_copy(cmd).unwrap();
+    }
+}
+
+#[test]
+fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("it-{}-lockstep/", std::process::id());
+    let sim = Sim::start(&prefix, &["--camera-period", "0"]);
+    let ctl = Controller::new(&prefix);
+    let first = ctl
+        .next_state(Duration::from_secs(20))
+        .expect("a first state");
+    let mut expected = first.seq;
+    let mut last = first;
+    ctl.answer(&first);
+    for _ in 0..2000 {
+        let s = ctl
+            .next_state(Duration::from_secs(5))
+            .expect("lockstep keeps going");
+        expected += 1;
+        assert_eq!(s.seq, expected, "one state per tick, none skipped");
+        assert!(s.validate().is_ok());
+        ctl.answer(&s);
+        last = s;
+    }
+    let drift = (0..JOINTS)
+        .map(|i| (last.q[i] - READY[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        drift < 1e-3,
+        "gravity compensation over IPC drifted {drift} rad"
+    );
+    assert_eq!(last.robot_mode, RobotMode::Move.code());
+
+    // A frame on request.
+    ctl.request.send_copy(CameraRequest { seq: 1 }).unwrap();
+    let frame = loop {
+        let s = ctl
+            .next_state(Duration::from_secs(5))
+            .expect("states while rendering");
+        ctl.answer(&s);
+        if let Some(f) = ctl.camera.receive().unwrap() {
+            break f;
+        }
+    };
+    let header = *frame.user_header();
+    let layout = header
+        .validate(frame.payload().len())
+        .expect("a well-formed frame");
+    assert_eq!((header.width, header.height), (320, 240));
+    let expected_pose = panda::camera_pose(&last.q);
+    assert!(
+        (header.camera_pose.to_affine().translation - expected_pose.translation).length() < 0.01
+    );
+    let valid_depth = (0..layout.height)
+        .flat_map(|v| (0..layout.width).map(move |u| (u, v)))
+        .filter(|&(u, v)| {
+            layout
+                .depth_at(frame.payload(), u, v)
+                .is_some_and(|d| d > 0.1)
+        })
+        .count();
+    assert!(
+        valid_depth > layout.width * layout.height / 2,
+        "the camera sees the bin"
+    );
+    drop(frame);
+
+    // Ground truth, for the scorer.
+    let mut truth = None;
+    while let Some(t) = ctl.truth.receive().unwrap() {
+        truth = Some(*t.payload());
+    }
+    let truth = truth.expect("ground truth published");
+    assert!(truth.n_objects >= 3 && truth.validate().is_ok());
+
+    let status = sim.stop();
+    assert!(status.success(), "clean exit on SIGTERM: {status:?}");
+}
+
+#[test]
+fn realtime_runs_at_1khz_and_brakes_when_commands_stop() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("it-{}-realtime/", std::process::id());
+    let sim = Sim::start(&prefix, &["--realtime", "--camera-period", "0"]);
+    let ctl = Controller::new(&prefix);
+    let first = ctl
+        .next_state(Duration::from_secs(20))
+        .expect("a first state");
+    ctl.answer(&first);
+    let t = Instant::now();
+    let mut n = 0u64;
+    let mut last = first;
+    while t.elapsed() < Duration::from_secs(1) {
+        if let Some(s) = ctl.next_state(Duration::from_millis(100)) {
+            ctl.answer(&s);
+            n += 1;
+            last = s;
+        }
+    }
+    // 1 kHz of wall clock, within what a loaded 2-core machine allows.
+    assert!((800..=1100).contains(&n), "{n} states in 1 s");
+    assert_eq!(
+        last.robot_mode,
+        RobotMode::Move.code(),
+        "answered in time: no reflex"
+    );
+    // Stop answering: within max_missed (20) + margin ticks the robot brakes.
+    let mut reflex_after = None;
+    for k in 0..200 {
+        let s = ctl
+            .next_state(Duration::from_millis(100))
+            .expect("states keep coming");
+        if s.robot_mode == RobotMode::Reflex.code() {
+            reflex_after = Some(k);
+            break;
+        }
+    }
+    let k = reflex_after.expect("the robot brakes without commands");
+    assert!((19..=40).contains(&k), "braked after {k} missed ticks");
+    let status = sim.stop();
+    assert!(status.success(), "{status:?}");
+}
+
+#[test]
+fn a_malformed_scene_file_is_refused_with_exit_code_2() {
+    let dir = std::env::temp_dir().join(format!("duqim-sim-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "family = \"orderly\"\nsede = 3\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_duqim-sim"))
+        .args(["run", "--scene", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("sede"), "{err}");
+}
