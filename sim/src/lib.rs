@@ -11,6 +11,7 @@
 //! process sees what a real robot would.
 
 pub mod camera;
+pub mod dataset;
 pub mod error;
 pub mod scene;
 pub mod server;

@@ -26,6 +26,36 @@ struct Cli {
 enum Command {
     /// Serve the robot, camera and ground truth over iceoryx2.
     Run(RunArgs),
+    /// Render a data set in the VMRD layout (images, depth, VOC XML, JSON sidecars).
+    Dataset(DatasetArgs),
+}
+
+#[derive(Args)]
+struct DatasetArgs {
+    /// Scene family.
+    #[arg(long, value_parser = ["orderly", "random"])]
+    family: String,
+    /// Number of scenes.
+    #[arg(long)]
+    scenes: usize,
+    /// Views per scene.
+    #[arg(long, default_value_t = 4)]
+    views: usize,
+    /// Seed of the first scene (scene k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Share of scenes written to the test split.
+    #[arg(long, default_value_t = 0.0)]
+    test_fraction: f64,
+    /// Image width (px).
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height (px).
+    #[arg(long, default_value_t = 240)]
+    height: u32,
 }
 
 #[derive(Args)]
@@ -121,6 +151,28 @@ fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn dataset(args: &DatasetArgs) -> Result<()> {
+    let cfg = duqim_sim::dataset::DatasetConfig {
+        family: args.family.parse()?,
+        scenes: args.scenes,
+        views: args.views,
+        seed: args.seed,
+        out: args.out.clone(),
+        test_fraction: args.test_fraction,
+        camera: CameraConfig::d435_like(args.width, args.height),
+        min_pixels: 30,
+        progress: true,
+    };
+    let views = duqim_sim::dataset::generate_dataset(&cfg)?;
+    let objects: usize = views.iter().map(|v| v.objects.len()).sum();
+    eprintln!(
+        "duqim-sim: wrote {} views ({objects} annotated objects) to {}",
+        views.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
@@ -129,6 +181,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Run(args) => run(args),
+        Command::Dataset(args) => dataset(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
