@@ -1,6 +1,7 @@
 //! Simulator hot paths: one physics step with a settled pile, and one RGB-D render.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use duqim_shared::panda::{PandaModel, READY};
 use duqim_sim::camera::{CameraConfig, look_at, render};
 use duqim_sim::scene::{Family, default_catalogue, generate};
 use duqim_sim::world::World;
@@ -13,13 +14,17 @@ fn pile(n: usize) -> World {
 }
 
 fn physics(c: &mut Criterion) {
-    // 20 objects settled in the bin; the arm is not in the world yet (issue 3).
+    // The Panda (7 links + 2 fingers) over 20 objects settled in the bin,
+    // under gravity compensation from the shared model.
     let mut world = pile(20);
-    c.bench_function("sim/step_20_objects_no_arm_asleep", |b| {
+    let model = PandaModel::default();
+    world.add_arm(&model, &READY).unwrap();
+    world.set_torques(&model.gravity(&READY)).unwrap();
+    c.bench_function("sim/step_arm_20_objects_asleep", |b| {
         b.iter(|| world.step().unwrap())
     });
     // Worst case: every object awake and in contact, as when the arm disturbs the pile.
-    c.bench_function("sim/step_20_objects_no_arm_awake", |b| {
+    c.bench_function("sim/step_arm_20_objects_awake", |b| {
         b.iter(|| {
             world.wake_all();
             world.step().unwrap()

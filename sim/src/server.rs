@@ -26,6 +26,7 @@ use duqim_shared::services::{self, Ipc};
 use glam::DAffine3;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::camera::{self, CameraConfig, Frame};
@@ -262,6 +263,12 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                         if !ports.alive() {
                             return Ok(finish(report, seq));
                         }
+                        // Hands the waiting state (history) to subscribers that
+                        // connected after it was sent: a controller started late.
+                        ports
+                            .state
+                            .update_connections()
+                            .map_err(|e| ipc("state connections")(&e))?;
                         std::thread::yield_now();
                     }
                     core::hint::spin_loop();

@@ -19,9 +19,7 @@ struct Sim(Child);
 impl Sim {
     fn start(prefix: &str, extra: &[&str]) -> Self {
         let child = Command::new(env!("CARGO_BIN_EXE_duqim-sim"))
-            .args([
-                "run", "--family", "orderly", "--seed", "1", "--prefix", prefix,
-            ])
+            .args(["run", "--prefix", prefix])
             .args(extra)
             .stderr(Stdio::inherit())
             .spawn()
@@ -109,11 +107,30 @@ impl Controller {
     }
 }
 
+/// iceoryx2's files for nodes and services (its 16-byte global segment aside).
+fn iceoryx_files() -> usize {
+    let count = |dir: &str, keep: &dyn Fn(&str) -> bool| {
+        std::fs::read_dir(dir).map_or(0, |d| {
+            d.filter_map(|e| e.ok())
+                .filter(|e| keep(&e.file_name().to_string_lossy()))
+                .count()
+        })
+    };
+    count("/dev/shm", &|n| {
+        n.starts_with("iox2_") && !n.ends_with("global_mgmt")
+    }) + count("/tmp/iceoryx2/services", &|_| true)
+        + count("/tmp/iceoryx2/nodes", &|_| true)
+}
+
 #[test]
 fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let before = iceoryx_files();
     let prefix = format!("it-{}-lockstep/", std::process::id());
-    let sim = Sim::start(&prefix, &["--camera-period", "0"]);
+    let sim = Sim::start(
+        &prefix,
+        &["--family", "orderly", "--seed", "1", "--camera-period", "0"],
+    );
     let ctl = Controller::new(&prefix);
     let first = ctl
         .next_state(Duration::from_secs(20))
@@ -182,15 +199,25 @@ fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
     let truth = truth.expect("ground truth published");
     assert!(truth.n_objects >= 3 && truth.validate().is_ok());
 
+    drop(ctl);
     let status = sim.stop();
     assert!(status.success(), "clean exit on SIGTERM: {status:?}");
+    assert_eq!(
+        iceoryx_files(),
+        before,
+        "no stale shared memory or service files left"
+    );
 }
 
 #[test]
 fn realtime_runs_at_1khz_and_brakes_when_commands_stop() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("it-{}-realtime/", std::process::id());
-    let sim = Sim::start(&prefix, &["--realtime", "--camera-period", "0"]);
+    // A settled random pile, served in realtime with frames every 100 ms.
+    let sim = Sim::start(
+        &prefix,
+        &["--realtime", "--family", "random", "--seed", "2"],
+    );
     let ctl = Controller::new(&prefix);
     let first = ctl
         .next_state(Duration::from_secs(20))
