@@ -108,3 +108,33 @@ fn divergence_is_reported_not_ignored() {
     let err = world.step().unwrap_err();
     assert!(matches!(err, SimError::Diverged { .. }), "{err}");
 }
+
+#[test]
+fn the_largest_flat_object_usually_supports_another() {
+    // What a grasp-quality-only policy is drawn to (the widest flat top) should
+    // often be a support: that is what makes the scenes test hierarchy.
+    let cat = default_catalogue();
+    let (mut scenes, mut supporting) = (0, 0);
+    for seed in 0..20 {
+        let scene = generate(Family::Orderly, seed, &cat, (3, 6)).unwrap();
+        let mut w = World::new(&scene).unwrap();
+        let gt = w.ground_truth();
+        let widest = (0..scene.objects.len())
+            .max_by(|&a, &b| {
+                let area = |i: usize| {
+                    let h = scene.objects[i].spec.half_extents;
+                    h.x * h.y
+                };
+                area(a).total_cmp(&area(b))
+            })
+            .unwrap();
+        scenes += 1;
+        if gt.supports_any(widest) {
+            supporting += 1;
+        }
+    }
+    assert!(
+        supporting * 2 >= scenes,
+        "{supporting}/{scenes} widest objects support another"
+    );
+}
