@@ -15,6 +15,7 @@
 //! simulator's clock in lockstep mode).
 
 pub mod adjacency;
+pub mod clock;
 pub mod error;
 pub mod msg;
 pub mod panda;

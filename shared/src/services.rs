@@ -63,7 +63,7 @@ pub const TORQUE_COMMAND: ServiceSpec = fixed(
     0,
     4,
 );
-/// Franka Hand commands. Publisher: controller (relaying the planner).
+/// Franka Hand commands. Publisher: planner; subscriber: sim or robot link.
 pub const GRIPPER_COMMAND: ServiceSpec = fixed(
     "duqim/v1/panda/gripper_command",
     "duqim::v1::GripperCommand",
@@ -93,7 +93,9 @@ pub const SCENE: ServiceSpec = fixed(
 /// Simulator ground truth. Subscribers: the scorer and the oracle only.
 pub const GROUND_TRUTH: ServiceSpec =
     fixed("duqim/v1/sim/ground_truth", "duqim::v1::GroundTruth", 1, 4);
-/// Motion requests. Publisher: planner; subscriber: controller.
+/// Motion requests. Publisher: planner; subscriber: controller. While a motion
+/// runs, the planner re-sends its request (same id) at ≥ 2 Hz as a heartbeat;
+/// without it the controller's watchdog stops the motion after 1 s.
 pub const MOTION_REQUEST: ServiceSpec = fixed(
     "duqim/v1/controller/motion_request",
     "duqim::v1::MotionRequest",

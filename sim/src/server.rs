@@ -233,7 +233,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         let (width, grasped, busy) = world.gripper_state().unwrap_or((0.0, false, false));
         let stamp = match cfg.clock {
             Clock::Lockstep => world.tick() * 1_000_000,
-            Clock::Realtime => start.elapsed().as_nanos() as u64,
+            Clock::Realtime => duqim_shared::clock::monotonic_ns(),
         };
         let state = JointState {
             seq,

@@ -240,19 +240,25 @@ fn realtime_runs_at_1khz_and_brakes_when_commands_stop() {
         RobotMode::Move.code(),
         "answered in time: no reflex"
     );
-    // Stop answering: within max_missed (20) + margin ticks the robot brakes.
-    let mut reflex_after = None;
-    for k in 0..200 {
+    // Stop answering: 20 missed ticks (max_missed) later the robot brakes.
+    // Counted by state sequence numbers: this test may not see every state.
+    let last_answered = last.seq;
+    let mut reflex_at = None;
+    for _ in 0..400 {
         let s = ctl
             .next_state(Duration::from_millis(100))
             .expect("states keep coming");
         if s.robot_mode == RobotMode::Reflex.code() {
-            reflex_after = Some(k);
+            reflex_at = Some(s.seq);
             break;
         }
     }
-    let k = reflex_after.expect("the robot brakes without commands");
-    assert!((19..=40).contains(&k), "braked after {k} missed ticks");
+    let at = reflex_at.expect("the robot brakes without commands");
+    let missed = at - last_answered;
+    assert!(
+        (20..=40).contains(&missed),
+        "braked {missed} ticks after the last answer"
+    );
     let status = sim.stop();
     assert!(status.success(), "{status:?}");
 }

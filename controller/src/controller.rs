@@ -1,0 +1,514 @@
+//! The 1 kHz tick: state in, torque out, with safety like the robot's own.
+//!
+//! [`Controller::tick`] performs no heap allocation, no locking, no blocking
+//! I/O and no logging (a test counts allocations). Motion requests are taken
+//! outside the tick by [`Controller::request`], which plans on the worker.
+
+use duqim_shared::msg::{
+    JointState, MotionError, MotionKind, MotionRequest, MotionState, MotionStatus, RobotMode,
+    TorqueCommand,
+};
+use duqim_shared::panda::{JOINTS, Joints, PandaModel, limits};
+
+use crate::error::{ControllerError, Result};
+use crate::law::{Gains, TorqueShaper, impedance};
+use crate::trajectory::{Desired, PlanOutcome, PlanRequest, Planner, Segment, SegmentKind};
+
+/// Safety and timing settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyConfig {
+    /// Largest |q_d − q| before a collision is assumed and motion stops (rad).
+    pub tracking_error_max: f64,
+    /// Stop when a joint comes this close to a position limit (rad).
+    pub position_margin: f64,
+    /// Stop when a joint exceeds this share of its velocity limit.
+    pub velocity_factor: f64,
+    /// Ticks without a fresh state before the watchdog holds (on `stale_tick`).
+    pub state_timeout_ticks: u32,
+    /// Ticks without a planner heartbeat while moving before the watchdog stops.
+    pub planner_timeout_ticks: u64,
+    /// Ticks between the plan request and the new segment taking over.
+    pub plan_lead_ticks: u64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        Self {
+            tracking_error_max: 0.15,
+            position_margin: 0.005,
+            velocity_factor: 1.05,
+            state_timeout_ticks: 20,
+            planner_timeout_ticks: 1_000,
+            plan_lead_ticks: 5,
+        }
+    }
+}
+
+/// The controller.
+pub struct Controller {
+    model: PandaModel,
+    gains: Gains,
+    safety: SafetyConfig,
+    planner: Planner,
+    shaper: Option<TorqueShaper>,
+    active: Option<Box<Segment>>,
+    pending: Option<Box<Segment>>,
+    hold: Joints,
+    tick: u64,
+    last_state: Option<JointState>,
+    stale: u32,
+    last_heartbeat: u64,
+    status: MotionStatus,
+    status_changed: bool,
+    /// Requests superseded while their plan was computed.
+    latest_request: u64,
+    /// A plan asked of the worker and not back yet: its first tick.
+    awaiting: Option<u64>,
+    watchdog_ticks: u64,
+}
+
+impl Controller {
+    /// A controller holding wherever the first state finds the arm.
+    pub fn new(model: PandaModel, gains: Gains, safety: SafetyConfig) -> Self {
+        Self {
+            model,
+            gains,
+            safety,
+            planner: Planner::start(),
+            shaper: None,
+            active: None,
+            pending: None,
+            hold: [0.0; JOINTS],
+            tick: 0,
+            last_state: None,
+            stale: 0,
+            last_heartbeat: 0,
+            status: MotionStatus {
+                request_id: 0,
+                state: MotionState::Idle.code(),
+                error: MotionError::None.code(),
+                stamp_ns: 0,
+                remaining_s: 0.0,
+                q: [0.0; JOINTS],
+            },
+            status_changed: true,
+            latest_request: 0,
+            awaiting: None,
+            watchdog_ticks: 0,
+        }
+    }
+
+    fn set_status(&mut self, id: u64, state: MotionState, error: MotionError) {
+        self.status.request_id = id;
+        self.status.state = state.code();
+        self.status.error = error.code();
+        self.status_changed = true;
+    }
+
+    /// The latest status, and whether it changed since the last call.
+    pub fn take_status(&mut self) -> (MotionStatus, bool) {
+        let changed = self.status_changed;
+        self.status_changed = false;
+        (self.status, changed)
+    }
+
+    /// Ticks the watchdog has held the arm.
+    pub fn watchdog_ticks(&self) -> u64 {
+        self.watchdog_ticks
+    }
+
+    /// The desired state now (for planning continuity and tests).
+    pub fn desired(&self) -> Desired {
+        match &self.active {
+            Some(seg) => seg.at(self.tick).0,
+            None => (self.hold, [0.0; JOINTS], [0.0; JOINTS]),
+        }
+    }
+
+    /// Takes a motion request (outside the tick). A request with the id of
+    /// the running motion is a heartbeat; a new id replans from the desired
+    /// state, so motions can be retargeted in flight.
+    pub fn request(&mut self, r: &MotionRequest) -> Result<()> {
+        let kind = r.validate().map_err(|e| {
+            let code = match e {
+                duqim_shared::Error::OutOfRange { what, .. } if what.contains("position") => {
+                    MotionError::TargetOutOfLimits
+                }
+                _ => MotionError::InvalidRequest,
+            };
+            self.set_status(r.id, MotionState::Failed, code);
+            ControllerError::Refused {
+                id: r.id,
+                code,
+                reason: e.to_string(),
+            }
+        })?;
+        self.last_heartbeat = self.tick;
+        if r.id == self.latest_request && kind == MotionKind::JointTarget {
+            return Ok(()); // heartbeat
+        }
+        if self
+            .last_state
+            .is_some_and(|s| s.mode().is_ok_and(|m| m == RobotMode::Reflex))
+        {
+            self.set_status(r.id, MotionState::Failed, MotionError::RobotNotReady);
+            return Err(ControllerError::Refused {
+                id: r.id,
+                code: MotionError::RobotNotReady,
+                reason: "the robot is in reflex mode; recover it before moving".into(),
+            });
+        }
+        self.latest_request = r.id;
+        let start_tick = self.tick + self.safety.plan_lead_ticks;
+        let start = match &self.active {
+            Some(seg) => seg.at(start_tick).0,
+            None => (self.hold, [0.0; JOINTS], [0.0; JOINTS]),
+        };
+        let plan = PlanRequest {
+            id: r.id,
+            kind: if kind == MotionKind::Stop {
+                SegmentKind::Stop
+            } else {
+                SegmentKind::Move
+            },
+            start_tick,
+            start,
+            target: r.q_target,
+            velocity_scale: r.velocity_scale,
+            acceleration_scale: r.acceleration_scale,
+        };
+        self.awaiting = Some(start_tick);
+        if !self.planner.request(plan) {
+            self.awaiting = None;
+            self.set_status(r.id, MotionState::Failed, MotionError::TrajectoryFailed);
+            return Err(ControllerError::Refused {
+                id: r.id,
+                code: MotionError::TrajectoryFailed,
+                reason: "the trajectory planner is busy; retry".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Takes finished plans from the worker. Allocation-free.
+    fn poll_plans(&mut self) {
+        while let Some(outcome) = self.planner.poll() {
+            match outcome {
+                PlanOutcome::Ready(seg) if seg.id == self.latest_request => {
+                    self.awaiting = None;
+                    if let Some(old) = self.pending.replace(seg) {
+                        self.planner.retire(old);
+                    }
+                }
+                PlanOutcome::Ready(seg) => self.planner.retire(seg), // superseded
+                PlanOutcome::Failed(id, e) => {
+                    if id == self.latest_request {
+                        self.awaiting = None;
+                    }
+                    self.set_status(id, MotionState::Failed, e);
+                }
+            }
+        }
+    }
+
+    /// Lockstep only (outside the tick): waits until a plan due at the next
+    /// tick is back, so that simulated runs do not depend on the worker's
+    /// wall-clock speed. Returns false on timeout.
+    pub fn wait_for_due_plan(&mut self, timeout: std::time::Duration) -> bool {
+        let start = std::time::Instant::now();
+        while self.awaiting.is_some_and(|t| t <= self.tick + 1) {
+            self.poll_plans();
+            if start.elapsed() > timeout {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(50));
+        }
+        true
+    }
+
+    fn abort(&mut self, q: &Joints, error: MotionError) {
+        if let Some(seg) = self.active.take() {
+            let id = seg.id;
+            self.planner.retire(seg);
+            self.set_status(id, MotionState::Aborted, error);
+        }
+        if let Some(seg) = self.pending.take() {
+            self.planner.retire(seg);
+        }
+        self.hold = *q;
+    }
+
+    /// One control cycle for a fresh, validated-here state. Allocation-free.
+    pub fn tick(&mut self, s: &JointState) -> TorqueCommand {
+        if s.validate().is_err() {
+            // NaN or garbage: never act on it; behave as if no state arrived.
+            return self.stale_tick();
+        }
+        if self.last_state.is_none() {
+            self.hold = s.q;
+            self.shaper = Some(TorqueShaper::starting_at(&s.tau_commanded));
+        }
+        self.last_state = Some(*s);
+        self.stale = 0;
+        self.tick += 1;
+        self.status.q = s.q;
+        self.status.stamp_ns = s.stamp_ns;
+
+        self.poll_plans();
+        if self
+            .pending
+            .as_ref()
+            .is_some_and(|p| p.start_tick <= self.tick)
+        {
+            // A plan that came back late: from rest it simply starts now (no
+            // jump); in flight it joins where its time says.
+            if self.active.is_none()
+                && let Some(p) = self.pending.as_mut()
+            {
+                p.start_tick = self.tick;
+            }
+            if let Some(old) = self.active.take() {
+                self.planner.retire(old);
+            }
+            self.active = self.pending.take();
+            if let Some(seg) = &self.active {
+                self.set_status(seg.id, MotionState::Running, MotionError::None);
+            }
+        }
+
+        // Desired state, and the end of a finished segment.
+        let mut desired = self.desired();
+        if let Some(seg) = &self.active {
+            let (_, done) = seg.at(self.tick);
+            self.status.remaining_s = seg.remaining_s(self.tick);
+            if done {
+                let (id, kind) = (seg.id, seg.kind);
+                self.hold = desired.0;
+                if let Some(seg) = self.active.take() {
+                    self.planner.retire(seg);
+                }
+                let (state, error) = match kind {
+                    SegmentKind::Move => (MotionState::Finished, MotionError::None),
+                    SegmentKind::Stop => (MotionState::Aborted, MotionError::Stopped),
+                };
+                self.set_status(id, state, error);
+            }
+        }
+
+        // Guards, as the robot's reflexes.
+        let moving = self.active.is_some();
+        let mut fault = None;
+        for i in 0..JOINTS {
+            if (s.q[i] - desired.0[i]).abs() > self.safety.tracking_error_max && moving {
+                fault = Some(MotionError::TrackingError);
+            }
+            if s.q[i] < limits::Q_MIN[i] + self.safety.position_margin
+                || s.q[i] > limits::Q_MAX[i] - self.safety.position_margin
+                || s.dq[i].abs() > limits::DQ_MAX[i] * self.safety.velocity_factor
+            {
+                fault = Some(MotionError::LimitGuard);
+            }
+        }
+        if moving
+            && self.tick.saturating_sub(self.last_heartbeat) > self.safety.planner_timeout_ticks
+        {
+            fault = Some(MotionError::Watchdog);
+            self.watchdog_ticks += 1;
+        }
+        if let Some(e) = fault.filter(|_| moving) {
+            self.abort(&s.q, e);
+            desired = (self.hold, [0.0; JOINTS], [0.0; JOINTS]);
+        }
+
+        let tau = impedance(&self.model, &self.gains, &s.q, &s.dq, &desired);
+        self.command(s.seq, s.stamp_ns, &tau)
+    }
+
+    /// A cycle without a fresh state: after `state_timeout_ticks` the watchdog
+    /// stops any motion and holds with damping on the last good state.
+    pub fn stale_tick(&mut self) -> TorqueCommand {
+        self.stale = self.stale.saturating_add(1);
+        let Some(s) = self.last_state else {
+            return self.command(0, 0, &[0.0; JOINTS]);
+        };
+        if self.stale > self.safety.state_timeout_ticks {
+            self.watchdog_ticks += 1;
+            if self.active.is_some() || self.pending.is_some() {
+                self.abort(&s.q, MotionError::Watchdog);
+            }
+            let g = self.model.gravity(&s.q);
+            let tau: Joints = core::array::from_fn(|i| g[i] - self.gains.damping[i] * s.dq[i]);
+            return self.command(s.seq, s.stamp_ns, &tau);
+        }
+        // Briefly: keep the law running on the last state.
+        let desired = self.desired();
+        let tau = impedance(&self.model, &self.gains, &s.q, &s.dq, &desired);
+        self.command(s.seq, s.stamp_ns, &tau)
+    }
+
+    fn command(&mut self, state_seq: u64, stamp: u64, tau: &Joints) -> TorqueCommand {
+        let shaper = self
+            .shaper
+            .get_or_insert_with(|| TorqueShaper::starting_at(&[0.0; JOINTS]));
+        let tau = shaper.shape(tau, 1e-3);
+        TorqueCommand {
+            seq: self.tick,
+            state_seq,
+            stamp_ns: stamp,
+            tau,
+        }
+    }
+
+    /// Whether a stale state has tripped the watchdog.
+    pub fn watchdog_active(&self) -> bool {
+        self.stale > self.safety.state_timeout_ticks
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::panda::READY;
+
+    fn state(seq: u64) -> JointState {
+        let mut s = JointState::at_rest(READY);
+        s.seq = seq;
+        s
+    }
+
+    fn move_request(id: u64, dq0: f64) -> MotionRequest {
+        let mut q = READY;
+        q[0] += dq0;
+        MotionRequest {
+            id,
+            kind: MotionKind::JointTarget.code(),
+            _pad: 0,
+            q_target: q,
+            velocity_scale: 0.5,
+            acceleration_scale: 0.5,
+        }
+    }
+
+    fn run_until_running(ctl: &mut Controller) -> u64 {
+        for k in 1..2000 {
+            let mut s = state(k);
+            s.q = ctl.desired().0;
+            ctl.tick(&s);
+            if ctl.take_status().0.state == MotionState::Running.code() {
+                return k;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        panic!("the motion never started");
+    }
+
+    #[test]
+    fn a_stale_state_trips_the_watchdog_within_the_stated_ticks() {
+        let cfg = SafetyConfig::default();
+        let mut ctl = Controller::new(PandaModel::default(), Gains::default(), cfg);
+        ctl.tick(&state(1));
+        ctl.request(&move_request(1, 0.5)).unwrap();
+        run_until_running(&mut ctl);
+        for k in 1..=cfg.state_timeout_ticks {
+            ctl.stale_tick();
+            assert!(!ctl.watchdog_active(), "tripped early at {k}");
+        }
+        ctl.stale_tick();
+        assert!(ctl.watchdog_active());
+        let (status, _) = ctl.take_status();
+        assert_eq!(
+            status.decode().unwrap(),
+            (MotionState::Aborted, MotionError::Watchdog)
+        );
+    }
+
+    #[test]
+    fn nan_inputs_are_rejected() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        ctl.tick(&state(1));
+        let mut bad = state(2);
+        bad.q[2] = f64::NAN;
+        let cmd = ctl.tick(&bad);
+        assert!(
+            cmd.tau.iter().all(|t| t.is_finite()),
+            "a NaN state never reaches the torque"
+        );
+        let mut r = move_request(3, 0.1);
+        r.q_target[1] = f64::INFINITY;
+        assert!(matches!(
+            ctl.request(&r),
+            Err(ControllerError::Refused { .. })
+        ));
+        let mut outside = move_request(4, 0.0);
+        outside.q_target[3] = 0.5;
+        match ctl.request(&outside) {
+            Err(ControllerError::Refused { code, reason, .. }) => {
+                assert_eq!(code, MotionError::TargetOutOfLimits);
+                assert!(reason.contains("joint 4"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_large_tracking_error_stops_the_motion() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        ctl.tick(&state(1));
+        ctl.request(&move_request(5, 0.8)).unwrap();
+        let k = run_until_running(&mut ctl);
+        // The arm is blocked: it stays at ready while the set point moves on.
+        let mut aborted = false;
+        for j in 0..2000 {
+            ctl.tick(&state(k + j));
+            let (s, _) = ctl.take_status();
+            if s.decode().unwrap() == (MotionState::Aborted, MotionError::TrackingError) {
+                aborted = true;
+                break;
+            }
+        }
+        assert!(aborted, "a blocked arm must trip the tracking-error guard");
+    }
+
+    #[test]
+    fn stop_brakes_a_running_motion() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        ctl.tick(&state(1));
+        ctl.request(&move_request(6, 1.5)).unwrap();
+        let k = run_until_running(&mut ctl);
+        for j in 0..300 {
+            let mut s = state(k + j);
+            s.q = ctl.desired().0;
+            ctl.tick(&s);
+        }
+        let mut stop = move_request(7, 0.0);
+        stop.kind = MotionKind::Stop.code();
+        ctl.request(&stop).unwrap();
+        let mut stopped = None;
+        for j in 300..3000 {
+            let mut s = state(k + j);
+            s.q = ctl.desired().0;
+            ctl.tick(&s);
+            let (st, _) = ctl.take_status();
+            if st.decode().unwrap() == (MotionState::Aborted, MotionError::Stopped) {
+                stopped = Some(ctl.desired());
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(100));
+        }
+        let (q, dq, _) = stopped.expect("the stop finished");
+        assert!(dq.iter().all(|v| v.abs() < 1e-9), "at rest after the stop");
+        assert!(q[0] < READY[0] + 1.5 - 0.05, "stopped short of the target");
+    }
+}

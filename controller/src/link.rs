@@ -1,0 +1,111 @@
+//! The robot link: what plays the robot, behind one interface, chosen at
+//! start-up, so the control code does not change when hardware is swapped in.
+//!
+//! [`SimLink`] talks to `duqim-sim` over iceoryx2 (either clock: the simulator
+//! decides). A Franka FCI link (`--robot fci`) implements the same trait.
+
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::{JointState, TorqueCommand};
+use duqim_shared::services::{self, Ipc};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::error::{ControllerError, Result};
+
+/// Anything that plays the robot: states in, torques out.
+pub trait RobotLink {
+    /// The next state, busy-polling up to `timeout`; `None` when none came.
+    fn receive_state(&mut self, timeout: Duration) -> Result<Option<JointState>>;
+    /// Sends the torque command answering a state.
+    fn send_torque(&mut self, command: &TorqueCommand) -> Result<()>;
+    /// A short name for logs and reports.
+    fn name(&self) -> &'static str;
+}
+
+/// Which link to build (the `--robot` option).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkKind {
+    /// `duqim-sim` over iceoryx2.
+    Sim,
+}
+
+impl std::str::FromStr for LinkKind {
+    type Err = ControllerError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "sim" => Ok(Self::Sim),
+            other => Err(ControllerError::Process(format!(
+                "unknown robot link \"{other}\"; available: sim (the FCI link for a real Panda is issue 8)"
+            ))),
+        }
+    }
+}
+
+fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ControllerError {
+    move |e| ControllerError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The simulator over iceoryx2 shared memory.
+pub struct SimLink {
+    state: Subscriber<Ipc, JointState, ()>,
+    torque: Publisher<Ipc, TorqueCommand, ()>,
+}
+
+impl SimLink {
+    /// Opens the robot services under `prefix` on `node`.
+    pub fn open(node: &Node<Ipc>, prefix: &str) -> Result<Self> {
+        let state = services::open::<JointState>(node, prefix, &services::PANDA_STATE)?;
+        let torque = services::open::<TorqueCommand>(node, prefix, &services::TORQUE_COMMAND)?;
+        Ok(Self {
+            state: state
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("state subscriber")(&e))?,
+            torque: torque
+                .publisher_builder()
+                .create()
+                .map_err(|e| ipc("torque publisher")(&e))?,
+        })
+    }
+}
+
+impl RobotLink for SimLink {
+    fn receive_state(&mut self, timeout: Duration) -> Result<Option<JointState>> {
+        let start = Instant::now();
+        loop {
+            // Only the newest state matters: answer it, drop what we missed.
+            let mut newest = None;
+            while let Some(s) = self.state.receive().map_err(|e| ipc("state receive")(&e))? {
+                newest = Some(*s.payload());
+            }
+            if newest.is_some() {
+                return Ok(newest);
+            }
+            if start.elapsed() >= timeout {
+                return Ok(None);
+            }
+            core::hint::spin_loop();
+        }
+    }
+
+    fn send_torque(&mut self, command: &TorqueCommand) -> Result<()> {
+        let sample = self
+            .torque
+            .loan_uninit()
+            .map_err(|e| ipc("loan torque")(&e))?;
+        sample
+            .write_payload(*command)
+            .send()
+            .map_err(|e| ipc("send torque")(&e))?;
+        Ok(())
+    }
+
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+}

@@ -1,0 +1,232 @@
+//! The controller against `duqim-sim` over iceoryx2: two processes.
+
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use duqim_controller::controller::{Controller, SafetyConfig};
+use duqim_controller::law::Gains;
+use duqim_controller::link::{RobotLink, SimLink};
+use duqim_shared::msg::{JointState, MotionKind, MotionRequest, MotionState, RobotMode};
+use duqim_shared::panda::{JOINTS, PandaModel, READY, limits};
+use duqim_shared::services;
+use duqim_sim::server::Clock;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// `duqim-sim` from the same target folder as this test (the workspace test
+/// run builds it); a missing binary is a clear failure, not a skip.
+fn sim_binary() -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(|d| d.parent()).unwrap();
+    let bin = dir.join("duqim-sim");
+    assert!(
+        bin.exists(),
+        "{} is missing: run `cargo build -p duqim-sim` (scripts/test.sh does)",
+        bin.display()
+    );
+    bin
+}
+
+struct SimProcess(std::process::Child);
+
+impl SimProcess {
+    fn wait(mut self) {
+        let t = Instant::now();
+        while self.0.try_wait().unwrap().is_none() {
+            assert!(
+                t.elapsed() < Duration::from_secs(20),
+                "duqim-sim did not stop"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for SimProcess {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+    }
+}
+
+fn start_sim(prefix: &str, clock: Clock, ticks: u64) -> SimProcess {
+    let mut cmd = std::process::Command::new(sim_binary());
+    cmd.args([
+        "run",
+        "--family",
+        "orderly",
+        "--seed",
+        "1",
+        "--camera-period",
+        "0",
+        "--prefix",
+        prefix,
+    ]);
+    cmd.args(["--max-ticks", &ticks.to_string()]);
+    if clock == Clock::Realtime {
+        cmd.arg("--realtime");
+    }
+    SimProcess(cmd.spawn().expect("start duqim-sim"))
+}
+
+/// Runs `ticks` control cycles; `each` sees every state and the controller.
+fn control(
+    prefix: &str,
+    ticks: u64,
+    mut each: impl FnMut(u64, &JointState, &mut Controller, &[f64; JOINTS]),
+) {
+    let node = services::node("test-ctl").unwrap();
+    let mut link = SimLink::open(&node, prefix).unwrap();
+    let mut ctl = Controller::new(
+        PandaModel::default(),
+        Gains::default(),
+        SafetyConfig::default(),
+    );
+    for k in 0..ticks {
+        let s = link
+            .receive_state(Duration::from_secs(20))
+            .unwrap()
+            .unwrap_or_else(|| panic!("no state at tick {k}"));
+        assert!(
+            ctl.wait_for_due_plan(Duration::from_secs(5)),
+            "planner stuck"
+        );
+        let cmd = ctl.tick(&s);
+        link.send_torque(&cmd).unwrap();
+        each(k, &s, &mut ctl, &cmd.tau);
+    }
+}
+
+#[test]
+fn lockstep_holding_ready_for_10_s_drifts_under_1_mrad() {
+    let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("ctl-{}-hold/", std::process::id());
+    let sim = start_sim(&prefix, Clock::Lockstep, 10_000);
+    let mut worst = 0.0f64;
+    control(&prefix, 10_000, |_, s, _, _| {
+        for i in 0..JOINTS {
+            worst = worst.max((s.q[i] - READY[i]).abs());
+        }
+    });
+    sim.wait();
+    assert!(worst < 1e-3, "drift {worst} rad");
+}
+
+#[test]
+fn a_1_rad_motion_arrives_in_time_within_every_limit() {
+    let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("ctl-{}-move/", std::process::id());
+    let sim = start_sim(&prefix, Clock::Lockstep, 6_000);
+    let mut target = READY;
+    target[0] += 1.0;
+    let mut desired = Vec::new();
+    let mut taus: Vec<[f64; JOINTS]> = Vec::new();
+    let mut states = Vec::new();
+    let (mut started, mut finished) = (None, None);
+    control(&prefix, 6_000, |k, s, ctl, tau| {
+        if k == 100 {
+            ctl.request(&MotionRequest {
+                id: 7,
+                kind: MotionKind::JointTarget.code(),
+                _pad: 0,
+                q_target: target,
+                velocity_scale: 1.0,
+                acceleration_scale: 1.0,
+            })
+            .unwrap();
+        }
+        if k > 100 && k % 100 == 0 {
+            // Planner heartbeat: the same request again.
+            let _ = ctl.request(&MotionRequest {
+                id: 7,
+                kind: MotionKind::JointTarget.code(),
+                _pad: 0,
+                q_target: target,
+                velocity_scale: 1.0,
+                acceleration_scale: 1.0,
+            });
+        }
+        let (status, _) = ctl.take_status();
+        let state = status.decode().unwrap().0;
+        if state == MotionState::Running && started.is_none() {
+            started = Some((k, status.remaining_s));
+        }
+        if state == MotionState::Finished && finished.is_none() {
+            finished = Some(k);
+        }
+        assert_ne!(state, MotionState::Aborted, "aborted: {status:?}");
+        desired.push(ctl.desired());
+        taus.push(*tau);
+        states.push(*s);
+    });
+    sim.wait();
+    let (start, duration) = started.expect("the motion started");
+    let end = finished.expect("the motion finished");
+    let expected_ticks = (duration * 1000.0) as u64;
+    assert!(
+        end - start <= expected_ticks + 10,
+        "finished after {} ticks, ruckig said {}",
+        end - start,
+        expected_ticks
+    );
+    // Reached the target within 10 mrad, settling 0.5 s after.
+    let last = states.last().unwrap();
+    assert!(
+        (last.q[0] - target[0]).abs() < 0.01,
+        "q1 = {} vs {}",
+        last.q[0],
+        target[0]
+    );
+    // Limits from the recorded run.
+    for k in 1..taus.len() {
+        for i in 0..JOINTS {
+            assert!(taus[k][i].abs() <= limits::TAU_MAX[i] + 1e-9);
+            assert!(
+                (taus[k][i] - taus[k - 1][i]).abs() / 1e-3 <= limits::DTAU_MAX[i] + 1e-6,
+                "torque rate at {k}"
+            );
+            assert!(
+                states[k].dq[i].abs() <= limits::DQ_MAX[i],
+                "velocity at {k}"
+            );
+            assert!(desired[k].1[i].abs() <= limits::DQ_MAX[i] + 1e-9);
+            assert!(desired[k].2[i].abs() <= limits::DDQ_MAX[i] + 1e-6);
+            let jerk = (desired[k].2[i] - desired[k - 1].2[i]) / 1e-3;
+            assert!(
+                jerk.abs() <= limits::DDDQ_MAX[i] * 1.01,
+                "jerk {jerk} at {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn realtime_control_holds_the_arm_on_the_wall_clock() {
+    // Realtime on a shared 2-core machine without real-time scheduling cannot
+    // promise every deadline (`duqim-controller latency` measures that); this
+    // checks that the two processes run on the wall clock and hold the arm.
+    let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("ctl-{}-rt/", std::process::id());
+    let sim = start_sim(&prefix, Clock::Realtime, 2_100);
+    let t = Instant::now();
+    let (mut reflex, mut states, mut worst) = (0, 0, 0.0f64);
+    control(&prefix, 2_000, |_, s, _, _| {
+        states += 1;
+        if s.robot_mode == RobotMode::Reflex.code() {
+            reflex += 1;
+        }
+        for i in 0..JOINTS {
+            worst = worst.max((s.q[i] - READY[i]).abs());
+        }
+    });
+    let elapsed = t.elapsed();
+    sim.wait();
+    assert!(
+        elapsed >= Duration::from_millis(1900),
+        "realtime runs on the wall clock: {elapsed:?}"
+    );
+    assert!(
+        reflex * 10 < states,
+        "{reflex} of {states} states in reflex"
+    );
+    assert!(worst < 5e-3, "held within {worst} rad");
+}
