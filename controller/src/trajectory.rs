@@ -192,6 +192,13 @@ fn worker(
     }
 }
 
+/// A fresh segment filled with the plan for `r` (allocates: for tools and benches).
+pub fn plan_into_new(r: &PlanRequest) -> Result<Box<Segment>, MotionError> {
+    let mut seg = Segment::empty();
+    plan(r, &mut seg)?;
+    Ok(seg)
+}
+
 /// Computes the ruckig trajectory for `r` and samples it into `seg`.
 pub fn plan(r: &PlanRequest, seg: &mut Segment) -> Result<(), MotionError> {
     // ruckig keeps the path inside the limits it is given but does not refuse
