@@ -512,3 +512,69 @@ mod tests {
         assert!(q[0] < READY[0] + 1.5 - 0.05, "stopped short of the target");
     }
 }
+
+#[cfg(test)]
+mod retarget_tests {
+    use super::*;
+    use duqim_shared::panda::READY;
+
+    #[test]
+    fn a_new_target_in_flight_replans_smoothly_and_finishes_there() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        let mut s = JointState::at_rest(READY);
+        ctl.tick(&s);
+        let request = |id: u64, dq0: f64| MotionRequest {
+            id,
+            kind: MotionKind::JointTarget.code(),
+            _pad: 0,
+            q_target: {
+                let mut q = READY;
+                q[0] += dq0;
+                q
+            },
+            velocity_scale: 0.5,
+            acceleration_scale: 0.5,
+        };
+        ctl.request(&request(1, 1.0)).unwrap();
+        let mut last = ctl.desired();
+        let mut finished = None;
+        for k in 1..6000u64 {
+            if k == 400 {
+                ctl.request(&request(2, -0.5)).unwrap();
+            } else if k % 100 == 0 {
+                // The planner's heartbeat: the running request again.
+                let id = if k < 400 { 1 } else { 2 };
+                ctl.request(&request(id, if id == 1 { 1.0 } else { -0.5 }))
+                    .unwrap();
+            }
+            assert!(ctl.wait_for_due_plan(std::time::Duration::from_secs(5)));
+            s.seq = k;
+            s.q = ctl.desired().0;
+            ctl.tick(&s);
+            let d = ctl.desired();
+            // Continuity across the switch: no position jump beyond v·dt.
+            for i in 0..JOINTS {
+                assert!(
+                    (d.0[i] - last.0[i]).abs() <= limits::DQ_MAX[i] * 1e-3 + 1e-9,
+                    "jump at {k}"
+                );
+            }
+            last = d;
+            let (st, _) = ctl.take_status();
+            assert_ne!(st.decode().unwrap().0, MotionState::Aborted, "{st:?}");
+            if st.request_id == 2 && st.decode().unwrap().0 == MotionState::Finished {
+                finished = Some(k);
+                break;
+            }
+        }
+        assert!(finished.is_some(), "the retargeted motion finished");
+        assert!(
+            (last.0[0] - (READY[0] - 0.5)).abs() < 1e-9,
+            "ended at the new target"
+        );
+    }
+}
