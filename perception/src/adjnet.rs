@@ -1,0 +1,333 @@
+//! Adj-Net through ONNX Runtime: the I/O contract, preprocessing and decoding.
+//!
+//! Contract (written by `training/adjnet/export.py`, documented in
+//! `models/README.md`): input `image` f32 `[B, 3, H, W]`, RGB in 0..255
+//! (the graph normalises); outputs `class_logits` `[B, q, c+1]` (last = no
+//! object), `boxes` `[B, q, 4]` normalised (cx, cy, w, h), `adjacency`
+//! `[B, q, q]`, `adjacency[b, i, j]` = P(query i rests directly on query j).
+
+use std::path::{Path, PathBuf};
+
+use duqim_shared::MAX_OBJECTS;
+use duqim_shared::adjacency::Adjacency;
+use duqim_shared::msg::{BoundingBox, MAX_CLASSES};
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::{TensorRef, ValueType};
+
+use crate::error::{PerceptionError, Result};
+use crate::runtime;
+
+/// Input name.
+pub const INPUT: &str = "image";
+/// Output names, in order.
+pub const OUTPUTS: [&str; 3] = ["class_logits", "boxes", "adjacency"];
+
+/// What a loaded model takes and gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Contract {
+    /// Input height (px).
+    pub height: usize,
+    /// Input width (px).
+    pub width: usize,
+    /// Queries `q`.
+    pub queries: usize,
+    /// Classes including "no object" (`c + 1`).
+    pub classes: usize,
+}
+
+/// The raw outputs of one image, row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RawOutputs {
+    /// `[q, c+1]` class logits.
+    pub class_logits: Vec<f32>,
+    /// `[q, 4]` normalised cx, cy, w, h.
+    pub boxes: Vec<f32>,
+    /// `[q, q]` adjacency probabilities.
+    pub adjacency: Vec<f32>,
+}
+
+/// Detections kept from one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detections {
+    /// Boxes in pixels, best object probability first; `score` = P(object).
+    pub boxes: Vec<BoundingBox>,
+    /// Class probabilities per kept detection (`c + 1` entries, last = no object).
+    pub class_probs: Vec<Vec<f32>>,
+    /// The `N_V × N_V` adjacency among the kept detections (zero diagonal).
+    pub adjacency: Adjacency,
+    /// The query each detection came from.
+    pub queries: Vec<usize>,
+}
+
+fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
+    match ty {
+        ValueType::Tensor { ty, shape, .. } => {
+            if *ty != ort::value::TensorElementType::Float32 {
+                return Err(PerceptionError::ModelContract {
+                    path: path.to_path_buf(),
+                    detail: format!("{what} is {ty:?}, expected float32"),
+                });
+            }
+            Ok(shape.iter().copied().collect())
+        }
+        other => Err(PerceptionError::ModelContract {
+            path: path.to_path_buf(),
+            detail: format!("{what} is {other:?}, expected a tensor"),
+        }),
+    }
+}
+
+/// Checks a model's declared inputs and outputs against the contract.
+fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
+    let bad = |detail: String| PerceptionError::ModelContract {
+        path: path.to_path_buf(),
+        detail,
+    };
+    let inputs = session.inputs();
+    if inputs.len() != 1 || inputs[0].name() != INPUT {
+        return Err(bad(format!(
+            "inputs are {:?}, expected one named {INPUT:?}",
+            inputs.iter().map(|i| i.name()).collect::<Vec<_>>()
+        )));
+    }
+    let shape = dims(path, "input image", inputs[0].dtype())?;
+    if shape.len() != 4 || shape[1] != 3 || shape[2] < 16 || shape[3] < 16 {
+        return Err(bad(format!(
+            "input shape is {shape:?}, expected [batch, 3, H, W]"
+        )));
+    }
+    let (height, width) = (shape[2] as usize, shape[3] as usize);
+    let outputs = session.outputs();
+    let names: Vec<&str> = outputs.iter().map(|o| o.name()).collect();
+    if names != OUTPUTS {
+        return Err(bad(format!("outputs are {names:?}, expected {OUTPUTS:?}")));
+    }
+    let logits = dims(path, "class_logits", outputs[0].dtype())?;
+    let boxes = dims(path, "boxes", outputs[1].dtype())?;
+    let adj = dims(path, "adjacency", outputs[2].dtype())?;
+    if logits.len() != 3 || boxes.len() != 3 || adj.len() != 3 {
+        return Err(bad(format!(
+            "output ranks are {}, {}, {}; expected 3 each",
+            logits.len(),
+            boxes.len(),
+            adj.len()
+        )));
+    }
+    let (q, c) = (logits[1], logits[2]);
+    if q < 1 || c < 2 || c as usize > MAX_CLASSES {
+        return Err(bad(format!(
+            "class_logits is {logits:?}; expected [batch, q, c+1] with 2 ≤ c+1 ≤ {MAX_CLASSES}"
+        )));
+    }
+    if boxes[1] != q || boxes[2] != 4 {
+        return Err(bad(format!("boxes is {boxes:?}, expected [batch, {q}, 4]")));
+    }
+    if adj[1] != q || adj[2] != q {
+        return Err(bad(format!("adjacency is {adj:?}, expected [batch, {q}, {q}]")));
+    }
+    Ok(Contract {
+        height,
+        width,
+        queries: q as usize,
+        classes: c as usize,
+    })
+}
+
+/// A loaded Adj-Net with its input buffer.
+pub struct AdjNet {
+    session: Session,
+    contract: Contract,
+    path: PathBuf,
+    input: Vec<f32>,
+    raw: RawOutputs,
+}
+
+impl core::fmt::Debug for AdjNet {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("AdjNet")
+            .field("path", &self.path)
+            .field("contract", &self.contract)
+            .finish_non_exhaustive()
+    }
+}
+
+impl AdjNet {
+    /// Loads `path` with `threads` intra-op threads and checks its contract.
+    pub fn load(path: &Path, threads: usize) -> Result<Self> {
+        if !path.is_file() {
+            return Err(PerceptionError::Model {
+                path: path.to_path_buf(),
+                detail: "no such file".into(),
+            });
+        }
+        let env = runtime::environment()?;
+        let model_err = |e: &dyn core::fmt::Display| PerceptionError::Model {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        };
+        let session = Session::builder(env)
+            .map_err(|e| model_err(&e))?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .map_err(|e| model_err(&e))?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| model_err(&e))?
+            .with_inter_threads(1)
+            .map_err(|e| model_err(&e))?
+            .commit_from_file(path)
+            .map_err(|e| model_err(&e))?;
+        let contract = contract_of(path, &session)?;
+        Ok(Self {
+            input: vec![0.0; 3 * contract.height * contract.width],
+            raw: RawOutputs {
+                class_logits: vec![0.0; contract.queries * contract.classes],
+                boxes: vec![0.0; contract.queries * 4],
+                adjacency: vec![0.0; contract.queries * contract.queries],
+            },
+            session,
+            contract,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The model's contract.
+    pub fn contract(&self) -> Contract {
+        self.contract
+    }
+
+    /// Runs the model on an RGB8 image (`width·height·3` bytes, row-major),
+    /// read in place (e.g. straight from the camera's shared-memory slice).
+    pub fn infer(&mut self, rgb: &[u8], width: usize, height: usize) -> Result<&RawOutputs> {
+        fill_input(&mut self.input, rgb, width, height, &self.contract)?;
+        let c = self.contract;
+        let input =
+            TensorRef::from_array_view(([1usize, 3, c.height, c.width], self.input.as_slice()))
+                .map_err(|e| PerceptionError::Inference(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![INPUT => input])
+            .map_err(|e| PerceptionError::Inference(e.to_string()))?;
+        for (name, dst) in OUTPUTS.iter().zip([
+            &mut self.raw.class_logits,
+            &mut self.raw.boxes,
+            &mut self.raw.adjacency,
+        ]) {
+            let value = outputs
+                .get(name)
+                .ok_or_else(|| PerceptionError::Inference(format!("no output {name}")))?;
+            let (_, data) = value
+                .try_extract_tensor::<f32>()
+                .map_err(|e| PerceptionError::Inference(format!("{name}: {e}")))?;
+            if data.len() != dst.len() {
+                return Err(PerceptionError::Inference(format!(
+                    "{name} has {} values, expected {}",
+                    data.len(),
+                    dst.len()
+                )));
+            }
+            if let Some(bad) = data.iter().find(|v| !v.is_finite()) {
+                return Err(PerceptionError::Inference(format!(
+                    "{name} holds {bad}: the model produced a non-finite value"
+                )));
+            }
+            dst.copy_from_slice(data);
+        }
+        Ok(&self.raw)
+    }
+}
+
+/// RGB8 HWC bytes → the model's f32 CHW input (values 0..255).
+pub fn fill_input(
+    input: &mut [f32],
+    rgb: &[u8],
+    width: usize,
+    height: usize,
+    c: &Contract,
+) -> Result<()> {
+    if width != c.width || height != c.height {
+        return Err(PerceptionError::Frame(format!(
+            "frame is {width}×{height} but the model takes {}×{}; run the camera at that size \
+             (duqim-sim --width {} --height {})",
+            c.width, c.height, c.width, c.height
+        )));
+    }
+    let pixels = width * height;
+    if rgb.len() != pixels * 3 {
+        return Err(PerceptionError::Frame(format!(
+            "RGB block has {} bytes, expected {} for {width}×{height}",
+            rgb.len(),
+            pixels * 3
+        )));
+    }
+    let (r, rest) = input.split_at_mut(pixels);
+    let (g, b) = rest.split_at_mut(pixels);
+    for (k, px) in rgb.chunks_exact(3).enumerate() {
+        r[k] = f32::from(px[0]);
+        g[k] = f32::from(px[1]);
+        b[k] = f32::from(px[2]);
+    }
+    Ok(())
+}
+
+/// Softmax of one row into `out`.
+fn softmax(row: &[f32], out: &mut Vec<f32>) {
+    let m = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    out.clear();
+    out.extend(row.iter().map(|&x| (x - m).exp()));
+    let s: f32 = out.iter().sum();
+    out.iter_mut().for_each(|x| *x /= s);
+}
+
+/// Keeps queries with P(object) ≥ `threshold` (at most [`MAX_OBJECTS`], best
+/// first) and extracts their boxes (pixels of a `width`×`height` image) and
+/// their `N_V × N_V` adjacency.
+pub fn decode(
+    raw: &RawOutputs,
+    c: &Contract,
+    threshold: f32,
+    width: f32,
+    height: f32,
+) -> Result<Detections> {
+    if !(0.0..=1.0).contains(&threshold) {
+        return Err(PerceptionError::Config(format!(
+            "object threshold {threshold} must be in [0, 1]"
+        )));
+    }
+    let mut probs = Vec::with_capacity(c.classes);
+    let mut cand: Vec<(usize, f32, Vec<f32>)> = Vec::new();
+    for q in 0..c.queries {
+        softmax(
+            &raw.class_logits[q * c.classes..(q + 1) * c.classes],
+            &mut probs,
+        );
+        let p_obj = 1.0 - probs[c.classes - 1];
+        if p_obj >= threshold {
+            cand.push((q, p_obj, probs.clone()));
+        }
+    }
+    cand.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    cand.truncate(MAX_OBJECTS);
+    let boxes = cand
+        .iter()
+        .map(|&(q, p, _)| {
+            let b = &raw.boxes[q * 4..q * 4 + 4];
+            BoundingBox {
+                x_min: ((b[0] - b[2] / 2.0) * width).clamp(0.0, width),
+                y_min: ((b[1] - b[3] / 2.0) * height).clamp(0.0, height),
+                x_max: ((b[0] + b[2] / 2.0) * width).clamp(0.0, width),
+                y_max: ((b[1] + b[3] / 2.0) * height).clamp(0.0, height),
+                score: p.clamp(0.0, 1.0),
+            }
+        })
+        .collect();
+    let queries: Vec<usize> = cand.iter().map(|c| c.0).collect();
+    let adjacency = Adjacency::from_fn(queries.len(), |i, j| {
+        raw.adjacency[queries[i] * c.queries + queries[j]].clamp(0.0, 1.0)
+    })?;
+    Ok(Detections {
+        boxes,
+        class_probs: cand.into_iter().map(|c| c.2).collect(),
+        adjacency,
+        queries,
+    })
+}

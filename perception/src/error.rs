@@ -1,0 +1,88 @@
+//! The perception process's one error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in `duqim-perception`.
+#[derive(Debug, thiserror::Error)]
+pub enum PerceptionError {
+    /// No ONNX Runtime library was found.
+    #[error(
+        "ONNX Runtime library not found (looked at: {searched}); run `bash training/setup_venv.sh` \
+         (it installs the onnxruntime wheel) or set ORT_DYLIB_PATH to libonnxruntime.so"
+    )]
+    RuntimeMissing {
+        /// Where we looked.
+        searched: String,
+    },
+    /// The library exists but could not be loaded or initialised.
+    #[error("cannot load ONNX Runtime from {path}: {detail}")]
+    RuntimeLoad {
+        /// The library.
+        path: PathBuf,
+        /// What ONNX Runtime or the loader said.
+        detail: String,
+    },
+    /// The model file could not be opened by ONNX Runtime.
+    #[error("cannot load model {path}: {detail}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// ONNX Runtime's message.
+        detail: String,
+    },
+    /// The model's inputs or outputs are not Adj-Net's contract (see models/README.md).
+    #[error("model {path} does not match Adj-Net's I/O contract: {detail} (see models/README.md)")]
+    ModelContract {
+        /// The model file.
+        path: PathBuf,
+        /// What differs.
+        detail: String,
+    },
+    /// Running the model failed.
+    #[error("inference failed: {0}")]
+    Inference(String),
+    /// A camera frame the model cannot take.
+    #[error("unusable camera frame: {0}")]
+    Frame(String),
+    /// A data-set file is missing or malformed.
+    #[error("data set file {path}: {detail}")]
+    Data {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong.
+        detail: String,
+    },
+    /// A bad option value.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// Shared-memory communication failed.
+    #[error("iceoryx2 {what}: {detail}")]
+    Ipc {
+        /// What was being done.
+        what: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// An output file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// An error from the shared contracts (validation of messages).
+    #[error(transparent)]
+    Shared(#[from] duqim_shared::Error),
+}
+
+/// `Result` with [`PerceptionError`].
+pub type Result<T> = core::result::Result<T, PerceptionError>;
+
+/// Maps an iceoryx2 error into [`PerceptionError::Ipc`].
+pub(crate) fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PerceptionError {
+    move |e| PerceptionError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}

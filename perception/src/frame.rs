@@ -1,0 +1,61 @@
+//! A camera frame read in place from its shared-memory slice.
+
+use duqim_shared::msg::{CameraFrameHeader, FrameLayout};
+use glam::DVec3;
+
+use crate::error::{PerceptionError, Result};
+
+/// A validated view of one RGB-D frame; nothing is copied.
+#[derive(Debug, Clone)]
+pub struct FrameView<'a> {
+    /// The frame's header.
+    pub header: CameraFrameHeader,
+    layout: FrameLayout,
+    data: &'a [u8],
+}
+
+impl<'a> FrameView<'a> {
+    /// Checks `header` against `data` (size, encoding, finite pose and intrinsics).
+    pub fn new(header: CameraFrameHeader, data: &'a [u8]) -> Result<Self> {
+        let layout = header
+            .validate(data.len())
+            .map_err(|e| PerceptionError::Frame(e.to_string()))?;
+        Ok(Self {
+            header,
+            layout,
+            data,
+        })
+    }
+
+    /// Width (px).
+    pub fn width(&self) -> usize {
+        self.layout.width
+    }
+
+    /// Height (px).
+    pub fn height(&self) -> usize {
+        self.layout.height
+    }
+
+    /// The RGB8 block, row-major.
+    pub fn rgb(&self) -> &'a [u8] {
+        &self.data[self.layout.rgb.clone()]
+    }
+
+    /// Depth (m) at (u, v); `None` outside the image, without a reading, or non-finite.
+    pub fn depth(&self, u: usize, v: usize) -> Option<f32> {
+        self.layout
+            .depth_at(self.data, u, v)
+            .filter(|d| d.is_finite() && *d > 0.0)
+    }
+
+    /// The base-frame point seen at pixel (u, v), if it has depth.
+    pub fn point(&self, u: usize, v: usize) -> Option<DVec3> {
+        let z = f64::from(self.depth(u, v)?);
+        let p = self
+            .header
+            .intrinsics
+            .unproject(u as f64 + 0.5, v as f64 + 0.5, z);
+        Some(self.header.camera_pose.to_affine().transform_point3(p))
+    }
+}

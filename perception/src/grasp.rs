@@ -1,0 +1,181 @@
+//! Analytic top-down grasps from depth, one candidate per detected object.
+//!
+//! Until a learned grasp map exists (issue 9), this fills the scene
+//! estimate's grasp list with the same contract: for each box, the points of
+//! the highest surface inside it (depth back-projected into the base frame)
+//! give a centre and, by principal axes, the closing direction (across the
+//! narrow side). Quality falls with the opening needed (the hand's stroke is
+//! 80 mm), with a small or ragged top surface, and with anything tall where
+//! the fingers must go down.
+
+use duqim_shared::msg::{BoundingBox, GraspCandidate, Pose};
+use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
+use glam::{DAffine3, DMat3, DVec2, DVec3};
+
+use crate::frame::FrameView;
+
+/// Tunables of the analytic grasp detector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspConfig {
+    /// Points within this height (m) of the highest one form the top surface.
+    pub top_band: f64,
+    /// Clearance added to the measured width (m).
+    pub width_margin: f64,
+    /// Pixel stride when sampling a box.
+    pub stride: usize,
+    /// Deepest the fingertips go below the top surface (m).
+    pub max_depth: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self {
+            top_band: 0.012,
+            width_margin: 0.012,
+            stride: 2,
+            max_depth: 0.025,
+        }
+    }
+}
+
+/// The best top-down grasp on the object in `b`, if one fits the hand.
+pub fn grasp_in_box(
+    frame: &FrameView<'_>,
+    b: &BoundingBox,
+    object: i32,
+    cfg: &GraspConfig,
+) -> Option<GraspCandidate> {
+    let (w, h) = (frame.width(), frame.height());
+    // A 10 % inset keeps background at the box edges out.
+    let (bw, bh) = (b.x_max - b.x_min, b.y_max - b.y_min);
+    let u0 = ((b.x_min + 0.1 * bw).max(0.0) as usize).min(w);
+    let u1 = ((b.x_max - 0.1 * bw).max(0.0) as usize).min(w);
+    let v0 = ((b.y_min + 0.1 * bh).max(0.0) as usize).min(h);
+    let v1 = ((b.y_max - 0.1 * bh).max(0.0) as usize).min(h);
+    let mut pts = Vec::new();
+    for v in (v0..v1).step_by(cfg.stride.max(1)) {
+        for u in (u0..u1).step_by(cfg.stride.max(1)) {
+            if let Some(p) = frame.point(u, v) {
+                pts.push(p);
+            }
+        }
+    }
+    if pts.len() < 6 {
+        return None;
+    }
+    let top = pts.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+    let mut zs: Vec<f64> = pts.iter().map(|p| p.z).collect();
+    zs.sort_by(f64::total_cmp);
+    let floor = zs[zs.len() / 10];
+    let surface: Vec<DVec3> = pts
+        .iter()
+        .copied()
+        .filter(|p| p.z > top - cfg.top_band)
+        .collect();
+    if surface.len() < 4 {
+        return None;
+    }
+    let n = surface.len() as f64;
+    let c = surface.iter().copied().sum::<DVec3>() / n;
+    // Principal axes of the top surface in the horizontal plane.
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in &surface {
+        let d = DVec2::new(p.x - c.x, p.y - c.y);
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy); // major axis
+    let major = DVec2::new(theta.cos(), theta.sin());
+    let minor = DVec2::new(-major.y, major.x);
+    let extent = |axis: DVec2| {
+        let (lo, hi) = surface.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+            let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);
+            (lo.min(s), hi.max(s))
+        });
+        (lo, hi)
+    };
+    let (lo, hi) = extent(minor);
+    let width = hi - lo + cfg.width_margin;
+    if width > GRIPPER_MAX_WIDTH {
+        return None;
+    }
+    let centre2 = DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi));
+    let height = (top - floor).max(0.0);
+    let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
+    let grasp_z = top - depth;
+    // Where the fingers go down: anything there above their tips is a collision.
+    let camera_inv = frame.header.camera_pose.to_affine().inverse();
+    let mut blocked = 0usize;
+    let mut probes = 0usize;
+    for side in [-1.0, 1.0] {
+        for along in [-0.01, 0.0, 0.01] {
+            let at = centre2 + minor * side * (0.5 * width + 0.01) + major * along;
+            let p = camera_inv.transform_point3(DVec3::new(at.x, at.y, grasp_z));
+            let Some((u, v)) = frame.header.intrinsics.project(p) else {
+                continue;
+            };
+            if u < 0.0 || v < 0.0 {
+                continue;
+            }
+            if let Some(q) = frame.point(u as usize, v as usize) {
+                probes += 1;
+                if q.z > grasp_z + 0.005 {
+                    blocked += 1;
+                }
+            }
+        }
+    }
+    let coverage = (n / pts.len() as f64).clamp(0.0, 1.0);
+    let fit = 1.0 - (width / GRIPPER_MAX_WIDTH).powi(4);
+    let clear = if probes == 0 {
+        0.5
+    } else {
+        1.0 - blocked as f64 / probes as f64
+    };
+    let quality = (coverage.sqrt() * fit * (0.2 + 0.8 * clear)).clamp(0.0, 1.0);
+    // TCP: z down (approach), y along the closing direction.
+    let z = DVec3::NEG_Z;
+    let y = DVec3::new(minor.x, minor.y, 0.0);
+    let x = y.cross(z);
+    let position = DVec3::new(centre2.x, centre2.y, grasp_z);
+    let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
+    let pc = camera_inv.transform_point3(DVec3::new(centre2.x, centre2.y, top));
+    let pa = camera_inv.transform_point3(DVec3::new(
+        centre2.x + 0.02 * minor.x,
+        centre2.y + 0.02 * minor.y,
+        top,
+    ));
+    let (u, v) = frame.header.intrinsics.project(pc)?;
+    let (ua, va) = frame.header.intrinsics.project(pa)?;
+    let mut angle = (va - v).atan2(ua - u);
+    if angle <= -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    } else if angle > std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    }
+    Some(GraspCandidate {
+        pose: Pose::from_affine(&pose),
+        u: u as f32,
+        v: v as f32,
+        angle: angle as f32,
+        width: width as f32,
+        quality: quality as f32,
+        object,
+    })
+}
+
+/// One grasp per box (where one fits), best quality first.
+pub fn grasps(
+    frame: &FrameView<'_>,
+    boxes: &[BoundingBox],
+    cfg: &GraspConfig,
+) -> Vec<GraspCandidate> {
+    let mut out: Vec<GraspCandidate> = boxes
+        .iter()
+        .enumerate()
+        .filter_map(|(i, b)| grasp_in_box(frame, b, i as i32, cfg))
+        .collect();
+    out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+    out
+}

@@ -1,0 +1,204 @@
+//! `duqim-perception run` serves scene estimates; `duqim-perception eval` scores a model.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use duqim_perception::adjnet::AdjNet;
+use duqim_perception::eval::{self, EvalConfig};
+use duqim_perception::grasp::GraspConfig;
+use duqim_perception::oracle::{Oracle, OracleConfig};
+use duqim_perception::serve::{Backend, ServeConfig, serve};
+use duqim_perception::{PerceptionError, Result};
+
+#[derive(Parser)]
+#[command(version, about = "DUQIM-Net perception: Adj-Net (ONNX Runtime) or the ground-truth oracle")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BackendKind {
+    /// Adj-Net on the RGB image.
+    Adjnet,
+    /// ORACLE: the simulator's ground truth plus noise (simulation only).
+    Oracle,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Serve scene estimates for camera frames over iceoryx2.
+    Run {
+        /// Backend.
+        #[arg(long, value_enum, default_value = "adjnet")]
+        backend: BackendKind,
+        /// The ONNX model (Adj-Net backend).
+        #[arg(long, default_value = "models/adjnet.onnx")]
+        model: PathBuf,
+        /// Keep detections with P(object) at least this.
+        #[arg(long, default_value_t = 0.5)]
+        threshold: f32,
+        /// ONNX Runtime intra-op threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Service-name prefix.
+        #[arg(long, default_value = "")]
+        prefix: String,
+        /// Stop after this many estimates.
+        #[arg(long)]
+        max_frames: Option<u64>,
+        /// Stop after this many seconds without a frame.
+        #[arg(long)]
+        idle_timeout: Option<f64>,
+        /// Oracle: probability that a visible object is missed.
+        #[arg(long, default_value_t = 0.0)]
+        oracle_miss: f64,
+        /// Oracle: box jitter standard deviation (px).
+        #[arg(long, default_value_t = 0.0)]
+        oracle_jitter: f64,
+        /// Oracle: probability that a relation probability is flipped.
+        #[arg(long, default_value_t = 0.0)]
+        oracle_flip: f64,
+        /// Oracle: relation probabilities lie within this of 0/1 (≤ 0.5).
+        #[arg(long, default_value_t = 0.0)]
+        oracle_blur: f64,
+        /// Oracle: noise seed.
+        #[arg(long, default_value_t = 0)]
+        oracle_seed: u64,
+    },
+    /// VMRN metrics (OR, OP, IA), calibration and latency of a model on a data set.
+    Eval {
+        /// Data-set folder in the VMRD layout (repeatable).
+        #[arg(long, required = true)]
+        data: Vec<PathBuf>,
+        /// Split (ImageSets/Main/<split>.txt).
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// The ONNX model.
+        #[arg(long, default_value = "models/adjnet.onnx")]
+        model: PathBuf,
+        /// P(object) threshold.
+        #[arg(long, default_value_t = 0.5)]
+        threshold: f32,
+        /// ONNX Runtime intra-op threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Also write the figures as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run {
+            backend,
+            model,
+            threshold,
+            threads,
+            prefix,
+            max_frames,
+            idle_timeout,
+            oracle_miss,
+            oracle_jitter,
+            oracle_flip,
+            oracle_blur,
+            oracle_seed,
+        } => {
+            let backend = match backend {
+                BackendKind::Adjnet => {
+                    if !(0.0..=1.0).contains(&threshold) {
+                        return Err(PerceptionError::Config(format!(
+                            "--threshold {threshold} must be in [0, 1]"
+                        )));
+                    }
+                    Backend::AdjNet {
+                        model: Box::new(AdjNet::load(&model, threads)?),
+                        threshold,
+                    }
+                }
+                BackendKind::Oracle => {
+                    eprintln!("duqim-perception: ORACLE backend (ground truth + noise), simulation only");
+                    Backend::Oracle(Oracle::new(OracleConfig {
+                        miss: oracle_miss,
+                        jitter_px: oracle_jitter,
+                        flip: oracle_flip,
+                        blur: oracle_blur,
+                        seed: oracle_seed,
+                        ..OracleConfig::default()
+                    })?)
+                }
+            };
+            let idle_timeout = match idle_timeout {
+                Some(s) if !(s.is_finite() && s > 0.0) => {
+                    return Err(PerceptionError::Config(format!(
+                        "--idle-timeout {s} must be a positive number of seconds"
+                    )));
+                }
+                Some(s) => Some(Duration::from_secs_f64(s)),
+                None => None,
+            };
+            let report = serve(ServeConfig {
+                prefix,
+                backend,
+                grasp: GraspConfig::default(),
+                max_frames,
+                idle_timeout,
+            })?;
+            let p = &report.processing_us;
+            eprintln!(
+                "duqim-perception: {} estimates, {} frames skipped, {} refused; processing median {:.2} ms, p99 {:.2} ms",
+                report.estimates,
+                report.skipped,
+                report.refused,
+                p.value_at_quantile(0.5) as f64 / 1e3,
+                p.value_at_quantile(0.99) as f64 / 1e3
+            );
+            if let Some(r) = report.last_refusal {
+                eprintln!("duqim-perception: last refused frame: {r}");
+            }
+            Ok(())
+        }
+        Command::Eval {
+            data,
+            split,
+            model,
+            threshold,
+            threads,
+            json,
+        } => {
+            let cfg = EvalConfig {
+                data,
+                split,
+                model,
+                threshold,
+                threads,
+            };
+            let r = eval::evaluate(&cfg)?;
+            print!("{}", eval::table(&r));
+            if let Some(path) = json {
+                eval::write_json(&path, &eval::to_json(&cfg, &r))?;
+            }
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("duqim-perception: error: {e}");
+            match e {
+                PerceptionError::Config(_)
+                | PerceptionError::Data { .. }
+                | PerceptionError::Model { .. }
+                | PerceptionError::ModelContract { .. }
+                | PerceptionError::RuntimeMissing { .. } => ExitCode::from(2),
+                _ => ExitCode::FAILURE,
+            }
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! Finding and loading the ONNX Runtime library (ort's `load-dynamic`).
+//!
+//! The library comes from the PyPI `onnxruntime` wheel that
+//! `training/setup_venv.sh` installs into `.venv`; `ORT_DYLIB_PATH` overrides
+//! the search. Loading happens once per process.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::environment::Environment;
+
+use crate::error::{PerceptionError, Result};
+
+static ENVIRONMENT: OnceLock<Environment> = OnceLock::new();
+
+/// `libonnxruntime.so*` inside a venv's `onnxruntime/capi`, if any.
+fn in_venv(venv: &Path) -> Option<PathBuf> {
+    let lib = venv.join("lib");
+    for python in std::fs::read_dir(&lib).ok()?.flatten() {
+        let capi = python.path().join("site-packages/onnxruntime/capi");
+        let Ok(entries) = std::fs::read_dir(&capi) else {
+            continue;
+        };
+        let mut found: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("libonnxruntime.so"))
+            })
+            .collect();
+        // The fully versioned name sorts last.
+        found.sort();
+        if let Some(p) = found.pop() {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// The library to load: `ORT_DYLIB_PATH`, else `.venv` in the working
+/// directory, next to the executable, or in any folder above either.
+pub fn find_library() -> Result<PathBuf> {
+    if let Ok(p) = std::env::var("ORT_DYLIB_PATH")
+        && !p.is_empty()
+    {
+        let path = PathBuf::from(&p);
+        return if path.is_file() {
+            Ok(path)
+        } else {
+            Err(PerceptionError::RuntimeMissing {
+                searched: format!("ORT_DYLIB_PATH={p} (no such file)"),
+            })
+        };
+    }
+    let mut roots: Vec<PathBuf> = Vec::new();
+    if let Ok(cwd) = std::env::current_dir() {
+        roots.extend(cwd.ancestors().map(Path::to_path_buf));
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
+    }
+    roots.dedup();
+    for root in &roots {
+        if let Some(p) = in_venv(&root.join(".venv")) {
+            return Ok(p);
+        }
+    }
+    Err(PerceptionError::RuntimeMissing {
+        searched: format!(
+            "ORT_DYLIB_PATH (unset), .venv under {}",
+            roots
+                .iter()
+                .take(4)
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    })
+}
+
+/// The process's ONNX Runtime environment, loading the library on first use.
+pub fn environment() -> Result<&'static Environment> {
+    if let Some(env) = ENVIRONMENT.get() {
+        return Ok(env);
+    }
+    let path = find_library()?;
+    let env = ort::init_from(&path)
+        .map_err(|e| PerceptionError::RuntimeLoad {
+            path: path.clone(),
+            detail: e.to_string(),
+        })?
+        .with_name("duqim-perception")
+        .with_telemetry(false)
+        .build()
+        .map_err(|e| PerceptionError::RuntimeLoad {
+            path,
+            detail: e.to_string(),
+        })?;
+    Ok(ENVIRONMENT.get_or_init(|| env))
+}

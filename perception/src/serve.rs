@@ -1,0 +1,253 @@
+//! The perception process: camera frames in, scene estimates out, over iceoryx2.
+//!
+//! Each new frame is read in place from shared memory (only the newest is
+//! processed when several wait), turned into boxes + adjacency by the chosen
+//! backend and into grasps by the depth-based detector, and published with
+//! the frame's camera pose and intrinsics. SIGINT/SIGTERM end the loop.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use duqim_shared::MAX_OBJECTS;
+use duqim_shared::clock::monotonic_ns;
+use duqim_shared::msg::{
+    BoundingBox, CameraFrameHeader, GroundTruth, MAX_CLASSES, MAX_GRASPS, PerceptionBackend,
+    SceneEstimate,
+};
+use duqim_shared::services::{self, Ipc};
+use hdrhistogram::Histogram;
+use iceoryx2::port::publisher::Publisher;
+
+use crate::adjnet::{AdjNet, decode};
+use crate::error::{PerceptionError, Result, ipc};
+use crate::frame::FrameView;
+use crate::grasp::{GraspConfig, grasps};
+use crate::oracle::Oracle;
+
+/// What turns a frame into boxes and a matrix.
+#[derive(Debug)]
+pub enum Backend {
+    /// Adj-Net with its P(object) threshold.
+    AdjNet {
+        /// The loaded model.
+        model: Box<AdjNet>,
+        /// Keep detections with P(object) at least this.
+        threshold: f32,
+    },
+    /// The ground-truth oracle (simulation only, labelled as such).
+    Oracle(Oracle),
+}
+
+/// Options of [`serve`].
+#[derive(Debug)]
+pub struct ServeConfig {
+    /// Service-name prefix (tests run side by side).
+    pub prefix: String,
+    /// The backend.
+    pub backend: Backend,
+    /// Grasp detector settings.
+    pub grasp: GraspConfig,
+    /// Stop after this many estimates (`None`: until a signal).
+    pub max_frames: Option<u64>,
+    /// Stop if no frame arrives for this long (`None`: wait forever).
+    pub idle_timeout: Option<Duration>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct ServeReport {
+    /// Estimates published.
+    pub estimates: u64,
+    /// Frames skipped because a newer one was waiting.
+    pub skipped: u64,
+    /// Frames refused (bad header or size), with the last reason.
+    pub refused: u64,
+    /// Why the last refused frame was refused.
+    pub last_refusal: Option<String>,
+    /// Frame processing time (µs): receive → publish.
+    pub processing_us: Histogram<u64>,
+}
+
+/// Builds one estimate from a frame (and, for the oracle, its ground truth).
+pub fn estimate(
+    backend: &mut Backend,
+    frame: &FrameView<'_>,
+    truth: Option<&GroundTruth>,
+    grasp_cfg: &GraspConfig,
+) -> Result<SceneEstimate> {
+    let mut out = SceneEstimate::empty();
+    let h = &frame.header;
+    out.source_frame_seq = h.seq;
+    out.source_stamp_ns = h.stamp_ns;
+    out.camera_pose = h.camera_pose;
+    out.intrinsics = h.intrinsics;
+    let boxes: Vec<BoundingBox> = match backend {
+        Backend::AdjNet { model, threshold } => {
+            let c = model.contract();
+            let raw = model.infer(frame.rgb(), frame.width(), frame.height())?;
+            let d = decode(
+                raw,
+                &c,
+                *threshold,
+                frame.width() as f32,
+                frame.height() as f32,
+            )?;
+            out.backend = PerceptionBackend::AdjNet.code();
+            out.n_classes = c.classes.min(MAX_CLASSES) as u32;
+            for (row, p) in out.class_probs.iter_mut().zip(&d.class_probs) {
+                let k = p.len().min(MAX_CLASSES);
+                row[..k].copy_from_slice(&p[..k]);
+            }
+            out.set_adjacency(&d.adjacency);
+            d.boxes
+        }
+        Backend::Oracle(oracle) => {
+            let truth = truth.ok_or_else(|| {
+                PerceptionError::Frame(format!("no ground truth for frame {}", h.seq))
+            })?;
+            let v = oracle.estimate(truth, h)?;
+            out.backend = PerceptionBackend::Oracle.code();
+            out.n_classes = 2;
+            for row in out.class_probs.iter_mut().take(v.boxes.len()) {
+                row[0] = 1.0;
+            }
+            out.set_adjacency(&v.adjacency);
+            v.boxes
+        }
+    };
+    let n = boxes.len().min(MAX_OBJECTS);
+    out.boxes[..n].copy_from_slice(&boxes[..n]);
+    out.n_objects = n as u32;
+    let g = grasps(frame, &boxes[..n], grasp_cfg);
+    let k = g.len().min(MAX_GRASPS);
+    out.grasps[..k].copy_from_slice(&g[..k]);
+    out.n_grasps = k as u32;
+    out.validate()?;
+    Ok(out)
+}
+
+fn publish(p: &Publisher<Ipc, SceneEstimate, ()>, mut s: SceneEstimate, seq: u64) -> Result<()> {
+    s.seq = seq;
+    s.stamp_ns = monotonic_ns();
+    let sample = p.loan_uninit().map_err(ipc("loan scene"))?;
+    sample
+        .write_payload(s)
+        .send()
+        .map_err(ipc("send scene"))?;
+    Ok(())
+}
+
+/// Serves scene estimates until a signal, `max_frames` or the idle timeout.
+pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
+    let node = services::node("duqim-perception")?;
+    let camera = services::open_camera(&node, &cfg.prefix)?
+        .subscriber_builder()
+        .create()
+        .map_err(ipc("camera subscriber"))?;
+    let truth_sub = if matches!(cfg.backend, Backend::Oracle(_)) {
+        Some(
+            services::open::<GroundTruth>(&node, &cfg.prefix, &services::GROUND_TRUTH)?
+                .subscriber_builder()
+                .create()
+                .map_err(ipc("ground truth subscriber"))?,
+        )
+    } else {
+        None
+    };
+    let scene = services::open::<SceneEstimate>(&node, &cfg.prefix, &services::SCENE)?
+        .publisher_builder()
+        .create()
+        .map_err(ipc("scene publisher"))?;
+    let mut report = ServeReport {
+        estimates: 0,
+        skipped: 0,
+        refused: 0,
+        last_refusal: None,
+        processing_us: Histogram::new_with_bounds(1, 60_000_000, 3)
+            .map_err(|e| PerceptionError::Config(e.to_string()))?,
+    };
+    // Truths that go with frames (frame_seq ≠ 0), newest last.
+    let mut truths: VecDeque<GroundTruth> = VecDeque::with_capacity(8);
+    let mut last_frame = Instant::now();
+    let drain_truths = |truths: &mut VecDeque<GroundTruth>| -> Result<()> {
+        if let Some(sub) = &truth_sub {
+            while let Some(t) = sub.receive().map_err(ipc("ground truth receive"))? {
+                if t.frame_seq != 0 {
+                    if truths.len() == 8 {
+                        truths.pop_front();
+                    }
+                    truths.push_back(*t.payload());
+                }
+            }
+        }
+        Ok(())
+    };
+    loop {
+        if node.wait(Duration::from_micros(500)).is_err() {
+            break;
+        }
+        drain_truths(&mut truths)?;
+        let mut newest = None;
+        while let Some(s) = camera.receive().map_err(ipc("camera receive"))? {
+            if newest.is_some() {
+                report.skipped += 1;
+            }
+            newest = Some(s);
+        }
+        let Some(sample) = newest else {
+            if cfg
+                .idle_timeout
+                .is_some_and(|t| last_frame.elapsed() > t)
+            {
+                break;
+            }
+            continue;
+        };
+        last_frame = Instant::now();
+        let t0 = Instant::now();
+        let header: CameraFrameHeader = *sample.user_header();
+        let view = match FrameView::new(header, sample.payload()) {
+            Ok(v) => v,
+            Err(e) => {
+                report.refused += 1;
+                report.last_refusal = Some(e.to_string());
+                continue;
+            }
+        };
+        let truth = if truth_sub.is_some() {
+            // The simulator sends a frame's truth right after the frame.
+            let deadline = Instant::now() + Duration::from_millis(200);
+            loop {
+                drain_truths(&mut truths)?;
+                if let Some(t) = truths.iter().rev().find(|t| t.frame_seq == header.seq) {
+                    break Some(*t);
+                }
+                if Instant::now() > deadline {
+                    break None;
+                }
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        } else {
+            None
+        };
+        match estimate(&mut cfg.backend, &view, truth.as_ref(), &cfg.grasp) {
+            Ok(s) => {
+                drop(sample);
+                publish(&scene, s, report.estimates + 1)?;
+                report.estimates += 1;
+                report
+                    .processing_us
+                    .saturating_record(t0.elapsed().as_micros() as u64);
+            }
+            Err(e @ PerceptionError::Frame(_)) => {
+                report.refused += 1;
+                report.last_refusal = Some(e.to_string());
+            }
+            Err(e) => return Err(e),
+        }
+        if cfg.max_frames.is_some_and(|m| report.estimates >= m) {
+            break;
+        }
+    }
+    Ok(report)
+}

@@ -1,0 +1,54 @@
+"""Writes PyTorch's outputs on data-set images for the Rust parity test.
+
+    python -m adjnet.parity --checkpoint M.pt --data DIR --images 4 --out ref.json
+
+The JSON holds, per image, its path and the three outputs flattened
+(row-major), so `duqim-perception` can compare ort's results on the same PNGs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+from .data import load_image, load_split, to_tensor
+from .export import load_model
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--data", type=Path, required=True)
+    p.add_argument("--split", default="trainval")
+    p.add_argument("--images", type=int, default=4)
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+    model = load_model(args.checkpoint)
+    samples = load_split(args.data, args.split)[: args.images]
+    if not samples:
+        print(f"error: no images in {args.data} ({args.split})", file=sys.stderr)
+        return 2
+    records = []
+    with torch.no_grad():
+        for s in samples:
+            x = to_tensor(load_image(s.image))[None]
+            logits, boxes, adj = model(x)
+            records.append({
+                "image": str(s.image.resolve()),
+                "class_logits": logits[0].flatten().tolist(),
+                "boxes": boxes[0].flatten().tolist(),
+                "adjacency": adj[0].flatten().tolist(),
+                "queries": int(logits.shape[1]),
+                "classes": int(logits.shape[2]),
+            })
+    args.out.write_text(json.dumps({"images": records}))
+    print(f"wrote {args.out} ({len(records)} images)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

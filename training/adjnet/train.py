@@ -1,0 +1,239 @@
+"""Trains Adj-Net in the paper's two stages, resumable across sessions.
+
+Stage 1 ("detector"): γ_adj = 0. Stage 2 ("adjacency"): the full loss of
+eq. (10) with AdamW. Each stage runs a one-cycle (super-convergence) schedule
+defined in optimiser steps, so a slow or noisy machine changes the wall time,
+never the schedule. The state (model, optimiser, schedule, stage, epoch,
+position in the epoch) is saved every `--checkpoint-every` seconds, at every
+epoch end and when `--stop-after` seconds have passed; running the same
+command again resumes from `OUT/checkpoint.pt`.
+
+    python -m adjnet.train --data data/train-orderly --data data/train-random --out runs/adjnet
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import VmrdDataset, collate, load_split
+from .loss import Weights, cxcywh_to_xyxy, generalized_iou, total_loss
+from .model import AdjNet
+
+STAGES = ("detector", "adjacency")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, action="append", required=True, help="VMRD-layout folder (repeatable)")
+    p.add_argument("--split", default="trainval")
+    p.add_argument("--val-split", default="test", help="split of the --data folders used for monitoring")
+    p.add_argument("--out", type=Path, required=True, help="run folder (checkpoints, log.jsonl, model.pt)")
+    p.add_argument("--detector-epochs", type=int, default=40)
+    p.add_argument("--adjacency-epochs", type=int, default=20)
+    p.add_argument("--max-steps", type=int, default=0, help="cap on steps per stage (0 = none; CI smoke runs)")
+    p.add_argument("--batch", type=int, default=16)
+    p.add_argument("--lr-detector", type=float, default=4e-4)
+    p.add_argument("--lr-adjacency", type=float, default=2e-4)
+    p.add_argument("--weight-decay", type=float, default=1e-4)
+    p.add_argument("--gamma-adj", type=float, default=2.0)
+    p.add_argument("--queries", type=int, default=32)
+    p.add_argument("--hidden", type=int, default=128)
+    p.add_argument("--enc-layers", type=int, default=2)
+    p.add_argument("--dec-layers", type=int, default=3)
+    p.add_argument("--paper-head", action="store_true", help="adjacency head on g(x_e) ∪ x_b only (eq. 5)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint-every", type=float, default=300.0, help="seconds")
+    p.add_argument("--stop-after", type=float, default=0.0, help="seconds; checkpoint and exit (0 = run to the end)")
+    p.add_argument("--val-images", type=int, default=200)
+    p.add_argument("--log-every", type=int, default=20, help="steps")
+    return p.parse_args(argv)
+
+
+def make_optimizer(model, stage: str, args, steps: int):
+    lr = args.lr_detector if stage == "detector" else args.lr_adjacency
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=args.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=max(1, steps), pct_start=0.2,
+                                                div_factor=20.0, final_div_factor=100.0)
+    return opt, sched
+
+
+def save(path: Path, state: dict):
+    tmp = path.with_suffix(".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)  # never leave a half-written checkpoint
+
+
+@torch.no_grad()
+def validate(model, ds, limit: int, batch: int) -> dict:
+    """Quick monitoring figures: recall/precision at IoU 0.5 and relation accuracy of matched pairs."""
+    model.eval()
+    tp = fp = gt = 0
+    rel_ok = rel_n = 0
+    for start in range(0, min(limit, len(ds)), batch):
+        items = [ds[k] for k in range(start, min(start + batch, limit, len(ds)))]
+        images, targets = collate(items)
+        logits, boxes, adj = model(images)
+        keep_p = 1 - logits.softmax(-1)[..., -1]
+        for b, t in enumerate(targets):
+            keep = (keep_p[b] > 0.5).nonzero().flatten()
+            gt += len(t["labels"])
+            if len(keep) == 0:
+                continue
+            if len(t["labels"]) == 0:
+                fp += len(keep)
+                continue
+            iou = generalized_iou(cxcywh_to_xyxy(boxes[b, keep]), cxcywh_to_xyxy(t["boxes"]))
+            used, pairs = set(), []
+            for k in keep_p[b, keep].argsort(descending=True).tolist():
+                j = int(iou[k].argmax())
+                if iou[k, j] > 0.5 and j not in used:
+                    used.add(j)
+                    pairs.append((int(keep[k]), j))
+                    tp += 1
+                else:
+                    fp += 1
+            for qa, ta in pairs:
+                for qb, tb in pairs:
+                    if qa != qb:
+                        rel_ok += int((adj[b, qa, qb] > 0.5) == (t["rel"][ta, tb] > 0.5))
+                        rel_n += 1
+    model.train()
+    return {"recall": tp / max(1, gt), "precision": tp / max(1, tp + fp), "rel_acc": rel_ok / max(1, rel_n)}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(args.threads)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    train = [s for d in args.data for s in load_split(d, args.split)]
+    val = [s for d in args.data for s in load_split(d, args.val_split)]
+    if not train:
+        print(f"error: no training images in {args.data} ({args.split})", file=sys.stderr)
+        return 2
+    most = max(len(s.labels) for s in train)
+    if args.queries < 2 * most:
+        print(f"error: --queries {args.queries} is below twice the largest object count ({most})", file=sys.stderr)
+        return 2
+    ds = VmrdDataset(train, augment=True, seed=args.seed)
+    vds = VmrdDataset(val, augment=False)
+    model = AdjNet(num_classes=1, queries=args.queries, hidden=args.hidden, enc_layers=args.enc_layers,
+                   dec_layers=args.dec_layers, adj_decoder_features=not args.paper_head)
+    w = Weights()
+    steps_per_epoch = math.ceil(len(ds) / args.batch)
+    epochs = {"detector": args.detector_epochs, "adjacency": args.adjacency_epochs}
+
+    def stage_steps(stage):
+        n = epochs[stage] * steps_per_epoch
+        return min(n, args.max_steps) if args.max_steps else n
+
+    ckpt_path = args.out / "checkpoint.pt"
+    state = {"stage": 0, "epoch": 0, "batch": 0, "step": 0, "elapsed": 0.0}
+    opt = sched = None
+    if ckpt_path.exists():
+        ck = torch.load(ckpt_path, weights_only=False)
+        if ck["config"] != model.config:
+            print(f"error: {ckpt_path} was trained with {ck['config']}, not {model.config}; use another --out",
+                  file=sys.stderr)
+            return 2
+        model.load_state_dict(ck["model"])
+        state = ck["state"]
+        if state["stage"] < len(STAGES):
+            opt, sched = make_optimizer(model, STAGES[state["stage"]], args, stage_steps(STAGES[state["stage"]]))
+            if ck.get("optimizer"):
+                opt.load_state_dict(ck["optimizer"])
+                sched.load_state_dict(ck["scheduler"])
+        print(f"resumed {ckpt_path}: stage {state['stage']} epoch {state['epoch']} batch {state['batch']}")
+    params = sum(p.numel() for p in model.parameters())
+    print(f"Adj-Net {params / 1e6:.2f} M parameters; {len(ds)} training images ({steps_per_epoch} steps/epoch), "
+          f"{len(vds)} validation; threads {args.threads}", flush=True)
+    log = (args.out / "log.jsonl").open("a")
+    t_start = time.monotonic()
+    t_ckpt = t_start
+    elapsed0 = state["elapsed"]
+
+    def checkpoint():
+        state["elapsed"] = elapsed0 + time.monotonic() - t_start
+        save(ckpt_path, {"model": model.state_dict(), "config": model.config, "state": state,
+                         "optimizer": opt.state_dict() if opt else None,
+                         "scheduler": sched.state_dict() if sched else None})
+
+    model.train()
+    while state["stage"] < len(STAGES):
+        stage = STAGES[state["stage"]]
+        total_steps = stage_steps(stage)
+        gamma = 0.0 if stage == "detector" else args.gamma_adj
+        if opt is None:
+            opt, sched = make_optimizer(model, stage, args, total_steps)
+        while state["step"] < total_steps:
+            ds.epoch = state["epoch"]
+            order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(args.seed * 1000 + state["epoch"]))
+            t_epoch = time.monotonic()
+            seen = 0
+            while state["batch"] < steps_per_epoch and state["step"] < total_steps:
+                idx = order[state["batch"] * args.batch:(state["batch"] + 1) * args.batch].tolist()
+                images, targets = collate([ds[k] for k in idx])
+                outs = model.forward_train(images)
+                loss, parts, _ = total_loss(outs, targets, w, 1, gamma)
+                if not torch.isfinite(loss):
+                    print(f"error: loss is {float(loss)} at {stage} step {state['step']}; "
+                          f"resume from the last checkpoint with a lower learning rate", file=sys.stderr)
+                    return 3
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 0.1 * 10)
+                opt.step()
+                sched.step()
+                state["batch"] += 1
+                state["step"] += 1
+                seen += len(idx)
+                if state["step"] % args.log_every == 0:
+                    rate = seen / max(1e-9, time.monotonic() - t_epoch)
+                    print(f"{stage} epoch {state['epoch']} step {state['step']}/{total_steps} loss {loss.item():.3f} "
+                          + " ".join(f"{k} {v:.3f}" for k, v in parts.items())
+                          + f" lr {sched.get_last_lr()[0]:.2e} {rate:.0f} img/s", flush=True)
+                now = time.monotonic()
+                if now - t_ckpt > args.checkpoint_every:
+                    checkpoint()
+                    t_ckpt = now
+                if args.stop_after and now - t_start > args.stop_after:
+                    checkpoint()
+                    print(f"stopped after {now - t_start:.0f} s; run the same command to resume", flush=True)
+                    return 0
+            if state["batch"] >= steps_per_epoch:
+                metrics = validate(model, vds, args.val_images, args.batch) if len(vds) else {}
+                rec = {"stage": stage, "epoch": state["epoch"], "step": state["step"],
+                       "elapsed_s": elapsed0 + time.monotonic() - t_start, **metrics}
+                log.write(json.dumps(rec) + "\n")
+                log.flush()
+                print("validation " + json.dumps(rec), flush=True)
+                state["epoch"] += 1
+                state["batch"] = 0
+                checkpoint()
+                t_ckpt = time.monotonic()
+        state["stage"] += 1
+        state["epoch"] = 0
+        state["batch"] = 0
+        state["step"] = 0
+        opt = sched = None
+        checkpoint()
+    state["elapsed"] = elapsed0 + time.monotonic() - t_start
+    torch.save({"model": model.state_dict(), "config": model.config, "state": state}, args.out / "model.pt")
+    print(f"done: {args.out / 'model.pt'} after {state['elapsed']:.0f} s of training", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
