@@ -11,12 +11,38 @@ fi
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 
+# Python side: PyTorch for training, and the onnxruntime wheel whose
+# libonnxruntime.so the Rust perception process loads.
+bash training/setup_venv.sh
+py=.venv/bin/python
+ORT_DYLIB_PATH="$(ls "$PWD"/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* | sort | tail -1)"
+export ORT_DYLIB_PATH
+
+# Python tests (data loading, losses, model shapes, export).
+(cd training && ../"$py" -m unittest discover -s tests -t . 2>&1) | tee -a "$log"
+
+# Parity fixture: a tiny Adj-Net trained for a few steps on a few generated
+# scenes, exported to ONNX; PyTorch's outputs for the Rust side to match.
+export DUQIM_PARITY_DIR="$PWD/target/parity"
+rm -rf "$DUQIM_PARITY_DIR"
+mkdir -p "$DUQIM_PARITY_DIR"
+cargo build --locked -p duqim-sim
+./target/debug/duqim-sim dataset --family orderly --scenes 3 --views 2 --seed 42 \
+  --test-fraction 0 --out "$DUQIM_PARITY_DIR/data"
+(cd training && ../"$py" -m adjnet.train --data "$DUQIM_PARITY_DIR/data" --out "$DUQIM_PARITY_DIR/run" \
+  --max-steps 3 --batch 2 --log-every 1 --val-split trainval --val-images 2 \
+  && ../"$py" -m adjnet.export --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --out "$DUQIM_PARITY_DIR/tiny.onnx" \
+  && ../"$py" -m adjnet.parity --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --data "$DUQIM_PARITY_DIR/data" \
+       --images 4 --out "$DUQIM_PARITY_DIR/reference.json" --other-io "$DUQIM_PARITY_DIR/other_io.onnx")
+
 # Doc tests, then unit and conformance tests of every crate, and each criterion
 # bench once in test mode (a smoke test: it proves the benches still run).
 cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
 cargo test --workspace --all-targets --locked 2>&1 | tee -a "$log"
 
-# One closing line over every test binary.
+# One closing line over every test binary (cargo's "N passed" and unittest's "Ran N tests").
 passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s+=$1} END {print s+0}')
+py_ran=$(grep -Eo '^Ran [0-9]+ tests?' "$log" | awk '{s+=$2} END {print s+0}')
+py_failed=$(grep -Eo '^FAILED \((failures|errors)=[0-9]+' "$log" | grep -Eo '[0-9]+' | awk '{s+=$1} END {print s+0}')
 failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s+=$1} END {print s+0}')
-echo "total: $passed passed, $failed failed"
+echo "total: $((passed + py_ran - py_failed)) passed, $((failed + py_failed)) failed"

@@ -124,7 +124,9 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
         return Err(bad(format!("boxes is {boxes:?}, expected [batch, {q}, 4]")));
     }
     if adj[1] != q || adj[2] != q {
-        return Err(bad(format!("adjacency is {adj:?}, expected [batch, {q}, {q}]")));
+        return Err(bad(format!(
+            "adjacency is {adj:?}, expected [batch, {q}, {q}]"
+        )));
     }
     Ok(Contract {
         height,

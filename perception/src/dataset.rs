@@ -31,7 +31,10 @@ pub fn split(root: &Path, split: &str) -> Result<Vec<Entry>> {
     let text = std::fs::read_to_string(&list).map_err(|e| {
         data_err(
             &list,
-            format!("{e}; is {} a data set written by `duqim-sim dataset`?", root.display()),
+            format!(
+                "{e}; is {} a data set written by `duqim-sim dataset`?",
+                root.display()
+            ),
         )
     })?;
     text.split_whitespace()
@@ -74,7 +77,12 @@ pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
             .flat_map(|p| [p[0], p[1], p[2]])
             .collect(),
         png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g]).collect(),
-        other => return Err(data_err(path, format!("unsupported PNG colour type {other:?}"))),
+        other => {
+            return Err(data_err(
+                path,
+                format!("unsupported PNG colour type {other:?}"),
+            ));
+        }
     };
     Ok((w, h, rgb))
 }

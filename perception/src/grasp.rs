@@ -3,8 +3,7 @@
 //! Until a learned grasp map exists (issue 9), this fills the scene
 //! estimate's grasp list with the same contract: for each box, the points of
 //! the highest surface inside it (depth back-projected into the base frame)
-//! give a centre and, by principal axes, the closing direction (across the
-//! narrow side). Quality falls with the opening needed (the hand's stroke is
+//! give a centre and the closing direction (across the narrowest side). Quality falls with the opening needed (the hand's stroke is
 //! 80 mm), with a small or ragged top surface, and with anything tall where
 //! the fingers must go down.
 
@@ -77,30 +76,35 @@ pub fn grasp_in_box(
     }
     let n = surface.len() as f64;
     let c = surface.iter().copied().sum::<DVec3>() / n;
-    // Principal axes of the top surface in the horizontal plane.
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in &surface {
-        let d = DVec2::new(p.x - c.x, p.y - c.y);
-        sxx += d.x * d.x;
-        sxy += d.x * d.y;
-        syy += d.y * d.y;
-    }
-    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy); // major axis
-    let major = DVec2::new(theta.cos(), theta.sin());
-    let minor = DVec2::new(-major.y, major.x);
+    // Closing direction: the horizontal axis across which the top surface is
+    // narrowest (a caliper search in 5° steps; principal axes are arbitrary for
+    // squares and circles).
     let extent = |axis: DVec2| {
-        let (lo, hi) = surface.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        surface.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
             let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);
             (lo.min(s), hi.max(s))
-        });
-        (lo, hi)
+        })
     };
+    let minor = (0..36)
+        .map(|k| {
+            let a = (k as f64 * 5.0).to_radians();
+            DVec2::new(a.cos(), a.sin())
+        })
+        .min_by(|a, b| {
+            let (la, ha) = extent(*a);
+            let (lb, hb) = extent(*b);
+            (ha - la).total_cmp(&(hb - lb))
+        })
+        .unwrap_or(DVec2::X);
+    let major = DVec2::new(minor.y, -minor.x);
     let (lo, hi) = extent(minor);
     let width = hi - lo + cfg.width_margin;
     if width > GRIPPER_MAX_WIDTH {
         return None;
     }
-    let centre2 = DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi));
+    let (mlo, mhi) = extent(major);
+    // Mid-extent, not the centroid: an oblique view sees more of the near side.
+    let centre2 = DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi)) + major * (0.5 * (mlo + mhi));
     let height = (top - floor).max(0.0);
     let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
     let grasp_z = top - depth;

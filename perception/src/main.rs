@@ -13,7 +13,10 @@ use duqim_perception::serve::{Backend, ServeConfig, serve};
 use duqim_perception::{PerceptionError, Result};
 
 #[derive(Parser)]
-#[command(version, about = "DUQIM-Net perception: Adj-Net (ONNX Runtime) or the ground-truth oracle")]
+#[command(
+    version,
+    about = "DUQIM-Net perception: Adj-Net (ONNX Runtime) or the ground-truth oracle"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -120,7 +123,9 @@ fn run(cli: Cli) -> Result<()> {
                     }
                 }
                 BackendKind::Oracle => {
-                    eprintln!("duqim-perception: ORACLE backend (ground truth + noise), simulation only");
+                    eprintln!(
+                        "duqim-perception: ORACLE backend (ground truth + noise), simulation only"
+                    );
                     Backend::Oracle(Oracle::new(OracleConfig {
                         miss: oracle_miss,
                         jitter_px: oracle_jitter,

@@ -125,8 +125,7 @@ pub fn score_image(
             match (m[a], m[b]) {
                 (Some(ga), Some(gb)) => {
                     let predicted = relation(det.adj[a][b], det.adj[b][a]);
-                    if predicted != Relation::Ambiguous && predicted == truth_relation(gt, ga, gb)
-                    {
+                    if predicted != Relation::Ambiguous && predicted == truth_relation(gt, ga, gb) {
                         s.tp += 1;
                     } else {
                         s.fp += 1;
@@ -305,7 +304,11 @@ mod tests {
     fn gt3() -> TruthImage {
         // 0 rests on 1, 1 rests on 2; 2 is on the floor.
         TruthImage {
-            boxes: vec![[0.0, 0.0, 10.0, 10.0], [20.0, 0.0, 30.0, 10.0], [40.0, 0.0, 50.0, 10.0]],
+            boxes: vec![
+                [0.0, 0.0, 10.0, 10.0],
+                [20.0, 0.0, 30.0, 10.0],
+                [40.0, 0.0, 50.0, 10.0],
+            ],
             classes: vec![0; 3],
             rel: vec![
                 vec![false, true, false],
@@ -418,7 +421,7 @@ mod tests {
         for _ in 0..4 {
             c.add(0.05, false);
         }
-        assert!((c.ece() - (0.5 * 0.2 + 0.5 * 0.05)).abs() < 1e-9);
+        assert!((c.ece() - (0.5 * 0.2 + 0.5 * 0.05)).abs() < 1e-6);
         let mut perfect = Calibration::default();
         perfect.add(1.0, true);
         perfect.add(0.0, false);

@@ -143,7 +143,11 @@ impl Oracle {
     }
 
     /// The estimate for the frame `header` describes, from the truth published with it.
-    pub fn estimate(&mut self, truth: &GroundTruth, header: &CameraFrameHeader) -> Result<OracleView> {
+    pub fn estimate(
+        &mut self,
+        truth: &GroundTruth,
+        header: &CameraFrameHeader,
+    ) -> Result<OracleView> {
         truth.validate()?;
         let cfg = self.cfg;
         let jitter = Normal::new(0.0, cfg.jitter_px.max(1e-12))
@@ -206,5 +210,192 @@ impl Oracle {
             boxes,
             truth_index: index,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::msg::{Intrinsics, ObjectTruth, Pose, ShapeKind};
+
+    /// A camera at the origin looking along +z (base frame = optical frame).
+    fn header() -> CameraFrameHeader {
+        CameraFrameHeader {
+            seq: 1,
+            width: 320,
+            height: 240,
+            encoding: 1,
+            intrinsics: Intrinsics::d435_like(320, 240),
+            camera_pose: Pose::IDENTITY,
+            depth_min: 0.1,
+            depth_max: 3.0,
+            ..CameraFrameHeader::default()
+        }
+    }
+
+    /// A 3 × 3 grid of boxes 1 m in front of the camera; k + 1 rests on k for even k.
+    fn truth() -> GroundTruth {
+        let mut t = GroundTruth::empty();
+        for k in 0..9 {
+            let (x, y) = ((k % 3) as f64 * 0.12 - 0.12, (k / 3) as f64 * 0.12 - 0.12);
+            t.objects[k] = ObjectTruth {
+                pose: Pose {
+                    position: [x, y, 1.0],
+                    orientation: [0.0, 0.0, 0.0, 1.0],
+                },
+                half_extents: [0.04, 0.03, 0.02],
+                id: k as u32,
+                shape: ShapeKind::Box.code(),
+                visible_fraction: 0.9,
+                flags: object_flags::IN_BIN,
+                _pad: [0; 3],
+            };
+        }
+        for k in (0..8).step_by(2) {
+            t.support[k + 1][k] = 1;
+        }
+        t.n_objects = 9;
+        t
+    }
+
+    fn oracle(cfg: OracleConfig) -> Oracle {
+        Oracle::new(cfg).unwrap()
+    }
+
+    #[test]
+    fn without_noise_it_sees_every_visible_object_with_the_true_matrix() {
+        let mut t = truth();
+        t.objects[8].flags = object_flags::CLEARED;
+        t.objects[7].visible_fraction = 0.05;
+        let v = oracle(OracleConfig::default())
+            .estimate(&t, &header())
+            .unwrap();
+        assert_eq!(v.truth_index, (0..7).collect::<Vec<_>>());
+        for (a, &i) in v.truth_index.iter().enumerate() {
+            for (b, &j) in v.truth_index.iter().enumerate() {
+                if a != b {
+                    let want = if t.rests_on(i, j) { 1.0 } else { 0.0 };
+                    assert_eq!(v.adjacency.row(a)[b], want);
+                }
+            }
+        }
+        // The box of object 4 (centre of the grid) is centred in the image.
+        let b = v.boxes[4];
+        assert!(((b.x_min + b.x_max) / 2.0 - 160.0).abs() < 0.5);
+        assert!(((b.y_min + b.y_max) / 2.0 - 120.0).abs() < 0.5);
+    }
+
+    #[test]
+    fn miss_rate_is_what_it_says() {
+        let mut o = oracle(OracleConfig {
+            miss: 0.3,
+            ..OracleConfig::default()
+        });
+        let (t, h) = (truth(), header());
+        let seen: usize = (0..400)
+            .map(|_| o.estimate(&t, &h).unwrap().boxes.len())
+            .sum();
+        let rate = 1.0 - seen as f64 / (400.0 * 9.0);
+        assert!((rate - 0.3).abs() < 0.03, "miss rate {rate}");
+    }
+
+    #[test]
+    fn box_jitter_has_the_configured_spread() {
+        let (t, h) = (truth(), header());
+        let clean = oracle(OracleConfig::default()).estimate(&t, &h).unwrap();
+        let mut o = oracle(OracleConfig {
+            jitter_px: 2.0,
+            ..OracleConfig::default()
+        });
+        let mut sq = 0.0f64;
+        let mut n = 0usize;
+        for _ in 0..300 {
+            let v = o.estimate(&t, &h).unwrap();
+            for (a, b) in v.boxes.iter().zip(&clean.boxes) {
+                for (x, y) in [
+                    (a.x_min, b.x_min),
+                    (a.x_max, b.x_max),
+                    (a.y_min, b.y_min),
+                    (a.y_max, b.y_max),
+                ] {
+                    sq += f64::from(x - y).powi(2);
+                    n += 1;
+                }
+            }
+        }
+        let sigma = (sq / n as f64).sqrt();
+        assert!((sigma - 2.0).abs() < 0.1, "jitter σ {sigma}");
+    }
+
+    #[test]
+    fn blur_and_flip_move_relation_probabilities_as_configured() {
+        let (t, h) = (truth(), header());
+        let mut o = oracle(OracleConfig {
+            blur: 0.2,
+            ..OracleConfig::default()
+        });
+        let mut dist = Vec::new();
+        for _ in 0..100 {
+            let v = o.estimate(&t, &h).unwrap();
+            for a in 0..9 {
+                for b in 0..9 {
+                    if a != b {
+                        let p = f64::from(v.adjacency.row(a)[b]);
+                        let truth = if t.rests_on(a, b) { 1.0 } else { 0.0 };
+                        let d = (p - truth).abs();
+                        assert!(d <= 0.2 + 1e-6, "blurred too far: {d}");
+                        dist.push(d);
+                    }
+                }
+            }
+        }
+        let mean = dist.iter().sum::<f64>() / dist.len() as f64;
+        assert!((mean - 0.1).abs() < 0.01, "mean blur {mean}");
+
+        let mut o = oracle(OracleConfig {
+            flip: 0.25,
+            ..OracleConfig::default()
+        });
+        let mut flipped = 0usize;
+        let mut total = 0usize;
+        for _ in 0..100 {
+            let v = o.estimate(&t, &h).unwrap();
+            for a in 0..9 {
+                for b in 0..9 {
+                    if a != b {
+                        let truth = if t.rests_on(a, b) { 1.0 } else { 0.0 };
+                        flipped += usize::from(v.adjacency.row(a)[b] != truth);
+                        total += 1;
+                    }
+                }
+            }
+        }
+        let rate = flipped as f64 / total as f64;
+        assert!((rate - 0.25).abs() < 0.02, "flip rate {rate}");
+    }
+
+    #[test]
+    fn bad_noise_levels_are_refused() {
+        for cfg in [
+            OracleConfig {
+                miss: 1.5,
+                ..OracleConfig::default()
+            },
+            OracleConfig {
+                flip: -0.1,
+                ..OracleConfig::default()
+            },
+            OracleConfig {
+                blur: 0.7,
+                ..OracleConfig::default()
+            },
+            OracleConfig {
+                jitter_px: f64::NAN,
+                ..OracleConfig::default()
+            },
+        ] {
+            let err = Oracle::new(cfg).unwrap_err();
+            assert!(matches!(err, PerceptionError::Config(_)), "{err}");
+        }
     }
 }

@@ -130,10 +130,7 @@ fn publish(p: &Publisher<Ipc, SceneEstimate, ()>, mut s: SceneEstimate, seq: u64
     s.seq = seq;
     s.stamp_ns = monotonic_ns();
     let sample = p.loan_uninit().map_err(ipc("loan scene"))?;
-    sample
-        .write_payload(s)
-        .send()
-        .map_err(ipc("send scene"))?;
+    sample.write_payload(s).send().map_err(ipc("send scene"))?;
     Ok(())
 }
 
@@ -195,10 +192,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
             newest = Some(s);
         }
         let Some(sample) = newest else {
-            if cfg
-                .idle_timeout
-                .is_some_and(|t| last_frame.elapsed() > t)
-            {
+            if cfg.idle_timeout.is_some_and(|t| last_frame.elapsed() > t) {
                 break;
             }
             continue;

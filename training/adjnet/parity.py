@@ -19,6 +19,19 @@ from .data import load_image, load_split, to_tensor
 from .export import load_model
 
 
+class _OtherIo(torch.nn.Module):
+    """A graph that is not Adj-Net: one output, named differently."""
+
+    def forward(self, x):
+        return x.mean(dim=(2, 3))
+
+
+def write_other_io(path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.onnx.export(_OtherIo(), (torch.zeros(1, 3, 240, 320),), str(path), input_names=["image"],
+                      output_names=["features"], opset_version=17, dynamo=False)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", type=Path, required=True)
@@ -26,7 +39,10 @@ def main(argv=None) -> int:
     p.add_argument("--split", default="trainval")
     p.add_argument("--images", type=int, default=4)
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--other-io", type=Path, help="also write a model with another I/O contract here (tests)")
     args = p.parse_args(argv)
+    if args.other_io:
+        write_other_io(args.other_io)
     model = load_model(args.checkpoint)
     samples = load_split(args.data, args.split)[: args.images]
     if not samples:

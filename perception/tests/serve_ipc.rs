@@ -1,0 +1,177 @@
+//! `duqim-perception run` against `duqim-sim` over iceoryx2: three processes.
+
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::{PerceptionBackend, SceneEstimate};
+use duqim_shared::panda::{READY, camera_pose};
+use duqim_shared::services;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// `duqim-sim` from the same target folder (the workspace build makes it).
+fn sim_binary() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .unwrap()
+        .join("duqim-sim");
+    assert!(
+        bin.exists(),
+        "{} is missing: run `cargo build -p duqim-sim` (scripts/test.sh does)",
+        bin.display()
+    );
+    bin
+}
+
+struct Process(Child);
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        unsafe { libc_kill(self.0.id() as i32) };
+        let _ = self.0.wait();
+    }
+}
+
+unsafe extern "C" {
+    fn kill(pid: i32, sig: i32) -> i32;
+}
+
+/// SIGTERM, so the child leaves no shared memory behind.
+unsafe fn libc_kill(pid: i32) {
+    unsafe { kill(pid, 15) };
+}
+
+fn start_sim(prefix: &str) -> Process {
+    Process(
+        Command::new(sim_binary())
+            .args([
+                "run",
+                "--family",
+                "orderly",
+                "--seed",
+                "3",
+                "--realtime",
+                "--camera-period",
+                "150",
+            ])
+            .args(["--max-ticks", "20000", "--prefix", prefix])
+            .spawn()
+            .expect("start duqim-sim"),
+    )
+}
+
+fn start_perception(prefix: &str, extra: &[&str]) -> Process {
+    Process(
+        Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
+            .args([
+                "run",
+                "--prefix",
+                prefix,
+                "--max-frames",
+                "4",
+                "--idle-timeout",
+                "15",
+            ])
+            .args(extra)
+            .spawn()
+            .expect("start duqim-perception"),
+    )
+}
+
+fn collect(prefix: &str, n: usize) -> Vec<SceneEstimate> {
+    let node = services::node("test-scene").unwrap();
+    let sub = services::open::<SceneEstimate>(&node, prefix, &services::SCENE)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    let mut out = Vec::new();
+    let t = Instant::now();
+    while out.len() < n && t.elapsed() < Duration::from_secs(40) {
+        while let Some(s) = sub.receive().unwrap() {
+            out.push(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    out
+}
+
+#[test]
+fn the_oracle_serves_labelled_estimates_with_the_frames_camera_pose() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("test-perc-oracle-{}/", std::process::id());
+    let _perception = start_perception(&prefix, &["--backend", "oracle"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let _sim = start_sim(&prefix);
+    let got = collect(&prefix, 3);
+    assert!(got.len() >= 3, "only {} estimates", got.len());
+    let want = camera_pose(&READY);
+    for s in &got {
+        s.validate().unwrap();
+        assert_eq!(s.backend, PerceptionBackend::Oracle.code());
+        assert!(s.source_frame_seq > 0);
+        assert!(s.n_objects >= 1, "no object seen from the ready pose");
+        assert!(s.n_grasps >= 1);
+        let p = s.camera_pose.to_affine();
+        assert!(
+            (p.translation - want.translation).length() < 0.01,
+            "camera pose {:?}",
+            p.translation
+        );
+        for g in s.grasps() {
+            // The grasp centre lies in (or at the edge of) its object's box.
+            let b = s.boxes[g.object as usize];
+            assert!(
+                g.u > b.x_min - 3.0
+                    && g.u < b.x_max + 3.0
+                    && g.v > b.y_min - 3.0
+                    && g.v < b.y_max + 3.0
+            );
+        }
+    }
+    assert!(
+        got.windows(2)
+            .all(|w| w[1].source_frame_seq > w[0].source_frame_seq)
+    );
+}
+
+#[test]
+fn adjnet_serves_estimates_from_sim_frames() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = std::env::var("DUQIM_PARITY_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/parity"));
+    let model = dir.join("tiny.onnx");
+    assert!(
+        model.is_file(),
+        "{} is missing: run `bash scripts/test.sh`",
+        model.display()
+    );
+    let prefix = format!("test-perc-adjnet-{}/", std::process::id());
+    let _perception = start_perception(
+        &prefix,
+        &[
+            "--backend",
+            "adjnet",
+            "--model",
+            model.to_str().unwrap(),
+            "--threshold",
+            "0.0",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let _sim = start_sim(&prefix);
+    let got = collect(&prefix, 3);
+    assert!(got.len() >= 3, "only {} estimates", got.len());
+    for s in &got {
+        s.validate().unwrap();
+        assert_eq!(s.backend, PerceptionBackend::AdjNet.code());
+        // Threshold 0 keeps every query, capped at 32.
+        assert_eq!(s.n_objects, 32);
+        assert_eq!(s.n_classes, 2);
+    }
+}
