@@ -302,10 +302,12 @@ impl Controller {
             if (s.q[i] - desired.0[i]).abs() > self.safety.tracking_error_max && moving {
                 fault = Some(MotionError::TrackingError);
             }
-            if s.q[i] < limits::Q_MIN[i] + self.safety.position_margin
-                || s.q[i] > limits::Q_MAX[i] - self.safety.position_margin
-                || s.dq[i].abs() > limits::DQ_MAX[i] * self.safety.velocity_factor
-            {
+            // Near a limit only motion further out trips: a motion back
+            // inside must stay possible, or the arm could never leave.
+            let low = s.q[i] < limits::Q_MIN[i] + self.safety.position_margin;
+            let high = s.q[i] > limits::Q_MAX[i] - self.safety.position_margin;
+            let outward = (low && desired.0[i] < s.q[i]) || (high && desired.0[i] > s.q[i]);
+            if outward || s.dq[i].abs() > limits::DQ_MAX[i] * self.safety.velocity_factor {
                 fault = Some(MotionError::LimitGuard);
             }
         }

@@ -37,13 +37,13 @@ impl Default for GraspConfig {
     }
 }
 
-/// The best top-down grasp on the object in `b`, if one fits the hand.
-pub fn grasp_in_box(
+/// Top-down grasps on the object in `b` that fit the hand (at most two), best first.
+pub fn candidates_in_box(
     frame: &FrameView<'_>,
     b: &BoundingBox,
     object: i32,
     cfg: &GraspConfig,
-) -> Option<GraspCandidate> {
+) -> Vec<GraspCandidate> {
     let (w, h) = (frame.width(), frame.height());
     // A 10 % inset keeps background at the box edges out.
     let (bw, bh) = (b.x_max - b.x_min, b.y_max - b.y_min);
@@ -60,7 +60,7 @@ pub fn grasp_in_box(
         }
     }
     if pts.len() < 6 {
-        return None;
+        return Vec::new();
     }
     let top = pts.iter().map(|p| p.z).fold(f64::MIN, f64::max);
     let mut zs: Vec<f64> = pts.iter().map(|p| p.z).collect();
@@ -72,7 +72,7 @@ pub fn grasp_in_box(
         .filter(|p| p.z > top - cfg.top_band)
         .collect();
     if surface.len() < 4 {
-        return None;
+        return Vec::new();
     }
     let n = surface.len() as f64;
     let c = surface.iter().copied().sum::<DVec3>() / n;
@@ -97,76 +97,98 @@ pub fn grasp_in_box(
         })
         .unwrap_or(DVec2::X);
     let major = DVec2::new(minor.y, -minor.x);
-    let (lo, hi) = extent(minor);
-    let width = hi - lo + cfg.width_margin;
-    if width > GRIPPER_MAX_WIDTH {
-        return None;
-    }
-    let (mlo, mhi) = extent(major);
-    // Mid-extent, not the centroid: an oblique view sees more of the near side.
-    let centre2 = DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi)) + major * (0.5 * (mlo + mhi));
-    let height = (top - floor).max(0.0);
-    let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
-    let grasp_z = top - depth;
-    // Where the fingers go down: anything there above their tips is a collision.
-    let camera_inv = frame.header.camera_pose.to_affine().inverse();
-    let mut blocked = 0usize;
-    let mut probes = 0usize;
-    for side in [-1.0, 1.0] {
-        for along in [-0.01, 0.0, 0.01] {
-            let at = centre2 + minor * side * (0.5 * width + 0.01) + major * along;
-            let p = camera_inv.transform_point3(DVec3::new(at.x, at.y, grasp_z));
-            let Some((u, v)) = frame.header.intrinsics.project(p) else {
-                continue;
-            };
-            if u < 0.0 || v < 0.0 {
-                continue;
-            }
-            if let Some(q) = frame.point(u as usize, v as usize) {
-                probes += 1;
-                if q.z > grasp_z + 0.005 {
-                    blocked += 1;
+    let mut out = Vec::with_capacity(2);
+    // Across the narrowest side first; the perpendicular closing direction, if
+    // it fits the hand, as an alternative (e.g. when a wall is in the way).
+    for (minor, major) in [(minor, major), (major, minor)] {
+        let (lo, hi) = extent(minor);
+        let width = hi - lo + cfg.width_margin;
+        if width > GRIPPER_MAX_WIDTH {
+            continue;
+        }
+        let (mlo, mhi) = extent(major);
+        // Mid-extent, not the centroid: an oblique view sees more of the near side.
+        let centre2 =
+            DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi)) + major * (0.5 * (mlo + mhi));
+        let height = (top - floor).max(0.0);
+        let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
+        let grasp_z = top - depth;
+        // Where the fingers go down: anything there above their tips is a collision.
+        let camera_inv = frame.header.camera_pose.to_affine().inverse();
+        let mut blocked = 0usize;
+        let mut probes = 0usize;
+        for side in [-1.0, 1.0] {
+            for along in [-0.01, 0.0, 0.01] {
+                let at = centre2 + minor * side * (0.5 * width + 0.01) + major * along;
+                let p = camera_inv.transform_point3(DVec3::new(at.x, at.y, grasp_z));
+                let Some((u, v)) = frame.header.intrinsics.project(p) else {
+                    continue;
+                };
+                if u < 0.0 || v < 0.0 {
+                    continue;
+                }
+                if let Some(q) = frame.point(u as usize, v as usize) {
+                    probes += 1;
+                    if q.z > grasp_z + 0.005 {
+                        blocked += 1;
+                    }
                 }
             }
         }
+        let coverage = (n / pts.len() as f64).clamp(0.0, 1.0);
+        let fit = 1.0 - (width / GRIPPER_MAX_WIDTH).powi(4);
+        let clear = if probes == 0 {
+            0.5
+        } else {
+            1.0 - blocked as f64 / probes as f64
+        };
+        let quality = (coverage.sqrt() * fit * (0.2 + 0.8 * clear)).clamp(0.0, 1.0);
+        // TCP: z down (approach), y along the closing direction.
+        let z = DVec3::NEG_Z;
+        let y = DVec3::new(minor.x, minor.y, 0.0);
+        let x = y.cross(z);
+        let position = DVec3::new(centre2.x, centre2.y, grasp_z);
+        let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
+        let pc = camera_inv.transform_point3(DVec3::new(centre2.x, centre2.y, top));
+        let pa = camera_inv.transform_point3(DVec3::new(
+            centre2.x + 0.02 * minor.x,
+            centre2.y + 0.02 * minor.y,
+            top,
+        ));
+        let (Some((u, v)), Some((ua, va))) = (
+            frame.header.intrinsics.project(pc),
+            frame.header.intrinsics.project(pa),
+        ) else {
+            continue;
+        };
+        let mut angle = (va - v).atan2(ua - u);
+        if angle <= -std::f64::consts::FRAC_PI_2 {
+            angle += std::f64::consts::PI;
+        } else if angle > std::f64::consts::FRAC_PI_2 {
+            angle -= std::f64::consts::PI;
+        }
+        out.push(GraspCandidate {
+            pose: Pose::from_affine(&pose),
+            u: u as f32,
+            v: v as f32,
+            angle: angle as f32,
+            width: width as f32,
+            quality: quality as f32,
+            object,
+        });
     }
-    let coverage = (n / pts.len() as f64).clamp(0.0, 1.0);
-    let fit = 1.0 - (width / GRIPPER_MAX_WIDTH).powi(4);
-    let clear = if probes == 0 {
-        0.5
-    } else {
-        1.0 - blocked as f64 / probes as f64
-    };
-    let quality = (coverage.sqrt() * fit * (0.2 + 0.8 * clear)).clamp(0.0, 1.0);
-    // TCP: z down (approach), y along the closing direction.
-    let z = DVec3::NEG_Z;
-    let y = DVec3::new(minor.x, minor.y, 0.0);
-    let x = y.cross(z);
-    let position = DVec3::new(centre2.x, centre2.y, grasp_z);
-    let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
-    let pc = camera_inv.transform_point3(DVec3::new(centre2.x, centre2.y, top));
-    let pa = camera_inv.transform_point3(DVec3::new(
-        centre2.x + 0.02 * minor.x,
-        centre2.y + 0.02 * minor.y,
-        top,
-    ));
-    let (u, v) = frame.header.intrinsics.project(pc)?;
-    let (ua, va) = frame.header.intrinsics.project(pa)?;
-    let mut angle = (va - v).atan2(ua - u);
-    if angle <= -std::f64::consts::FRAC_PI_2 {
-        angle += std::f64::consts::PI;
-    } else if angle > std::f64::consts::FRAC_PI_2 {
-        angle -= std::f64::consts::PI;
-    }
-    Some(GraspCandidate {
-        pose: Pose::from_affine(&pose),
-        u: u as f32,
-        v: v as f32,
-        angle: angle as f32,
-        width: width as f32,
-        quality: quality as f32,
-        object,
-    })
+    out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+    out
+}
+
+/// The best grasp on the object in `b`, if one fits the hand.
+pub fn grasp_in_box(
+    frame: &FrameView<'_>,
+    b: &BoundingBox,
+    object: i32,
+    cfg: &GraspConfig,
+) -> Option<GraspCandidate> {
+    candidates_in_box(frame, b, object, cfg).into_iter().next()
 }
 
 /// One grasp per box (where one fits), best quality first.
@@ -178,8 +200,38 @@ pub fn grasps(
     let mut out: Vec<GraspCandidate> = boxes
         .iter()
         .enumerate()
-        .filter_map(|(i, b)| grasp_in_box(frame, b, i as i32, cfg))
+        .flat_map(|(i, b)| candidates_in_box(frame, b, i as i32, cfg))
         .collect();
     out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     out
+}
+
+/// A base-frame point for the object in `b`: the median x and y of the points
+/// seen inside the (inset) box and the 90th-percentile height, robust to
+/// background at the edges. `None` without enough depth readings.
+pub fn object_position(frame: &FrameView<'_>, b: &BoundingBox) -> Option<DVec3> {
+    let (w, h) = (frame.width(), frame.height());
+    let (bw, bh) = (b.x_max - b.x_min, b.y_max - b.y_min);
+    let u0 = ((b.x_min + 0.2 * bw).max(0.0) as usize).min(w);
+    let u1 = ((b.x_max - 0.2 * bw).max(0.0) as usize).min(w);
+    let v0 = ((b.y_min + 0.2 * bh).max(0.0) as usize).min(h);
+    let v1 = ((b.y_max - 0.2 * bh).max(0.0) as usize).min(h);
+    let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+    for v in (v0..v1.max(v0 + 1)).step_by(2) {
+        for u in (u0..u1.max(u0 + 1)).step_by(2) {
+            if let Some(p) = frame.point(u, v) {
+                xs.push(p.x);
+                ys.push(p.y);
+                zs.push(p.z);
+            }
+        }
+    }
+    if xs.len() < 3 {
+        return None;
+    }
+    for s in [&mut xs, &mut ys, &mut zs] {
+        s.sort_by(f64::total_cmp);
+    }
+    let n = xs.len();
+    Some(DVec3::new(xs[n / 2], ys[n / 2], zs[(n * 9) / 10]))
 }

@@ -21,7 +21,7 @@ use iceoryx2::port::publisher::Publisher;
 use crate::adjnet::{AdjNet, decode};
 use crate::error::{PerceptionError, Result, ipc};
 use crate::frame::FrameView;
-use crate::grasp::{GraspConfig, grasps};
+use crate::grasp::{GraspConfig, grasps, object_position};
 use crate::oracle::Oracle;
 
 /// What turns a frame into boxes and a matrix.
@@ -118,6 +118,12 @@ pub fn estimate(
     let n = boxes.len().min(MAX_OBJECTS);
     out.boxes[..n].copy_from_slice(&boxes[..n]);
     out.n_objects = n as u32;
+    for (i, b) in boxes[..n].iter().enumerate() {
+        if let Some(p) = object_position(frame, b) {
+            out.positions[i] = p.as_vec3().to_array();
+            out.position_valid |= 1 << i;
+        }
+    }
     let g = grasps(frame, &boxes[..n], grasp_cfg);
     let k = g.len().min(MAX_GRASPS);
     out.grasps[..k].copy_from_slice(&g[..k]);

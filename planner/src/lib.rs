@@ -1,4 +1,20 @@
-//! `duqim-planner`: DUQIM-Net's action selection (Algorithm 1) and grasp execution.
+//! `duqim-planner`: DUQIM-Net's action selection and grasp execution.
 //!
-//! Not built yet (issue 6): this crate is a workspace member so that the
-//! workspace layout is fixed from the start.
+//! - [`decision`]: Alg. 1 (grasp when H_max ≤ H_th, else view) and the baseline.
+//! - [`views`]: reachable viewpoints and their information gain.
+//! - [`association`]: matching objects across views before fusion (eq. 4).
+//! - [`workcell`]: the cell's geometry and IK for the fixed poses.
+//! - [`robot`]: motions, hand, camera and scene estimates over iceoryx2.
+//! - [`episode`]: one bin-clearing episode.
+//! - [`score`]: the SCORER (ground truth, for the figures only).
+
+pub mod association;
+pub mod decision;
+pub mod episode;
+pub mod error;
+pub mod robot;
+pub mod score;
+pub mod views;
+pub mod workcell;
+
+pub use error::{PlannerError, Result};

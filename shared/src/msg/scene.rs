@@ -119,8 +119,14 @@ pub struct SceneEstimate {
     pub adjacency: [[f32; MAX_OBJECTS]; MAX_OBJECTS],
     /// Grasp candidates; the first `n_grasps` are valid.
     pub grasps: [GraspCandidate; MAX_GRASPS],
+    /// Per object: a base-frame point on its visible top surface (m), from depth.
+    pub positions: [[f32; 3]; MAX_OBJECTS],
+    /// Bit `i` set: `positions[i]` is valid (the box had depth readings).
+    pub position_valid: u32,
+    /// Reserved, zero.
+    pub _pad: u32,
 }
-assert_layout!(SceneEstimate, size = 14_088, align = 8);
+assert_layout!(SceneEstimate, size = 14_480, align = 8);
 
 impl SceneEstimate {
     /// An estimate with no objects and no grasps.
@@ -140,7 +146,16 @@ impl SceneEstimate {
             class_probs: [[0.0; MAX_CLASSES]; MAX_OBJECTS],
             adjacency: [[0.0; MAX_OBJECTS]; MAX_OBJECTS],
             grasps: [GraspCandidate::default(); MAX_GRASPS],
+            positions: [[0.0; 3]; MAX_OBJECTS],
+            position_valid: 0,
+            _pad: 0,
         }
+    }
+
+    /// The base-frame position of object `i`, if perception measured one.
+    pub fn position(&self, i: usize) -> Option<[f32; 3]> {
+        (i < self.n_objects as usize && i < 32 && self.position_valid & (1 << i) != 0)
+            .then(|| self.positions[i])
     }
 
     /// The valid boxes.
@@ -187,6 +202,11 @@ impl SceneEstimate {
             }
         }
         self.adjacency()?;
+        for i in 0..n {
+            if self.position(i).is_some() {
+                validate::all_finite_f32("scene.positions", &self.positions[i])?;
+            }
+        }
         for g in self.grasps() {
             g.pose.validate()?;
             validate::all_finite_f32("scene.grasps", &[g.u, g.v, g.angle, g.width])?;

@@ -8,7 +8,7 @@
 //! the same seed gives the same bytes whatever the thread count.
 
 use duqim_shared::msg::Intrinsics;
-use glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3, Vec3A};
+use glam::{Affine3A, DAffine3, Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::scene::Texture;
@@ -139,22 +139,7 @@ fn linear_to_srgb(c: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// `camera_pose` of a camera at `eye` looking at `target`, image rows
-/// running downwards (optical y towards −z of the base where possible).
-pub fn look_at(eye: DVec3, target: DVec3) -> DAffine3 {
-    let z = (target - eye).normalize();
-    let side = z.cross(DVec3::Z);
-    let x = if side.length() > 1e-6 {
-        side.normalize()
-    } else {
-        DVec3::NEG_Y
-    };
-    let y = z.cross(x);
-    DAffine3 {
-        matrix3: DMat3::from_cols(x, y, z),
-        translation: eye,
-    }
-}
+pub use duqim_shared::msg::look_at;
 
 /// Unit direction, in the optical frame, of the ray through pixel (u, v)'s centre.
 fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {

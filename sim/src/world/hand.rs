@@ -247,7 +247,10 @@ impl Hand {
                     -*force
                 } else {
                     self.reference = (self.reference - *speed * dt).max(0.0);
-                    let blocked = v.abs() < BLOCKED_SPEED && s > self.reference + 0.002;
+                    // Blocked: stalled well behind the reference. The lead must
+                    // exceed the servo's start-up lag, or a hand that has not
+                    // begun to move counts as blocked on nothing.
+                    let blocked = v.abs() < BLOCKED_SPEED && s > self.reference + 0.004;
                     self.blocked_ticks = if blocked { self.blocked_ticks + 1 } else { 0 };
                     if self.blocked_ticks > 20 || (self.reference == 0.0 && s < 0.001) {
                         *squeezing = true;

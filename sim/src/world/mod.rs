@@ -367,7 +367,7 @@ impl World {
                         .normalize()
                         .to_array(),
                 };
-                t.flags |= location_flags(p);
+                t.flags |= location_flags(p, rb.linvel().length());
             }
             if t.flags & object_flags::FELL != 0 && o.sticky_flags & object_flags::FELL == 0 {
                 self.fell_events += 1;
@@ -383,14 +383,17 @@ impl World {
     }
 }
 
-/// Where a point is: in the bin, in the drop-off box, or fallen elsewhere.
-fn location_flags(p: Vec3) -> u8 {
+/// Where an object is: in the bin, in the drop-off box, fallen elsewhere
+/// (resting low outside both), or none of these (carried, or in flight).
+fn location_flags(p: Vec3, speed: f32) -> u8 {
     if BIN.contains_xy(p, -0.005) && p.z > BIN.centre.z - 0.01 {
         object_flags::IN_BIN
     } else if DROP_OFF.contains_xy(p, -0.005) && p.z > DROP_OFF.centre.z - 0.01 {
         object_flags::CLEARED
-    } else {
+    } else if p.z < BIN.centre.z + BIN.wall_height && speed < 0.05 {
         object_flags::FELL
+    } else {
+        0
     }
 }
 

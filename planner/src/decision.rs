@@ -1,0 +1,318 @@
+//! Action selection (Alg. 1, Sec. IV-B) and the grasp-quality-only baseline.
+//!
+//! From the (fused) adjacency matrix: P(¬ε_i) (eq. 3) and H_max (eq. 7). If
+//! H_max ≤ H_th the robot grasps: the best-quality candidate on an object
+//! that is safe to grasp (P(¬ε_i) ≥ `safe_threshold`); otherwise it takes
+//! another view. After `max_views` extra views without certainty it grasps
+//! the safest object anyway (the paper views until certain; a bound keeps an
+//! episode finite). The baseline ignores the hierarchy: best quality, never a view.
+
+use duqim_shared::adjacency::Adjacency;
+use duqim_shared::msg::GraspCandidate;
+
+/// Which policy decides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// DUQIM-Net: hierarchy-aware, multi-view.
+    Duqim,
+    /// Grasp quality only (the paper's GR-ConvNet baseline).
+    Baseline,
+}
+
+impl std::str::FromStr for Policy {
+    type Err = crate::error::PlannerError;
+    fn from_str(s: &str) -> crate::error::Result<Self> {
+        match s {
+            "duqim" => Ok(Self::Duqim),
+            "baseline" => Ok(Self::Baseline),
+            other => Err(crate::error::PlannerError::Config(format!(
+                "unknown policy {other:?}; use duqim or baseline"
+            ))),
+        }
+    }
+}
+
+/// Thresholds of the decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecisionConfig {
+    /// H_th (nats); the paper's 0.45.
+    pub h_th: f32,
+    /// An object is safe to grasp when P(¬ε_i) is at least this.
+    pub safe_threshold: f32,
+    /// Grasp candidates below this quality are ignored (q_th).
+    pub q_th: f32,
+    /// Extra views per decision before grasping the safest object regardless.
+    pub max_views: usize,
+}
+
+impl Default for DecisionConfig {
+    fn default() -> Self {
+        Self {
+            h_th: 0.45,
+            safe_threshold: 0.5,
+            q_th: 0.05,
+            max_views: 3,
+        }
+    }
+}
+
+impl DecisionConfig {
+    /// Rejects thresholds outside their ranges.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        let ln2 = core::f32::consts::LN_2;
+        if !(0.0..=ln2).contains(&self.h_th) {
+            return Err(crate::error::PlannerError::Config(format!(
+                "H_th {} must be in [0, ln 2 = {ln2:.3}] nats",
+                self.h_th
+            )));
+        }
+        for (what, v) in [("safe threshold", self.safe_threshold), ("q_th", self.q_th)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(crate::error::PlannerError::Config(format!(
+                    "{what} {v} must be in [0, 1]"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What to do next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    /// Grasp with this candidate.
+    Grasp {
+        /// The candidate (its `object` indexes the current matrix).
+        grasp: GraspCandidate,
+        /// P(¬ε) of the object grasped.
+        p_safe: f32,
+        /// H_max when deciding.
+        h_max: f32,
+        /// True when the view budget forced the grasp above H_th.
+        forced: bool,
+    },
+    /// Take another view.
+    View {
+        /// H_max when deciding.
+        h_max: f32,
+    },
+    /// No usable grasp candidate (nothing seen, or nothing fits the hand).
+    NoGrasp,
+}
+
+/// P(¬ε_i) and H_max of `a` (H_max 0 without objects).
+pub fn hierarchy(a: &Adjacency) -> ([f32; duqim_shared::MAX_OBJECTS], f32) {
+    let p = a.safe_grasp_probs();
+    let h = a.max_entropy().map_or(0.0, |(_, h)| h);
+    (p, h)
+}
+
+/// Alg. 1's switch for `policy` after `views` extra views in this decision.
+pub fn decide(
+    policy: Policy,
+    a: &Adjacency,
+    grasps: &[GraspCandidate],
+    views: usize,
+    cfg: &DecisionConfig,
+) -> Decision {
+    let usable = |g: &&GraspCandidate| {
+        g.quality >= cfg.q_th && g.object >= 0 && (g.object as usize) < a.len()
+    };
+    let best = |filter: &dyn Fn(&GraspCandidate) -> bool| {
+        grasps
+            .iter()
+            .filter(usable)
+            .filter(|g| filter(g))
+            .max_by(|x, y| x.quality.total_cmp(&y.quality))
+            .copied()
+    };
+    match policy {
+        Policy::Baseline => match best(&|_| true) {
+            Some(g) => Decision::Grasp {
+                grasp: g,
+                p_safe: f32::NAN,
+                h_max: f32::NAN,
+                forced: false,
+            },
+            None => Decision::NoGrasp,
+        },
+        Policy::Duqim => {
+            if a.is_empty() {
+                return Decision::NoGrasp;
+            }
+            let (p, h_max) = hierarchy(a);
+            let certain = h_max <= cfg.h_th;
+            let views_left = views < cfg.max_views;
+            if !certain && views_left {
+                return Decision::View { h_max };
+            }
+            if let Some(g) = best(&|g| p[g.object as usize] >= cfg.safe_threshold) {
+                return Decision::Grasp {
+                    grasp: g,
+                    p_safe: p[g.object as usize],
+                    h_max,
+                    forced: !certain,
+                };
+            }
+            // Nothing safe has a grasp: look again while allowed, then take
+            // the safest object that has one.
+            if views_left {
+                return Decision::View { h_max };
+            }
+            let mut objects: Vec<usize> = (0..a.len()).collect();
+            objects.sort_by(|&i, &j| p[j].total_cmp(&p[i]));
+            match objects
+                .into_iter()
+                .find_map(|i| best(&|g| g.object as usize == i))
+            {
+                Some(g) => Decision::Grasp {
+                    grasp: g,
+                    p_safe: p[g.object as usize],
+                    h_max,
+                    forced: true,
+                },
+                None => Decision::NoGrasp,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grasp(object: i32, quality: f32) -> GraspCandidate {
+        GraspCandidate {
+            object,
+            quality,
+            width: 0.04,
+            ..GraspCandidate::default()
+        }
+    }
+
+    /// 0 rests on 1, 1 rests on 2 (a certain three-stack).
+    fn certain_stack() -> Adjacency {
+        Adjacency::from_fn(3, |i, j| if j == i + 1 { 0.99 } else { 0.01 }).unwrap()
+    }
+
+    #[test]
+    fn certain_matrix_grasps_the_top_object_even_if_a_lower_one_grasps_better() {
+        let grasps = [grasp(2, 0.9), grasp(1, 0.8), grasp(0, 0.4)];
+        let d = decide(
+            Policy::Duqim,
+            &certain_stack(),
+            &grasps,
+            0,
+            &DecisionConfig::default(),
+        );
+        match d {
+            Decision::Grasp {
+                grasp,
+                p_safe,
+                h_max,
+                forced,
+            } => {
+                assert_eq!(grasp.object, 0);
+                assert!(p_safe > 0.95);
+                assert!(h_max <= 0.45);
+                assert!(!forced);
+            }
+            other => panic!("{other:?}"),
+        }
+        // The baseline takes the best quality: the bottom object.
+        let b = decide(
+            Policy::Baseline,
+            &certain_stack(),
+            &grasps,
+            0,
+            &DecisionConfig::default(),
+        );
+        assert!(matches!(b, Decision::Grasp { grasp, .. } if grasp.object == 2));
+    }
+
+    #[test]
+    fn uncertain_matrix_asks_for_a_view_until_the_budget_is_spent() {
+        // Whether 0 rests on 1 is a coin toss.
+        let a = Adjacency::from_fn(2, |i, j| if (i, j) == (0, 1) { 0.5 } else { 0.3 }).unwrap();
+        let grasps = [grasp(0, 0.9), grasp(1, 0.9)];
+        let cfg = DecisionConfig::default();
+        for views in 0..cfg.max_views {
+            assert!(
+                matches!(decide(Policy::Duqim, &a, &grasps, views, &cfg), Decision::View { h_max } if h_max > 0.45)
+            );
+        }
+        let d = decide(Policy::Duqim, &a, &grasps, cfg.max_views, &cfg);
+        assert!(matches!(d, Decision::Grasp { forced: true, .. }), "{d:?}");
+        // The baseline never views.
+        assert!(matches!(
+            decide(Policy::Baseline, &a, &grasps, 0, &cfg),
+            Decision::Grasp { .. }
+        ));
+    }
+
+    #[test]
+    fn low_quality_and_foreign_grasps_are_ignored() {
+        let grasps = [grasp(0, 0.01), grasp(7, 0.9), grasp(-1, 0.9)];
+        let cfg = DecisionConfig::default();
+        assert_eq!(
+            decide(Policy::Baseline, &certain_stack(), &grasps, 0, &cfg),
+            Decision::NoGrasp
+        );
+        // DUQIM views while it can, then gives up.
+        assert!(matches!(
+            decide(Policy::Duqim, &certain_stack(), &grasps, 0, &cfg),
+            Decision::View { .. }
+        ));
+        assert_eq!(
+            decide(Policy::Duqim, &certain_stack(), &grasps, 3, &cfg),
+            Decision::NoGrasp
+        );
+        assert_eq!(
+            decide(Policy::Duqim, &Adjacency::default(), &grasps, 0, &cfg),
+            Decision::NoGrasp
+        );
+    }
+
+    #[test]
+    fn no_graspable_safe_object_means_another_view_then_the_safest_graspable_one() {
+        // 0 on 1 (0.9), 1 on 2 (0.99): P(¬ε) ≈ 0.98, 0.099, 0.0099; all certain.
+        let a = Adjacency::from_fn(3, |i, j| match (i, j) {
+            (0, 1) => 0.9,
+            (1, 2) => 0.99,
+            _ => 0.01,
+        })
+        .unwrap();
+        let grasps = [grasp(2, 0.9), grasp(1, 0.7)];
+        let cfg = DecisionConfig::default();
+        assert!(
+            matches!(decide(Policy::Duqim, &a, &grasps, 0, &cfg), Decision::View { h_max } if h_max <= 0.45)
+        );
+        let d = decide(Policy::Duqim, &a, &grasps, cfg.max_views, &cfg);
+        assert!(
+            matches!(d, Decision::Grasp { grasp, forced: true, .. } if grasp.object == 1),
+            "{d:?}"
+        );
+    }
+
+    #[test]
+    fn thresholds_are_validated() {
+        assert!(
+            DecisionConfig {
+                h_th: 0.8,
+                ..DecisionConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            DecisionConfig {
+                q_th: -0.1,
+                ..DecisionConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(DecisionConfig::default().validate().is_ok());
+    }
+}

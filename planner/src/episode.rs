@@ -1,0 +1,342 @@
+//! One bin-clearing episode: observe, decide (Alg. 1), view and fuse, or grasp
+//! and carry to the drop-off box, until perception sees an empty bin or the
+//! failure state (10 consecutive failed grasps) is reached.
+
+use std::time::{Duration, Instant};
+
+use duqim_shared::adjacency::{Association, Posterior};
+use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
+use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
+use glam::DVec3;
+
+use crate::association::associate;
+use crate::decision::{Decision, DecisionConfig, Policy, decide};
+use crate::error::{PlannerError, Result};
+use crate::robot::Robot;
+use crate::score::{ActionRecord, EpisodeScore, Scorer};
+use crate::views::{Viewpoint, best_view, candidate_views};
+use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
+
+/// Options of an episode.
+#[derive(Debug, Clone)]
+pub struct EpisodeConfig {
+    /// Service-name prefix.
+    pub prefix: String,
+    /// Which policy decides.
+    pub policy: Policy,
+    /// Alg. 1 thresholds.
+    pub decision: DecisionConfig,
+    /// Consecutive failed grasps that end the episode (the paper's 10).
+    pub max_failures: usize,
+    /// Actions (grasps + views) after which the episode ends.
+    pub max_actions: usize,
+    /// Association gate (m).
+    pub gate: f64,
+    /// Velocity/acceleration scale of transfer motions.
+    pub speed: f64,
+    /// The cell.
+    pub cell: Workcell,
+    /// Wall-clock limit on any wait for another process.
+    pub timeout: Duration,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            prefix: String::new(),
+            policy: Policy::Duqim,
+            decision: DecisionConfig::default(),
+            max_failures: 10,
+            max_actions: 80,
+            gate: 0.04,
+            speed: 0.6,
+            cell: Workcell::default(),
+            timeout: Duration::from_secs(60),
+        }
+    }
+}
+
+/// How a grasp went, as the planner sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GraspOutcome {
+    /// Something was held after the lift and released over the drop-off box.
+    Held,
+    /// The fingers closed on nothing (or it slipped during the lift).
+    Empty,
+    /// Not executed: unreachable, or too close to a wall.
+    Skipped(String),
+}
+
+fn positions(s: &SceneEstimate) -> Vec<Option<DVec3>> {
+    (0..s.n_objects as usize)
+        .map(|i| {
+            s.position(i)
+                .map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into()))
+        })
+        .collect()
+}
+
+/// Names the grasp phase in a motion error.
+fn phase(name: &'static str) -> impl Fn(PlannerError) -> PlannerError {
+    move |e| match e {
+        PlannerError::Motion { id, reason } => PlannerError::Motion {
+            id,
+            reason: format!("{name}: {reason}"),
+        },
+        other => other,
+    }
+}
+
+/// Picks `g` and drops it in the drop-off box; returns with the hand open above the bin.
+pub fn execute_grasp(
+    robot: &mut Robot,
+    cell: &Workcell,
+    poses: &Poses,
+    g: &GraspCandidate,
+    speed: f64,
+) -> Result<GraspOutcome> {
+    let pose = g.pose.to_affine();
+    let closing = pose.matrix3.y_axis;
+    let at = pose.translation;
+    let span = 0.5 * f64::from(g.width) + 0.012; // fingertip outer faces
+    if !cell.bin.contains_xy(at + closing * span, 0.003)
+        || !cell.bin.contains_xy(at - closing * span, 0.003)
+    {
+        return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
+    }
+    let grasp_z = at.z.max(cell.bin.centre.z + 0.006);
+    let pre_z = (grasp_z + 0.12).max(cell.bin.rim_z() + 0.06);
+    let lift_z = cell.bin.rim_z() + 0.15;
+    let seed = robot.state()?.q;
+    let plan = (|| -> Result<_> {
+        let q_pre = solve_tcp(&top_down(DVec3::new(at.x, at.y, pre_z), closing), &seed)?;
+        let q_grasp = solve_tcp(&top_down(DVec3::new(at.x, at.y, grasp_z), closing), &q_pre)?;
+        let q_lift = solve_tcp(&top_down(DVec3::new(at.x, at.y, lift_z), closing), &q_grasp)?;
+        Ok((q_pre, q_grasp, q_lift))
+    })();
+    let (q_pre, q_grasp, q_lift) = match plan {
+        Ok(p) => p,
+        Err(PlannerError::Unreachable(why)) => return Ok(GraspOutcome::Skipped(why)),
+        Err(e) => return Err(e),
+    };
+    let open = (f64::from(g.width) + 0.02).min(GRIPPER_MAX_WIDTH);
+    robot.hand(GripperAction::Move, open, 0.0)?;
+    robot.move_to(&q_pre, speed).map_err(phase("pre-grasp"))?;
+    robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;
+    robot.hand(
+        GripperAction::Grasp,
+        (f64::from(g.width) - 0.012).max(0.0),
+        40.0,
+    )?;
+    // Let the squeeze build up before lifting.
+    let closed = robot.pause(150_000_000)?;
+    robot.move_to(&q_lift, 0.3).map_err(phase("lift"))?;
+    let after = robot.pause(200_000_000)?;
+    let held = after.gripper_grasped != 0 && after.gripper_width > 0.004;
+    let tcp = duqim_shared::panda::tcp_pose(&closed.q).translation;
+    eprintln!(
+        "duqim-planner:    closed at TCP ({:.3}, {:.3}, {:.3}) (target z {grasp_z:.3}): width {:.4} grasped {}; after lift width {:.4} grasped {}",
+        tcp.x,
+        tcp.y,
+        tcp.z,
+        closed.gripper_width,
+        closed.gripper_grasped,
+        after.gripper_width,
+        after.gripper_grasped
+    );
+    if held {
+        robot.move_to(&poses.drop, speed).map_err(phase("carry"))?;
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+        robot.pause(300_000_000)?;
+    } else {
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+    }
+    robot
+        .move_to(&poses.observe, speed)
+        .map_err(phase("return"))?;
+    Ok(if held {
+        GraspOutcome::Held
+    } else {
+        GraspOutcome::Empty
+    })
+}
+
+/// After a failed motion: open the hand and go back to the observation pose.
+fn recover(robot: &mut Robot, poses: &Poses, speed: f64, cause: &PlannerError) -> Result<()> {
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+    // Straight up first, out of whatever stopped the arm.
+    let q = robot.state()?.q;
+    let mut up = duqim_shared::panda::tcp_pose(&q);
+    up.translation.z += 0.10;
+    if let Ok(q_up) = solve_tcp(&up, &q) {
+        let _ = robot.move_to(&q_up, 0.2);
+    }
+    robot.move_to(&poses.observe, speed).map_err(|e| {
+        PlannerError::Unreachable(format!("cannot return to observe after \"{cause}\": {e}"))
+    })
+}
+
+/// Runs one episode against the processes under `cfg.prefix`.
+pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
+    cfg.decision.validate()?;
+    let wall = Instant::now();
+    let mut robot = Robot::open(&cfg.prefix)?;
+    robot.timeout = cfg.timeout;
+    let mut scorer = Scorer::open(&cfg.prefix, cfg.timeout)?;
+    let poses = Poses::new(&cfg.cell)?;
+    let views: Vec<Viewpoint> = if cfg.policy == Policy::Duqim {
+        candidate_views(&cfg.cell)
+    } else {
+        Vec::new()
+    };
+    let t0 = robot.state()?.stamp_ns;
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+    robot.move_to(&poses.observe, cfg.speed)?;
+    let (mut failures, mut actions, mut empty, mut no_grasp) = (0usize, 0usize, 0usize, 0usize);
+    let end = loop {
+        if failures >= cfg.max_failures {
+            break format!("{failures} consecutive failed grasps");
+        }
+        if actions >= cfg.max_actions {
+            break format!("action limit ({})", cfg.max_actions);
+        }
+        if no_grasp >= 3 {
+            break "no graspable object in three rounds".to_owned();
+        }
+        let mut scene = robot.capture()?;
+        if scene.n_objects == 0 {
+            empty += 1;
+            if empty >= 2 {
+                break "bin empty".to_owned();
+            }
+            continue;
+        }
+        empty = 0;
+        let mut posterior = Posterior::from_view(&scene.adjacency()?);
+        let mut pos = positions(&scene);
+        let mut observed = vec![scene.camera_pose.to_affine().translation];
+        let mut used: Vec<usize> = Vec::new();
+        let mut extra = 0usize;
+        // This round's candidates; ones the arm cannot execute drop out.
+        let mut candidates: Vec<GraspCandidate> = scene.grasps().to_vec();
+        loop {
+            let a = posterior.adjacency();
+            match decide(cfg.policy, &a, &candidates, extra, &cfg.decision) {
+                Decision::View { h_max } => {
+                    let size = (scene.intrinsics.cx * 2.0, scene.intrinsics.cy * 2.0);
+                    let Some(v) = best_view(
+                        &views,
+                        &used,
+                        &a,
+                        &pos,
+                        &observed,
+                        &scene.intrinsics,
+                        (size.0 as u32, size.1 as u32),
+                    ) else {
+                        extra = cfg.decision.max_views;
+                        continue;
+                    };
+                    used.push(v);
+                    eprintln!("duqim-planner: H_max {h_max:.3} > H_th: view {v}");
+                    if let Err(e) = robot.move_to(&views[v].q, cfg.speed) {
+                        // A view the arm could not reach this time: try another.
+                        eprintln!("duqim-planner: view {v} failed: {e}");
+                        recover(&mut robot, &poses, cfg.speed, &e)?;
+                        continue;
+                    }
+                    let next = robot.capture()?;
+                    let next_pos = positions(&next);
+                    let map = associate(&pos, &next_pos, cfg.gate);
+                    posterior.fuse(
+                        &next.adjacency()?,
+                        &Association::new(&map, posterior.len())?,
+                    )?;
+                    pos = next_pos;
+                    observed.push(next.camera_pose.to_affine().translation);
+                    candidates = next.grasps().to_vec();
+                    scene = next;
+                    extra += 1;
+                    actions += 1;
+                    scorer.record(ActionRecord {
+                        kind: "view",
+                        object: None,
+                        order_error: false,
+                        held: false,
+                        success: false,
+                        h_max: Some(h_max),
+                        p_safe: None,
+                        forced: false,
+                        note: None,
+                    });
+                }
+                Decision::Grasp {
+                    grasp,
+                    p_safe,
+                    h_max,
+                    forced,
+                } => {
+                    let at = grasp.pose.to_affine().translation;
+                    let (object, order_error) = scorer.grasp_started(at)?;
+                    eprintln!(
+                        "duqim-planner: grasp object {} at ({:.3}, {:.3}, {:.3}), width {:.3}, quality {:.2}, P(safe) {p_safe:.2}, H_max {h_max:.3}{}",
+                        grasp.object,
+                        at.x,
+                        at.y,
+                        at.z,
+                        grasp.width,
+                        grasp.quality,
+                        if forced { " (view budget spent)" } else { "" }
+                    );
+                    let (outcome, note) =
+                        match execute_grasp(&mut robot, &cfg.cell, &poses, &grasp, cfg.speed) {
+                            Ok(o) => (o, None),
+                            Err(e @ PlannerError::Motion { .. }) => {
+                                // A tracking error (e.g. a collision) or a refused
+                                // motion mid-grasp: a failed attempt.
+                                eprintln!("duqim-planner: grasp aborted: {e}");
+                                recover(&mut robot, &poses, cfg.speed, &e)?;
+                                (GraspOutcome::Empty, Some(e.to_string()))
+                            }
+                            Err(e) => return Err(e),
+                        };
+                    if let GraspOutcome::Skipped(why) = &outcome {
+                        // Not an attempt: nothing moved. Decide again without it.
+                        eprintln!("duqim-planner: grasp skipped: {why}");
+                        candidates.retain(|c| c != &grasp);
+                        continue;
+                    }
+                    no_grasp = 0;
+                    let success = match object {
+                        Some(id) => scorer.cleared(id)?,
+                        None => false,
+                    };
+                    eprintln!("duqim-planner: -> {outcome:?}, in the drop-off box: {success}");
+                    failures = if success { 0 } else { failures + 1 };
+                    actions += 1;
+                    let duqim = cfg.policy == Policy::Duqim;
+                    scorer.record(ActionRecord {
+                        kind: "grasp",
+                        object,
+                        order_error,
+                        held: outcome == GraspOutcome::Held,
+                        success,
+                        h_max: duqim.then_some(h_max),
+                        p_safe: duqim.then_some(p_safe),
+                        forced,
+                        note,
+                    });
+                    break;
+                }
+                Decision::NoGrasp => {
+                    no_grasp += 1;
+                    break;
+                }
+            }
+        }
+        if !used.is_empty() {
+            robot.move_to(&poses.observe, cfg.speed)?;
+        }
+    };
+    let robot_s = robot.state()?.stamp_ns.saturating_sub(t0) as f64 * 1e-9;
+    scorer.finish(&end, robot_s, wall.elapsed().as_secs_f64())
+}

@@ -1,0 +1,130 @@
+//! `duqim-planner run`: one bin-clearing episode; prints and writes its figures.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand};
+use duqim_planner::decision::{DecisionConfig, Policy};
+use duqim_planner::episode::{EpisodeConfig, run_episode};
+use duqim_planner::{PlannerError, Result};
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "DUQIM-Net planner: Alg. 1 action selection and grasp execution"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one bin-clearing episode against running sim, controller and perception.
+    Run {
+        /// `duqim` (hierarchy-aware, multi-view) or `baseline` (grasp quality only).
+        #[arg(long, default_value = "duqim")]
+        policy: Policy,
+        /// Service-name prefix.
+        #[arg(long, default_value = "")]
+        prefix: String,
+        /// Entropy threshold H_th (nats).
+        #[arg(long, default_value_t = 0.45)]
+        h_th: f32,
+        /// P(¬ε) at which an object counts as safe to grasp.
+        #[arg(long, default_value_t = 0.5)]
+        safe_threshold: f32,
+        /// Extra views per decision before grasping regardless.
+        #[arg(long, default_value_t = 3)]
+        max_views: usize,
+        /// Actions after which the episode ends.
+        #[arg(long, default_value_t = 80)]
+        max_actions: usize,
+        /// Seconds to wait for another process before giving up.
+        #[arg(long, default_value_t = 60.0)]
+        timeout: f64,
+        /// Write the episode's figures here as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Labels copied into the JSON (scene family, seed, perception backend).
+        #[arg(long, default_value = "")]
+        label: Vec<String>,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let Command::Run {
+        policy,
+        prefix,
+        h_th,
+        safe_threshold,
+        max_views,
+        max_actions,
+        timeout,
+        json,
+        label,
+    } = cli.command;
+    if !(timeout.is_finite() && timeout > 0.0) {
+        return Err(PlannerError::Config(format!(
+            "--timeout {timeout} must be positive"
+        )));
+    }
+    let cfg = EpisodeConfig {
+        prefix,
+        policy,
+        decision: DecisionConfig {
+            h_th,
+            safe_threshold,
+            max_views,
+            ..DecisionConfig::default()
+        },
+        max_actions,
+        timeout: Duration::from_secs_f64(timeout),
+        ..EpisodeConfig::default()
+    };
+    let score = run_episode(&cfg)?;
+    println!(
+        "episode ({policy:?}): {} attempts, {} successes, {} views; grasp success {:.1} %, action efficiency {:.1} %, order error {:.1} %; cleared {}/{} ({}), spilled {}, broken {}; {:.1} s robot time, {:.1} s wall",
+        score.grasp_attempts,
+        score.grasp_successes,
+        score.views_added,
+        score.grasp_success_pct,
+        score.action_efficiency_pct,
+        score.order_error_pct,
+        score.cleared,
+        score.objects,
+        score.end,
+        score.spilled,
+        score.broken,
+        score.robot_seconds,
+        score.wall_seconds
+    );
+    if let Some(path) = json {
+        let mut v =
+            serde_json::to_value(&score).map_err(|e| PlannerError::Config(e.to_string()))?;
+        v["policy"] = serde_json::to_value(policy).unwrap_or_default();
+        v["labels"] = serde_json::json!(label);
+        let text =
+            serde_json::to_string_pretty(&v).map_err(|e| PlannerError::Config(e.to_string()))?;
+        std::fs::write(&path, text + "\n").map_err(|e| PlannerError::Write {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("duqim-planner: error: {e}");
+            match e {
+                PlannerError::Config(_) => ExitCode::from(2),
+                PlannerError::Interrupted => ExitCode::from(130),
+                _ => ExitCode::FAILURE,
+            }
+        }
+    }
+}

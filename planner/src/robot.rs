@@ -1,0 +1,282 @@
+//! The planner's side of the other processes: motions through the controller,
+//! the Franka Hand, the camera and the scene estimates, all over iceoryx2.
+//!
+//! While a motion runs the planner re-sends its request (same id) every
+//! 250 ms of robot time, the controller's heartbeat (its watchdog stops a
+//! motion after 1 s without one). Robot time comes from the joint-state
+//! stamps, so lockstep and realtime runs behave alike.
+
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::{
+    CameraRequest, GripperAction, GripperCommand, JointState, MotionError, MotionKind,
+    MotionRequest, MotionState, MotionStatus, SceneEstimate,
+};
+use duqim_shared::panda::Joints;
+use duqim_shared::services::{self, Ipc};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::error::{PlannerError, Result, ipc};
+
+const HEARTBEAT_NS: u64 = 250_000_000;
+
+/// Ports to the controller, the simulator (or robot) and perception.
+pub struct Robot {
+    node: Node<Ipc>,
+    state: Subscriber<Ipc, JointState, ()>,
+    requests: Publisher<Ipc, MotionRequest, ()>,
+    status: Subscriber<Ipc, MotionStatus, ()>,
+    gripper: Publisher<Ipc, GripperCommand, ()>,
+    camera: Publisher<Ipc, CameraRequest, ()>,
+    scenes: Subscriber<Ipc, SceneEstimate, ()>,
+    last: Option<JointState>,
+    next_id: u64,
+    gripper_seq: u64,
+    camera_seq: u64,
+    /// Wall-clock limit on any one wait.
+    pub timeout: Duration,
+}
+
+impl core::fmt::Debug for Robot {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Robot")
+            .field("next_id", &self.next_id)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Robot {
+    /// Opens every port under `prefix`.
+    pub fn open(prefix: &str) -> Result<Self> {
+        let node = services::node("duqim-planner")?;
+        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("state subscriber"))?;
+        let requests = services::open::<MotionRequest>(&node, prefix, &services::MOTION_REQUEST)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("motion request publisher"))?;
+        let status = services::open::<MotionStatus>(&node, prefix, &services::MOTION_STATUS)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("motion status subscriber"))?;
+        let gripper = services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("gripper publisher"))?;
+        let camera = services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("camera request publisher"))?;
+        let scenes = services::open::<SceneEstimate>(&node, prefix, &services::SCENE)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("scene subscriber"))?;
+        Ok(Self {
+            node,
+            state,
+            requests,
+            status,
+            gripper,
+            camera,
+            scenes,
+            last: None,
+            next_id: 1,
+            gripper_seq: 0,
+            camera_seq: 0,
+            timeout: Duration::from_secs(60),
+        })
+    }
+
+    /// Errors with [`PlannerError::Interrupted`] once SIGINT/SIGTERM arrived.
+    fn check_signal(&self) -> Result<()> {
+        if self.node.wait(Duration::ZERO).is_err() {
+            Err(PlannerError::Interrupted)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Reads every waiting state; returns the newest seen so far.
+    fn poll_state(&mut self) -> Result<Option<JointState>> {
+        while let Some(s) = self.state.receive().map_err(ipc("state receive"))? {
+            self.last = Some(*s.payload());
+        }
+        Ok(self.last)
+    }
+
+    /// The newest joint state, waiting for a first one.
+    pub fn state(&mut self) -> Result<JointState> {
+        let t = Instant::now();
+        loop {
+            if let Some(s) = self.poll_state()? {
+                return Ok(s);
+            }
+            self.check_signal()?;
+            if t.elapsed() > self.timeout {
+                return Err(PlannerError::Timeout {
+                    what: "a joint state",
+                    seconds: t.elapsed().as_secs_f64(),
+                    process: "duqim-sim (or the robot link)",
+                });
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// Waits until `pred` holds for a fresh state, or `robot_ns` of robot time pass.
+    fn wait_robot_time(
+        &mut self,
+        robot_ns: u64,
+        what: &'static str,
+        mut pred: impl FnMut(&JointState) -> bool,
+    ) -> Result<JointState> {
+        let start = self.state()?.stamp_ns;
+        let t = Instant::now();
+        loop {
+            let s = self.state()?;
+            if pred(&s) || s.stamp_ns.saturating_sub(start) >= robot_ns {
+                return Ok(s);
+            }
+            self.check_signal()?;
+            if t.elapsed() > self.timeout {
+                return Err(PlannerError::Timeout {
+                    what,
+                    seconds: t.elapsed().as_secs_f64(),
+                    process: "duqim-sim",
+                });
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// Moves to `q` and waits until the controller reports the end.
+    pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<()> {
+        let id = self.next_id;
+        self.next_id += 1;
+        let req = MotionRequest {
+            id,
+            kind: MotionKind::JointTarget.code(),
+            _pad: 0,
+            q_target: *q,
+            velocity_scale: speed,
+            acceleration_scale: speed,
+        };
+        req.validate()?;
+        let send = |p: &Publisher<Ipc, MotionRequest, ()>| -> Result<()> {
+            p.send_copy(req).map_err(ipc("motion request send"))?;
+            Ok(())
+        };
+        send(&self.requests)?;
+        let mut last_beat = self.state()?.stamp_ns;
+        let t = Instant::now();
+        loop {
+            while let Some(st) = self
+                .status
+                .receive()
+                .map_err(ipc("motion status receive"))?
+            {
+                if st.request_id != id {
+                    continue;
+                }
+                let (state, error) = st.decode()?;
+                match state {
+                    MotionState::Finished => return Ok(()),
+                    MotionState::Failed | MotionState::Aborted => {
+                        return Err(PlannerError::Motion {
+                            id,
+                            reason: format!("{state:?}: {error:?}"),
+                        });
+                    }
+                    MotionState::Idle | MotionState::Running => {}
+                }
+                if error != MotionError::None && state != MotionState::Running {
+                    return Err(PlannerError::Motion {
+                        id,
+                        reason: format!("{error:?}"),
+                    });
+                }
+            }
+            if let Some(s) = self.poll_state()?
+                && s.stamp_ns.saturating_sub(last_beat) >= HEARTBEAT_NS
+            {
+                send(&self.requests)?;
+                last_beat = s.stamp_ns;
+            }
+            self.check_signal()?;
+            if t.elapsed() > self.timeout {
+                return Err(PlannerError::Timeout {
+                    what: "the end of a motion",
+                    seconds: t.elapsed().as_secs_f64(),
+                    process: "duqim-controller",
+                });
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// Sends a hand command and waits until the hand is idle again; returns the final state.
+    pub fn hand(&mut self, action: GripperAction, width: f64, force: f64) -> Result<JointState> {
+        self.gripper_seq += 1;
+        let mut cmd = GripperCommand::new(self.gripper_seq, action, width, 0.08, force);
+        if action == GripperAction::Grasp {
+            // Accept any width from nearly closed to the commanded one plus slack.
+            cmd.epsilon_inner = width.min(0.075);
+            cmd.epsilon_outer = 0.01;
+        }
+        cmd.validate()?;
+        self.gripper.send_copy(cmd).map_err(ipc("gripper send"))?;
+        // The state does not echo the command: wait until the hand is busy (or
+        // its width changes), then until it is idle again.
+        let before = self.state()?.gripper_width;
+        self.wait_robot_time(300_000_000, "the hand to start", |s| {
+            s.gripper_busy != 0 || (s.gripper_width - before).abs() > 0.002
+        })?;
+        self.wait_robot_time(4_000_000_000, "the hand to finish", |s| s.gripper_busy == 0)
+    }
+
+    /// Lets `robot_ns` of robot time pass (e.g. for the arm to settle).
+    pub fn pause(&mut self, robot_ns: u64) -> Result<JointState> {
+        self.wait_robot_time(robot_ns, "robot time to pass", |_| false)
+    }
+
+    /// Takes a picture now and waits for perception's estimate of it.
+    pub fn capture(&mut self) -> Result<SceneEstimate> {
+        let since = self.state()?.stamp_ns;
+        while self
+            .scenes
+            .receive()
+            .map_err(ipc("scene receive"))?
+            .is_some()
+        {}
+        self.camera_seq += 1;
+        self.camera
+            .send_copy(CameraRequest {
+                seq: self.camera_seq,
+            })
+            .map_err(ipc("camera request send"))?;
+        let t = Instant::now();
+        loop {
+            while let Some(s) = self.scenes.receive().map_err(ipc("scene receive"))? {
+                if s.source_stamp_ns >= since {
+                    s.validate()?;
+                    return Ok(*s.payload());
+                }
+            }
+            // Keep the state fresh (and the sim's queue drained) while waiting.
+            self.poll_state()?;
+            self.check_signal()?;
+            if t.elapsed() > self.timeout {
+                return Err(PlannerError::Timeout {
+                    what: "a scene estimate",
+                    seconds: t.elapsed().as_secs_f64(),
+                    process: "duqim-perception",
+                });
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+}

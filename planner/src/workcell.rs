@@ -1,0 +1,127 @@
+//! Where things are: the bin, the drop-off box and the arm's fixed poses.
+//!
+//! A real cell is measured once and configured; these defaults are the
+//! simulator's cell (a test checks they agree).
+
+use duqim_shared::msg::look_at;
+use duqim_shared::panda::{self, IkConfig, Joints, READY};
+use glam::{DAffine3, DMat3, DVec3};
+
+use crate::error::{PlannerError, Result};
+
+/// An open box: inner floor centre, inner half sizes, wall height (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Container {
+    /// Inner floor centre in the base frame.
+    pub centre: DVec3,
+    /// Inner half sizes along x and y.
+    pub half_inner: [f64; 2],
+    /// Wall height above the floor.
+    pub wall_height: f64,
+}
+
+impl Container {
+    /// True if (x, y) lies inside the walls less `margin`.
+    pub fn contains_xy(&self, p: DVec3, margin: f64) -> bool {
+        (p.x - self.centre.x).abs() <= self.half_inner[0] - margin
+            && (p.y - self.centre.y).abs() <= self.half_inner[1] - margin
+    }
+
+    /// Height of the wall tops.
+    pub fn rim_z(&self) -> f64 {
+        self.centre.z + self.wall_height
+    }
+}
+
+/// The cell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Workcell {
+    /// Where the objects are.
+    pub bin: Container,
+    /// Where grasped objects go.
+    pub drop_off: Container,
+}
+
+impl Default for Workcell {
+    fn default() -> Self {
+        Self {
+            bin: Container {
+                centre: DVec3::new(0.5, 0.0, 0.01),
+                half_inner: [0.17, 0.22],
+                wall_height: 0.10,
+            },
+            drop_off: Container {
+                centre: DVec3::new(0.25, 0.45, 0.01),
+                half_inner: [0.12, 0.10],
+                wall_height: 0.08,
+            },
+        }
+    }
+}
+
+/// A TCP pose pointing straight down at `p`, fingers closing along `closing`.
+pub fn top_down(p: DVec3, closing: DVec3) -> DAffine3 {
+    let z = DVec3::NEG_Z;
+    let y = DVec3::new(closing.x, closing.y, 0.0).normalize_or(DVec3::Y);
+    DAffine3::from_mat3_translation(DMat3::from_cols(y.cross(z), y, z), p)
+}
+
+/// IK settings: solutions stay 0.05 rad inside the joint limits, well clear
+/// of the controller's limit guard.
+pub fn ik_config() -> IkConfig {
+    IkConfig {
+        limit_margin: 0.05,
+        ..IkConfig::default()
+    }
+}
+
+/// IK for a TCP pose, trying the gripper's two symmetric yaws (0 and π about
+/// the approach); returns the solution closest to `seed`.
+pub fn solve_tcp(target: &DAffine3, seed: &Joints) -> Result<Joints> {
+    let cfg = ik_config();
+    let flipped = *target * DAffine3::from_rotation_z(core::f64::consts::PI);
+    let mut best: Option<(f64, Joints)> = None;
+    for t in [target, &flipped] {
+        if let Ok(sol) = panda::solve_ik(t, seed, &cfg) {
+            let d: f64 = sol.q.iter().zip(seed).map(|(a, b)| (a - b).abs()).sum();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, sol.q));
+            }
+        }
+    }
+    best.map(|b| b.1).ok_or_else(|| {
+        PlannerError::Unreachable(format!(
+            "no IK solution for the TCP at {:?}",
+            target.translation.to_array()
+        ))
+    })
+}
+
+/// Joints that put the camera at `eye` looking at `target`.
+pub fn camera_joints(eye: DVec3, target: DVec3, seed: &Joints) -> Result<Joints> {
+    let camera = look_at(eye, target);
+    let tcp = camera * panda::flange_to_camera().inverse() * panda::flange_to_tcp();
+    panda::solve_ik(&tcp, seed, &ik_config())
+        .map(|s| s.q)
+        .map_err(|_| PlannerError::Unreachable(format!("no IK solution for a camera at {eye}")))
+}
+
+/// The fixed poses of an episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Poses {
+    /// The camera looks down into the bin from above.
+    pub observe: Joints,
+    /// The TCP above the drop-off box.
+    pub drop: Joints,
+}
+
+impl Poses {
+    /// Solves the fixed poses for `cell`.
+    pub fn new(cell: &Workcell) -> Result<Self> {
+        let c = cell.bin.centre;
+        let observe = camera_joints(c + DVec3::new(-0.05, 0.0, 0.52), c, &READY)?;
+        let d = cell.drop_off.centre + DVec3::new(0.0, 0.0, cell.drop_off.wall_height + 0.15);
+        let drop = solve_tcp(&top_down(d, DVec3::Y), &READY)?;
+        Ok(Self { observe, drop })
+    }
+}
