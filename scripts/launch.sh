@@ -1,8 +1,184 @@
 #!/usr/bin/env bash
-# The main job. Until the launcher of issue 7 lands (sim, controller, perception
-# and planner as processes), it builds the workspace in release mode and prints
-# the measured hot-path figures of the shared math.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-cargo build --workspace --release --locked
-cargo bench -p duqim-benches --locked -- --noplot
+# The main job: builds what is missing, starts duqim-sim, duqim-controller,
+# duqim-perception and duqim-planner with one configuration file, waits for
+# each to report ready, runs bin-clearing episodes and prints their figures.
+# Ctrl-C, a crashed child or the end stops every process cleanly.
+#
+#   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random]
+#                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
+#                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--no-build] [--bin-dir DIR]
+#
+# Exit codes: 0 every episode ran; 1 an episode failed (planner error);
+# 2 bad usage or set-up; 3 a process died or never became ready.
+set -uo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+config=config/launch.conf
+args=("$@")
+for ((i = 0; i < ${#args[@]}; i++)); do
+  [[ "${args[$i]}" == "--config" ]] && config="${args[$((i + 1))]:-}"
+done
+if [[ ! -f "$config" ]]; then
+  echo "launch: config file $config not found" >&2
+  exit 2
+fi
+# shellcheck source=/dev/null
+source "$config"
+out="runs/launch-$(date +%Y%m%d-%H%M%S)"
+build=1
+bin=target/release
+SCENE=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --config) shift 2 ;;
+    --policy) POLICY="$2"; shift 2 ;;
+    --family) FAMILY="$2"; shift 2 ;;
+    --seed) SEED="$2"; shift 2 ;;
+    --episodes) EPISODES="$2"; shift 2 ;;
+    --perception) PERCEPTION="$2"; shift 2 ;;
+    --realtime) REALTIME=1; shift ;;
+    --out) out="$2"; shift 2 ;;
+    --max-actions) MAX_ACTIONS="$2"; shift 2 ;;
+    --scene) SCENE="$2"; shift 2 ;;
+    --bin-dir) bin="$2"; build=0; shift 2 ;;
+    --no-build) build=0; shift ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+case "$POLICY" in duqim|baseline) ;; *) echo "launch: --policy must be duqim or baseline" >&2; exit 2 ;; esac
+case "$FAMILY" in orderly|random) ;; *) echo "launch: --family must be orderly or random" >&2; exit 2 ;; esac
+case "$PERCEPTION" in adjnet|oracle) ;; *) echo "launch: --perception must be adjnet or oracle" >&2; exit 2 ;; esac
+[[ "$SEED" =~ ^[0-9]+$ && "$EPISODES" =~ ^[1-9][0-9]*$ ]] || { echo "launch: --seed and --episodes must be whole numbers" >&2; exit 2; }
+
+# Set-up: release binaries, and ONNX Runtime from the PyPI wheel.
+if [[ $build == 1 ]]; then
+  cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 \
+    || { echo "launch: build failed" >&2; exit 2; }
+fi
+for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
+  [[ -x "$bin/$b" ]] || { echo "launch: $bin/$b missing (run without --no-build)" >&2; exit 2; }
+done
+if [[ "$PERCEPTION" == adjnet ]]; then
+  lib=$(ls "$root"/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* 2>/dev/null | sort | tail -1)
+  if [[ -z "$lib" ]]; then
+    echo "launch: installing the onnxruntime wheel into .venv" >&2
+    { [[ -x .venv/bin/pip ]] || python3 -m venv .venv; } && .venv/bin/pip install --quiet "onnxruntime==1.31.1" >&2 \
+      || { echo "launch: could not install onnxruntime" >&2; exit 2; }
+    lib=$(ls "$root"/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* | sort | tail -1)
+  fi
+  export ORT_DYLIB_PATH="$lib"
+  [[ -f "$MODEL" ]] || { echo "launch: model $MODEL not found" >&2; exit 2; }
+fi
+
+iox_files() {
+  { ls /dev/shm 2>/dev/null | grep "^iox2_" | grep -v "global_mgmt$"; ls /tmp/iceoryx2/services /tmp/iceoryx2/nodes 2>/dev/null | grep -v ":$" | grep .; } | wc -l
+}
+before=$(iox_files)
+mkdir -p "$out"
+pids=()
+names=()
+stop_all() {
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
+  for _ in $(seq 50); do
+    alive=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+    [[ $alive == 0 ]] && break
+    sleep 0.1
+  done
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null; done
+  wait 2>/dev/null
+  pids=()
+  names=()
+}
+trap 'stop_all; echo "launch: interrupted" >&2; exit 130' INT TERM
+trap 'stop_all' EXIT
+
+start() { # name logfile command...
+  local name="$1" log="$2"
+  shift 2
+  "$@" >"$log" 2>&1 &
+  pids+=($!)
+  names+=("$name")
+  echo "launch: started $name (pid $!)" >&2
+}
+
+wait_ready() { # name logfile
+  local name="$1" log="$2" t=0
+  while ! grep -q "ready" "$log" 2>/dev/null; do
+    local k
+    for k in "${!pids[@]}"; do
+      if ! kill -0 "${pids[$k]}" 2>/dev/null; then
+        echo "launch: ${names[$k]} exited before $name was ready; its log:" >&2
+        tail -n 20 "$out/${names[$k]}.log" >&2
+        return 1
+      fi
+    done
+    sleep 0.1
+    t=$((t + 1))
+    if ((t > READY_TIMEOUT * 10)); then
+      echo "launch: $name not ready after $READY_TIMEOUT s (log: $log)" >&2
+      return 1
+    fi
+  done
+}
+
+status=0
+clock=(); ctl_clock=(--lockstep)
+if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); fi
+for ((k = 0; k < EPISODES; k++)); do
+  seed=$((SEED + k))
+  prefix="launch-$$-$k/"
+  ep="$out/episode-$POLICY-$FAMILY-$seed.json"
+  echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $([[ $REALTIME == 1 ]] && echo realtime || echo lockstep)" >&2
+  scene=(--family "$FAMILY" --seed "$seed")
+  [[ -n "$SCENE" ]] && scene=(--scene "$SCENE")
+  start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
+    --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix"
+  wait_ready duqim-sim "$out/duqim-sim.log" || { status=3; break; }
+  start duqim-controller "$out/duqim-controller.log" "$bin/duqim-controller" run --robot sim --prefix "$prefix" "${ctl_clock[@]}"
+  wait_ready duqim-controller "$out/duqim-controller.log" || { status=3; break; }
+  if [[ "$PERCEPTION" == adjnet ]]; then
+    start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend adjnet \
+      --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --prefix "$prefix"
+  else
+    # shellcheck disable=SC2086
+    start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend oracle \
+      $ORACLE_NOISE --oracle-seed "$seed" --prefix "$prefix"
+  fi
+  wait_ready duqim-perception "$out/duqim-perception.log" || { status=3; break; }
+  "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
+    --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
+    --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
+    --label "perception=$PERCEPTION" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+  planner=$!
+  while kill -0 "$planner" 2>/dev/null; do
+    for k2 in "${!pids[@]}"; do
+      if ! kill -0 "${pids[$k2]}" 2>/dev/null; then
+        echo "launch: ${names[$k2]} died during the episode; stopping everything. Its log:" >&2
+        tail -n 20 "$out/${names[$k2]}.log" >&2
+        kill -TERM "$planner" 2>/dev/null
+        wait "$planner" 2>/dev/null
+        stop_all
+        exit 3
+      fi
+    done
+    sleep 0.2
+  done
+  wait "$planner"
+  rc=$?
+  cat "$out/duqim-planner.out"
+  stop_all
+  if [[ $rc != 0 ]]; then
+    echo "launch: the planner failed (exit $rc); log:" >&2
+    tail -n 20 "$out/duqim-planner.log" >&2
+    status=1
+  fi
+done
+after=$(iox_files)
+if ((after > before)); then
+  echo "launch: warning: $((after - before)) more iceoryx2 files than at the start (another run, or stale shared memory)" >&2
+fi
+echo "launch: logs and episode JSON in $out" >&2
+exit $status

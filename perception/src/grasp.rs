@@ -100,8 +100,21 @@ pub fn candidates_in_box(
     let mut out = Vec::with_capacity(2);
     // Across the narrowest side first; the perpendicular closing direction, if
     // it fits the hand, as an alternative (e.g. when a wall is in the way).
+    let height = (top - floor).max(0.0);
+    let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
+    let grasp_z = top - depth;
+    // Everything of the object above the fingertips lies between the fingers:
+    // the width is measured on that slice (a lying can's crest is narrow, its
+    // body is not).
+    let slice: Vec<DVec3> = pts.iter().copied().filter(|p| p.z > grasp_z - 0.003).collect();
+    let slice_extent = |axis: DVec2| {
+        slice.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+            let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);
+            (lo.min(s), hi.max(s))
+        })
+    };
     for (minor, major) in [(minor, major), (major, minor)] {
-        let (lo, hi) = extent(minor);
+        let (lo, hi) = slice_extent(minor);
         let width = hi - lo + cfg.width_margin;
         if width > GRIPPER_MAX_WIDTH {
             continue;
@@ -110,9 +123,6 @@ pub fn candidates_in_box(
         // Mid-extent, not the centroid: an oblique view sees more of the near side.
         let centre2 =
             DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi)) + major * (0.5 * (mlo + mhi));
-        let height = (top - floor).max(0.0);
-        let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
-        let grasp_z = top - depth;
         // Where the fingers go down: anything there above their tips is a collision.
         let camera_inv = frame.header.camera_pose.to_affine().inverse();
         let mut blocked = 0usize;

@@ -169,6 +169,13 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         processing_us: Histogram::new_with_bounds(1, 60_000_000, 3)
             .map_err(|e| PerceptionError::Config(e.to_string()))?,
     };
+    eprintln!(
+        "duqim-perception: ready ({})",
+        match &cfg.backend {
+            Backend::AdjNet { .. } => "Adj-Net",
+            Backend::Oracle(_) => "ORACLE",
+        }
+    );
     // Truths that go with frames (frame_seq ≠ 0), newest last.
     let mut truths: VecDeque<GroundTruth> = VecDeque::with_capacity(8);
     let mut last_frame = Instant::now();

@@ -63,6 +63,8 @@ pub enum GraspOutcome {
     Held,
     /// The fingers closed on nothing (or it slipped during the lift).
     Empty,
+    /// The fingers were stopped this far (m) above the grasp height; not closed.
+    Blocked(f64),
     /// Not executed: unreachable, or too close to a wall.
     Skipped(String),
 }
@@ -75,6 +77,9 @@ fn positions(s: &SceneEstimate) -> Vec<Option<DVec3>> {
         })
         .collect()
 }
+
+/// Finger tolerances of plain moves (unused by the hand for `Move`).
+const EPS: (f64, f64) = (0.005, 0.005);
 
 /// Names the grasp phase in a motion error.
 fn phase(name: &'static str) -> impl Fn(PlannerError) -> PlannerError {
@@ -120,13 +125,25 @@ pub fn execute_grasp(
         Err(e) => return Err(e),
     };
     let open = (f64::from(g.width) + 0.02).min(GRIPPER_MAX_WIDTH);
-    robot.hand(GripperAction::Move, open, 0.0)?;
+    robot.hand(GripperAction::Move, open, 0.0, EPS)?;
     robot.move_to(&q_pre, speed).map_err(phase("pre-grasp"))?;
-    robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;
+    let reached = robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;
+    let tcp_z = duqim_shared::panda::tcp_pose(&reached.q).translation.z;
+    if tcp_z > grasp_z + 0.015 {
+        // Something stopped the fingers above the grasp height: do not close on it.
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+        robot.move_to(&q_pre, speed).map_err(phase("retreat"))?;
+        robot.move_to(&poses.observe, speed).map_err(phase("return"))?;
+        return Ok(GraspOutcome::Blocked(tcp_z - grasp_z));
+    }
+    // "Grasped" anywhere between closed and nearly the opening: the measured
+    // width is only an estimate; an empty hand is caught by the width check.
+    let target = (f64::from(g.width) - 0.012).max(0.0);
     robot.hand(
         GripperAction::Grasp,
-        (f64::from(g.width) - 0.012).max(0.0),
+        target,
         40.0,
+        (target, (open - target - 0.003).max(0.0)),
     )?;
     // Let the squeeze build up before lifting.
     let closed = robot.pause(150_000_000)?;
@@ -146,10 +163,10 @@ pub fn execute_grasp(
     );
     if held {
         robot.move_to(&poses.drop, speed).map_err(phase("carry"))?;
-        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
         robot.pause(300_000_000)?;
     } else {
-        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     }
     robot
         .move_to(&poses.observe, speed)
@@ -163,7 +180,7 @@ pub fn execute_grasp(
 
 /// After a failed motion: open the hand and go back to the observation pose.
 fn recover(robot: &mut Robot, poses: &Poses, speed: f64, cause: &PlannerError) -> Result<()> {
-    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     // Straight up first, out of whatever stopped the arm.
     let q = robot.state()?.q;
     let mut up = duqim_shared::panda::tcp_pose(&q);
@@ -171,9 +188,29 @@ fn recover(robot: &mut Robot, poses: &Poses, speed: f64, cause: &PlannerError) -
     if let Ok(q_up) = solve_tcp(&up, &q) {
         let _ = robot.move_to(&q_up, 0.2);
     }
-    robot.move_to(&poses.observe, speed).map_err(|e| {
+    robot.move_to(&poses.observe, speed).map(|_| ()).map_err(|e| {
         PlannerError::Unreachable(format!("cannot return to observe after \"{cause}\": {e}"))
     })
+}
+
+/// Candidates with the quality of any that repeat a recent failure (same
+/// place within 1.5 cm, same closing direction within 25°) cut to a third.
+fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspCandidate> {
+    grasps
+        .iter()
+        .map(|g| {
+            let p = g.pose.to_affine();
+            let repeat = failed.iter().any(|(at, closing)| {
+                let d = p.translation - *at;
+                (d.x * d.x + d.y * d.y).sqrt() < 0.015 && p.matrix3.y_axis.dot(*closing).abs() > 0.9
+            });
+            let mut g = *g;
+            if repeat {
+                g.quality /= 3.0;
+            }
+            g
+        })
+        .collect()
 }
 
 /// Runs one episode against the processes under `cfg.prefix`.
@@ -190,9 +227,11 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
         Vec::new()
     };
     let t0 = robot.state()?.stamp_ns;
-    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0)?;
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     robot.move_to(&poses.observe, cfg.speed)?;
     let (mut failures, mut actions, mut empty, mut no_grasp) = (0usize, 0usize, 0usize, 0usize);
+    // Recent failed grasps (position, closing direction).
+    let mut failed: Vec<(DVec3, DVec3)> = Vec::new();
     let end = loop {
         if failures >= cfg.max_failures {
             break format!("{failures} consecutive failed grasps");
@@ -218,7 +257,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
         let mut used: Vec<usize> = Vec::new();
         let mut extra = 0usize;
         // This round's candidates; ones the arm cannot execute drop out.
-        let mut candidates: Vec<GraspCandidate> = scene.grasps().to_vec();
+        let mut candidates = penalised(scene.grasps(), &failed);
         loop {
             let a = posterior.adjacency();
             match decide(cfg.policy, &a, &candidates, extra, &cfg.decision) {
@@ -253,7 +292,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     )?;
                     pos = next_pos;
                     observed.push(next.camera_pose.to_affine().translation);
-                    candidates = next.grasps().to_vec();
+                    candidates = penalised(next.grasps(), &failed);
                     scene = next;
                     extra += 1;
                     actions += 1;
@@ -312,6 +351,12 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     };
                     eprintln!("duqim-planner: -> {outcome:?}, in the drop-off box: {success}");
                     failures = if success { 0 } else { failures + 1 };
+                    if !success {
+                        if failed.len() == 6 {
+                            failed.remove(0);
+                        }
+                        failed.push((at, grasp.pose.to_affine().matrix3.y_axis));
+                    }
                     actions += 1;
                     let duqim = cfg.policy == Policy::Duqim;
                     scorer.record(ActionRecord {

@@ -153,8 +153,8 @@ impl Robot {
         }
     }
 
-    /// Moves to `q` and waits until the controller reports the end.
-    pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<()> {
+    /// Moves to `q` and waits until the controller reports the end; the state then.
+    pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
         let id = self.next_id;
         self.next_id += 1;
         let req = MotionRequest {
@@ -184,7 +184,7 @@ impl Robot {
                 }
                 let (state, error) = st.decode()?;
                 match state {
-                    MotionState::Finished => return Ok(()),
+                    MotionState::Finished => return self.state(),
                     MotionState::Failed | MotionState::Aborted => {
                         return Err(PlannerError::Motion {
                             id,
@@ -219,14 +219,19 @@ impl Robot {
     }
 
     /// Sends a hand command and waits until the hand is idle again; returns the final state.
-    pub fn hand(&mut self, action: GripperAction, width: f64, force: f64) -> Result<JointState> {
+    /// For `Grasp`, the hand reports "grasped" if the fingers stop within
+    /// `[width − eps.0, width + eps.1]`.
+    pub fn hand(
+        &mut self,
+        action: GripperAction,
+        width: f64,
+        force: f64,
+        eps: (f64, f64),
+    ) -> Result<JointState> {
         self.gripper_seq += 1;
         let mut cmd = GripperCommand::new(self.gripper_seq, action, width, 0.08, force);
-        if action == GripperAction::Grasp {
-            // Accept any width from nearly closed to the commanded one plus slack.
-            cmd.epsilon_inner = width.min(0.075);
-            cmd.epsilon_outer = 0.01;
-        }
+        cmd.epsilon_inner = eps.0;
+        cmd.epsilon_outer = eps.1;
         cmd.validate()?;
         self.gripper.send_copy(cmd).map_err(ipc("gripper send"))?;
         // The state does not echo the command: wait until the hand is busy (or
