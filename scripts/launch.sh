@@ -83,7 +83,7 @@ stop_all() {
   for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
   for _ in $(seq 50); do
     alive=0
-    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+    for p in "${pids[@]}"; do running "$p" && alive=1; done
     [[ $alive == 0 ]] && break
     sleep 0.1
   done
@@ -94,6 +94,9 @@ stop_all() {
 }
 trap 'stop_all; echo "launch: interrupted" >&2; exit 130' INT TERM
 trap 'stop_all' EXIT
+
+# Alive and not a zombie (a crashed child stays a zombie until reaped).
+running() { kill -0 "$1" 2>/dev/null && ! grep -q ') Z ' "/proc/$1/stat" 2>/dev/null; }
 
 start() { # name logfile command...
   local name="$1" log="$2"
@@ -109,7 +112,7 @@ wait_ready() { # name logfile
   while ! grep -q "ready" "$log" 2>/dev/null; do
     local k
     for k in "${!pids[@]}"; do
-      if ! kill -0 "${pids[$k]}" 2>/dev/null; then
+      if ! running "${pids[$k]}"; then
         echo "launch: ${names[$k]} exited before $name was ready; its log:" >&2
         tail -n 20 "$out/${names[$k]}.log" >&2
         return 1
@@ -153,13 +156,13 @@ for ((k = 0; k < EPISODES; k++)); do
     --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
     --label "perception=$PERCEPTION" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   planner=$!
-  while kill -0 "$planner" 2>/dev/null; do
+  while running "$planner"; do
     for k2 in "${!pids[@]}"; do
-      if ! kill -0 "${pids[$k2]}" 2>/dev/null; then
+      if ! running "${pids[$k2]}"; then
         echo "launch: ${names[$k2]} died during the episode; stopping everything. Its log:" >&2
         tail -n 20 "$out/${names[$k2]}.log" >&2
-        kill -TERM "$planner" 2>/dev/null
-        wait "$planner" 2>/dev/null
+        pids+=("$planner")
+        names+=(duqim-planner)
         stop_all
         exit 3
       fi

@@ -106,7 +106,11 @@ pub fn candidates_in_box(
     // Everything of the object above the fingertips lies between the fingers:
     // the width is measured on that slice (a lying can's crest is narrow, its
     // body is not).
-    let slice: Vec<DVec3> = pts.iter().copied().filter(|p| p.z > grasp_z - 0.003).collect();
+    let slice: Vec<DVec3> = pts
+        .iter()
+        .copied()
+        .filter(|p| p.z > grasp_z - 0.003)
+        .collect();
     let slice_extent = |axis: DVec2| {
         slice.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
             let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);

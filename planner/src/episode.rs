@@ -133,7 +133,9 @@ pub fn execute_grasp(
         // Something stopped the fingers above the grasp height: do not close on it.
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
         robot.move_to(&q_pre, speed).map_err(phase("retreat"))?;
-        robot.move_to(&poses.observe, speed).map_err(phase("return"))?;
+        robot
+            .move_to(&poses.observe, speed)
+            .map_err(phase("return"))?;
         return Ok(GraspOutcome::Blocked(tcp_z - grasp_z));
     }
     // "Grasped" anywhere between closed and nearly the opening: the measured
@@ -188,9 +190,12 @@ fn recover(robot: &mut Robot, poses: &Poses, speed: f64, cause: &PlannerError) -
     if let Ok(q_up) = solve_tcp(&up, &q) {
         let _ = robot.move_to(&q_up, 0.2);
     }
-    robot.move_to(&poses.observe, speed).map(|_| ()).map_err(|e| {
-        PlannerError::Unreachable(format!("cannot return to observe after \"{cause}\": {e}"))
-    })
+    robot
+        .move_to(&poses.observe, speed)
+        .map(|_| ())
+        .map_err(|e| {
+            PlannerError::Unreachable(format!("cannot return to observe after \"{cause}\": {e}"))
+        })
 }
 
 /// Candidates with the quality of any that repeat a recent failure (same

@@ -1,0 +1,185 @@
+//! The launcher (scripts/launch.sh) with all four processes in lockstep.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The folder with this build's binaries (the workspace test run builds them all).
+fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
+    for b in [
+        "duqim-sim",
+        "duqim-controller",
+        "duqim-perception",
+        "duqim-planner",
+    ] {
+        assert!(
+            dir.join(b).exists(),
+            "{} is missing: run `cargo build --workspace` (scripts/test.sh does)",
+            dir.join(b).display()
+        );
+    }
+    dir
+}
+
+fn iceoryx_files() -> usize {
+    let count = |dir: &str, keep: &dyn Fn(&str) -> bool| {
+        std::fs::read_dir(dir).map_or(0, |d| {
+            d.filter_map(|e| e.ok())
+                .filter(|e| keep(&e.file_name().to_string_lossy()))
+                .count()
+        })
+    };
+    count("/dev/shm", &|n| {
+        n.starts_with("iox2_") && !n.ends_with("global_mgmt")
+    }) + count("/tmp/iceoryx2/services", &|_| true)
+        + count("/tmp/iceoryx2/nodes", &|_| true)
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("duqim-launch-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn launch(out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new("bash");
+    c.current_dir(root())
+        .arg("scripts/launch.sh")
+        .args([
+            "--bin-dir",
+            bin_dir().to_str().unwrap(),
+            "--perception",
+            "oracle",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .args(extra);
+    c
+}
+
+fn alive(pid: u32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
+}
+
+#[test]
+fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let before = iceoryx_files();
+    let out = out_dir("stack");
+    let result = launch(
+        &out,
+        &["--scene", "planner/tests/stack.toml", "--max-actions", "12"],
+    )
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "launcher failed: {stderr}");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(stdout.contains("episode (Duqim)"), "{stdout}");
+    let json = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.file_name().to_string_lossy().ends_with(".json"))
+        .expect("episode JSON");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json.path()).unwrap()).unwrap();
+    assert_eq!(v["objects"], 4, "{v}");
+    assert_eq!(v["cleared"], 4, "{v}");
+    assert_eq!(v["completed"], true, "{v}");
+    assert_eq!(v["order_errors"], 0, "{v}");
+    assert!(v["grasp_attempts"].as_u64().unwrap() >= 4);
+    // The can (2) before the box (1) before the board (0).
+    let order: Vec<u64> = v["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["success"] == true)
+        .map(|a| a["object"].as_u64().unwrap())
+        .collect();
+    let at = |id| order.iter().position(|&o| o == id).unwrap();
+    assert!(at(2) < at(1) && at(1) < at(0), "order {order:?}");
+    // Every child is gone and nothing is left in shared memory.
+    for line in stderr.lines().filter(|l| l.contains("(pid ")) {
+        let pid: u32 = line
+            .rsplit("(pid ")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap();
+        assert!(!alive(pid), "pid {pid} still running: {line}");
+    }
+    assert_eq!(
+        iceoryx_files(),
+        before,
+        "stale iceoryx2 files after the launcher"
+    );
+}
+
+#[test]
+fn a_crashed_child_stops_everything_with_exit_code_3() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("crash");
+    let mut child = launch(
+        &out,
+        &["--family", "orderly", "--seed", "1", "--max-actions", "40"],
+    )
+    .stderr(Stdio::piped())
+    .stdout(Stdio::null())
+    .spawn()
+    .unwrap();
+    // Read stderr on a thread to the end (a closed pipe would kill the launcher).
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(|l| l.ok()) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut pids = Vec::new();
+    let mut sim = None;
+    while let Ok(line) = rx.recv_timeout(Duration::from_secs(60)) {
+        if let Some(p) = line.split("(pid ").nth(1) {
+            let pid: u32 = p.trim_end_matches(')').parse().unwrap();
+            pids.push(pid);
+            if line.contains("duqim-sim") {
+                sim = Some(pid);
+            }
+            if line.contains("duqim-perception") {
+                break;
+            }
+        }
+    }
+    // Let the episode get going, then kill the simulator hard.
+    std::thread::sleep(Duration::from_secs(2));
+    let sim = sim.expect("the launcher names the simulator's pid");
+    Command::new("kill")
+        .args(["-9", &sim.to_string()])
+        .status()
+        .unwrap();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "launcher did not stop after the crash"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(status.code(), Some(3));
+    for pid in pids {
+        assert!(!alive(pid), "pid {pid} survived the crash of duqim-sim");
+    }
+}
