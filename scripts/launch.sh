@@ -6,7 +6,8 @@
 #
 #   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random]
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
-#                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--no-build] [--bin-dir DIR]
+#                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
+#                     [--no-build] [--bin-dir DIR]
 #
 # Exit codes: 0 every episode ran; 1 an episode failed (planner error);
 # 2 bad usage or set-up; 3 a process died or never became ready.
@@ -29,6 +30,7 @@ out="runs/launch-$(date +%Y%m%d-%H%M%S)"
 build=1
 bin=target/release
 SCENE=""
+ORACLE_SEED=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -40,10 +42,11 @@ while [[ $# -gt 0 ]]; do
     --realtime) REALTIME=1; shift ;;
     --out) out="$2"; shift 2 ;;
     --max-actions) MAX_ACTIONS="$2"; shift 2 ;;
+    --oracle-seed) ORACLE_SEED="$2"; shift 2 ;;
     --scene) SCENE="$2"; shift 2 ;;
     --bin-dir) bin="$2"; build=0; shift 2 ;;
     --no-build) build=0; shift ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -148,7 +151,7 @@ for ((k = 0; k < EPISODES; k++)); do
   else
     # shellcheck disable=SC2086
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend oracle \
-      $ORACLE_NOISE --oracle-seed "$seed" --prefix "$prefix"
+      $ORACLE_NOISE --oracle-seed "${ORACLE_SEED:-$seed}" --prefix "$prefix"
   fi
   wait_ready duqim-perception "$out/duqim-perception.log" || { status=3; break; }
   "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \

@@ -7,6 +7,7 @@
 //! - [`robot`]: motions, hand, camera and scene estimates over iceoryx2.
 //! - [`episode`]: one bin-clearing episode.
 //! - [`score`]: the SCORER (ground truth, for the figures only).
+//! - [`table`]: Table III from many episodes.
 
 pub mod association;
 pub mod decision;
@@ -14,6 +15,7 @@ pub mod episode;
 pub mod error;
 pub mod robot;
 pub mod score;
+pub mod table;
 pub mod views;
 pub mod workcell;
 

@@ -51,9 +51,43 @@ enum Command {
         #[arg(long, default_value = "")]
         label: Vec<String>,
     },
+    /// Aggregate episode JSON files into the Table III layout.
+    Table {
+        /// Folder searched (recursively) for episode-*.json.
+        #[arg(long)]
+        runs: PathBuf,
+        /// Write the Markdown table here (printed too).
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+    },
 }
 
 fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Table { runs, markdown } => table(&runs, markdown.as_deref()),
+        run @ Command::Run { .. } => episode(run),
+    }
+}
+
+fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<()> {
+    {
+        let table = duqim_planner::table::markdown(&duqim_planner::table::collect(runs)?);
+        print!("{table}");
+        if let Some(path) = markdown {
+            let doc = format!(
+                "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{table}",
+                runs.display()
+            );
+            std::fs::write(path, doc).map_err(|e| PlannerError::Write {
+                path: path.display().to_string(),
+                source: e,
+            })?;
+        }
+        Ok(())
+    }
+}
+
+fn episode(command: Command) -> Result<()> {
     let Command::Run {
         policy,
         prefix,
@@ -64,7 +98,10 @@ fn run(cli: Cli) -> Result<()> {
         timeout,
         json,
         label,
-    } = cli.command;
+    } = command
+    else {
+        return Err(PlannerError::Config("not a run command".into()));
+    };
     if !(timeout.is_finite() && timeout > 0.0) {
         return Err(PlannerError::Config(format!(
             "--timeout {timeout} must be positive"

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The bin-clearing experiment (the paper's Table III, in the simulator):
+# SCENES scenes × RUNS runs for each family and policy, in lockstep, with the
+# chosen perception; then results/bin_clearing.md from the episodes' JSON.
+#
+#   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
+#                         [--out runs/experiment] [--seed 100]
+#
+# Lockstep runs are deterministic: with Adj-Net, repeated runs of one scene
+# are identical, so RUNS varies only the oracle's noise seed. The table is
+# written from whatever episodes finished.
+set -uo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --scenes) scenes="$2"; shift 2 ;;
+    --runs) runs="$2"; shift 2 ;;
+    --perception) perception="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    *) echo "experiment: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+case "$perception" in adjnet) kinds=(adjnet) ;; oracle) kinds=(oracle) ;; both) kinds=(adjnet oracle) ;;
+  *) echo "experiment: --perception must be adjnet, oracle or both" >&2; exit 2 ;; esac
+cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
+total=$(( ${#kinds[@]} * 2 * 2 * scenes * runs ))
+n=0
+for kind in "${kinds[@]}"; do
+  for family in orderly random; do
+    for policy in duqim baseline; do
+      for ((s = 0; s < scenes; s++)); do
+        for ((r = 0; r < runs; r++)); do
+          n=$((n + 1))
+          dir="$out/$kind/$family/$policy/scene$((seed + s))-run$r"
+          if [[ -f "$dir/done" ]]; then continue; fi
+          printf 'experiment: [%d/%d] %s %s %s scene %d run %d\n' "$n" "$total" "$kind" "$family" "$policy" "$((seed + s))" "$r" >&2
+          bash scripts/launch.sh --no-build --policy "$policy" --family "$family" --seed "$((seed + s))" \
+            --perception "$kind" --oracle-seed "$(( (seed + s) * 100 + r ))" --out "$dir" | tail -n 1 >&2
+          touch "$dir/done"
+        done
+      done
+    done
+  done
+done
+./target/release/duqim-planner table --runs "$out" --markdown results/bin_clearing.md
+echo "experiment: results/bin_clearing.md (raw JSON under $out)" >&2
