@@ -126,14 +126,14 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!(
                         "duqim-perception: ORACLE backend (ground truth + noise), simulation only"
                     );
-                    Backend::Oracle(Oracle::new(OracleConfig {
+                    Backend::Oracle(Box::new(Oracle::new(OracleConfig {
                         miss: oracle_miss,
                         jitter_px: oracle_jitter,
                         flip: oracle_flip,
                         blur: oracle_blur,
                         seed: oracle_seed,
                         ..OracleConfig::default()
-                    })?)
+                    })?))
                 }
             };
             let idle_timeout = match idle_timeout {

@@ -35,7 +35,7 @@ pub enum Backend {
         threshold: f32,
     },
     /// The ground-truth oracle (simulation only, labelled as such).
-    Oracle(Oracle),
+    Oracle(Box<Oracle>),
 }
 
 /// Options of [`serve`].

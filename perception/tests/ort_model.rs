@@ -97,7 +97,7 @@ fn a_wrong_shaped_frame_is_refused_and_names_the_size_the_model_takes() {
         "{err}"
     );
     // Right size, truncated bytes.
-    let err = model.infer(&vec![0; 100], c.width, c.height).unwrap_err();
+    let err = model.infer(&[0; 100], c.width, c.height).unwrap_err();
     assert!(matches!(err, PerceptionError::Frame(_)), "{err}");
     // The model still works afterwards.
     assert!(

@@ -110,6 +110,24 @@ impl Intrinsics {
     }
 }
 
+/// `base_T_camera` of a camera at `eye` looking at `target` (optical frame:
+/// z forward, x right, image rows running downwards, i.e. optical y towards
+/// −z of the base where possible).
+pub fn look_at(eye: DVec3, target: DVec3) -> DAffine3 {
+    let z = (target - eye).normalize();
+    let side = z.cross(DVec3::Z);
+    let x = if side.length() > 1e-6 {
+        side.normalize()
+    } else {
+        DVec3::NEG_Y
+    };
+    let y = z.cross(x);
+    DAffine3 {
+        matrix3: DMat3::from_cols(x, y, z),
+        translation: eye,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,23 +160,5 @@ mod tests {
         let (u, v) = k.project(p).unwrap();
         assert!((u - 100.0).abs() < 1e-9 && (v - 50.0).abs() < 1e-9);
         assert!(k.project(DVec3::new(0.0, 0.0, -1.0)).is_none());
-    }
-}
-
-/// `base_T_camera` of a camera at `eye` looking at `target` (optical frame:
-/// z forward, x right, image rows running downwards, i.e. optical y towards
-/// −z of the base where possible).
-pub fn look_at(eye: DVec3, target: DVec3) -> DAffine3 {
-    let z = (target - eye).normalize();
-    let side = z.cross(DVec3::Z);
-    let x = if side.length() > 1e-6 {
-        side.normalize()
-    } else {
-        DVec3::NEG_Y
-    };
-    let y = z.cross(x);
-    DAffine3 {
-        matrix3: DMat3::from_cols(x, y, z),
-        translation: eye,
     }
 }
