@@ -64,14 +64,9 @@ for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
   [[ -x "$bin/$b" ]] || { echo "launch: $bin/$b missing (run without --no-build)" >&2; exit 2; }
 done
 if [[ "$PERCEPTION" == adjnet ]]; then
-  lib=$(ls "$root"/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* 2>/dev/null | sort | tail -1)
-  if [[ -z "$lib" ]]; then
-    echo "launch: installing the onnxruntime wheel into .venv" >&2
-    { [[ -x .venv/bin/pip ]] || python3 -m venv .venv; } && .venv/bin/pip install --quiet "onnxruntime==1.31.1" >&2 \
-      || { echo "launch: could not install onnxruntime" >&2; exit 2; }
-    lib=$(ls "$root"/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* | sort | tail -1)
-  fi
-  export ORT_DYLIB_PATH="$lib"
+  # shellcheck source=scripts/ort_env.sh
+  source scripts/ort_env.sh
+  ort_env "$root" || exit 2
   [[ -f "$MODEL" ]] || { echo "launch: model $MODEL not found" >&2; exit 2; }
 fi
 

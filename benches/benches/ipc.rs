@@ -1,0 +1,147 @@
+//! One-way latency of iceoryx2 zero-copy publish/subscribe against a copying
+//! Unix-domain socket, for a joint state (256 B) and a full 640×480 RGB-D
+//! frame (2.1 MB). Measured as half a ping-pong between two busy-polling
+//! threads; the echo side answers with a small message, so the round trip
+//! carries the payload once. Zero-copy latency should not grow with size.
+
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Barrier};
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use duqim_shared::msg::{CameraFrameHeader, JointState, MAX_FRAME_BYTES};
+use duqim_shared::services;
+use iceoryx2::prelude::*;
+
+/// Ping-pong over iceoryx2: `payload` bytes one way (a slice service), 8 back.
+fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize) {
+    let prefix = format!("bench-ipc-{}-{payload}/", std::process::id());
+    let stop = Arc::new(AtomicBool::new(false));
+    let ready = Arc::new(Barrier::new(2));
+    let echo = {
+        let (prefix, stop, ready) = (prefix.clone(), stop.clone(), ready.clone());
+        std::thread::spawn(move || {
+            let node = services::node("bench-echo").unwrap();
+            let ping = node
+                .service_builder(&format!("{prefix}ping").as_str().try_into().unwrap())
+                .publish_subscribe::<[u8]>()
+                .user_header::<CameraFrameHeader>()
+                .open_or_create()
+                .unwrap();
+            let pong = node
+                .service_builder(&format!("{prefix}pong").as_str().try_into().unwrap())
+                .publish_subscribe::<u64>()
+                .open_or_create()
+                .unwrap();
+            let sub = ping.subscriber_builder().create().unwrap();
+            let publ = pong.publisher_builder().create().unwrap();
+            ready.wait();
+            while !stop.load(Ordering::Relaxed) {
+                if let Some(s) = sub.receive().unwrap() {
+                    publ.send_copy(s.user_header().seq).unwrap();
+                }
+            }
+        })
+    };
+    let node = services::node("bench-ping").unwrap();
+    let ping = node
+        .service_builder(&format!("{prefix}ping").as_str().try_into().unwrap())
+        .publish_subscribe::<[u8]>()
+        .user_header::<CameraFrameHeader>()
+        .open_or_create()
+        .unwrap();
+    let pong = node
+        .service_builder(&format!("{prefix}pong").as_str().try_into().unwrap())
+        .publish_subscribe::<u64>()
+        .open_or_create()
+        .unwrap();
+    let publ = ping
+        .publisher_builder()
+        .initial_max_slice_len(payload)
+        .allocation_strategy(AllocationStrategy::Static)
+        .create()
+        .unwrap();
+    let sub = pong.subscriber_builder().create().unwrap();
+    ready.wait();
+    std::thread::sleep(Duration::from_millis(50));
+    let mut seq = 0u64;
+    c.bench_function(&format!("ipc one-way iceoryx2 {name}"), |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                seq += 1;
+                let t = Instant::now();
+                // The producer writes into the loaned slice in place (as the simulator does);
+                // only the header is touched here, the bytes never move.
+                let mut sample = publ.loan_slice(payload).unwrap();
+                sample.user_header_mut().seq = seq;
+                sample.send().unwrap();
+                loop {
+                    if let Some(r) = sub.receive().unwrap()
+                        && *r.payload() == seq
+                    {
+                        break;
+                    }
+                }
+                total += t.elapsed() / 2;
+            }
+            total
+        })
+    });
+    stop.store(true, Ordering::Relaxed);
+    echo.join().unwrap();
+}
+
+/// Ping-pong over a Unix-domain stream socket: the payload is copied through the kernel.
+fn socket_one_way(c: &mut Criterion, name: &str, payload: usize) {
+    let (mut a, mut b) = UnixStream::pair().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let echo = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; payload];
+            while !stop.load(Ordering::Relaxed) {
+                if b.read_exact(&mut buf).is_err() {
+                    break;
+                }
+                if b.write_all(&buf[..8]).is_err() {
+                    break;
+                }
+            }
+        })
+    };
+    let data = vec![7u8; payload];
+    let mut back = [0u8; 8];
+    c.bench_function(&format!("ipc one-way unix socket {name}"), |bch| {
+        bch.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let t = Instant::now();
+                a.write_all(&data).unwrap();
+                a.read_exact(&mut back).unwrap();
+                total += t.elapsed() / 2;
+            }
+            total
+        })
+    });
+    stop.store(true, Ordering::Relaxed);
+    drop(a);
+    echo.join().unwrap();
+}
+
+fn ipc(c: &mut Criterion) {
+    let state = size_of::<JointState>();
+    iceoryx_one_way(c, "joint state 256 B", state);
+    socket_one_way(c, "joint state 256 B", state);
+    iceoryx_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES);
+    socket_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES);
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    targets = ipc
+}
+criterion_main!(benches);

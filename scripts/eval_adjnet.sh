@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Reproduces the Adj-Net card's figures (models/README.md): generates the
+# held-out test split (new seeds, both families, 4 views per scene), runs
+# `duqim-perception eval` on it and writes results/adjnet_eval.json.
+#
+#   scripts/eval_adjnet.sh [--model models/adjnet.onnx] [--scenes 25] [--threads 1]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+model=models/adjnet.onnx; scenes=25; threads=1
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --model) model="$2"; shift 2 ;;
+    --scenes) scenes="$2"; shift 2 ;;
+    --threads) threads="$2"; shift 2 ;;
+    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
+    *) echo "eval: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+cargo build --release --locked -p duqim-sim -p duqim-perception >&2
+# shellcheck source=scripts/ort_env.sh
+source scripts/ort_env.sh
+ort_env "$root"
+# Seeds far from the training ones (1000+ orderly, 5000+ random); every scene in the test split.
+for family in orderly random; do
+  seed=900000; [[ $family == random ]] && seed=950000
+  ./target/release/duqim-sim dataset --family "$family" --scenes "$scenes" --views 4 --seed "$seed" \
+    --test-fraction 1 --out "data/test-$family" >&2
+done
+mkdir -p results
+./target/release/duqim-perception eval --data data/test-orderly --data data/test-random \
+  --model "$model" --threads "$threads" --json results/adjnet_eval.json
