@@ -4,15 +4,18 @@
 # `duqim-perception eval` on it and writes results/adjnet_eval.json.
 #
 #   scripts/eval_adjnet.sh [--model models/adjnet.onnx] [--scenes 25] [--threads 1]
+#                          [--threshold 0.5] [--nms 0.7]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-model=models/adjnet.onnx; scenes=25; threads=1
+model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.5; nms=0.7
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --model) model="$2"; shift 2 ;;
     --scenes) scenes="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
+    --threshold) threshold="$2"; shift 2 ;;
+    --nms) nms="$2"; shift 2 ;;
     -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
     *) echo "eval: unknown option $1" >&2; exit 2 ;;
   esac
@@ -29,4 +32,5 @@ for family in orderly random; do
 done
 mkdir -p results
 ./target/release/duqim-perception eval --data data/test-orderly --data data/test-random \
-  --model "$model" --threads "$threads" --json results/adjnet_eval.json
+  --model "$model" --threads "$threads" --json results/adjnet_eval.json \
+  --threshold "$threshold" --nms "$nms"

@@ -142,7 +142,7 @@ for ((k = 0; k < EPISODES; k++)); do
   wait_ready duqim-controller "$out/duqim-controller.log" || { status=3; break; }
   if [[ "$PERCEPTION" == adjnet ]]; then
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend adjnet \
-      --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --prefix "$prefix"
+      --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --nms "$OBJECT_NMS" --prefix "$prefix"
   else
     # shellcheck disable=SC2086
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend oracle \

@@ -281,18 +281,26 @@ fn softmax(row: &[f32], out: &mut Vec<f32>) {
 }
 
 /// Keeps queries with P(object) ≥ `threshold` (at most [`MAX_OBJECTS`], best
-/// first) and extracts their boxes (pixels of a `width`×`height` image) and
+/// first), drops any whose box overlaps a better one by IoU > `nms_iou`
+/// (1 keeps all: a well-trained set predictor has no duplicates, a young one
+/// does), and extracts their boxes (pixels of a `width`×`height` image) and
 /// their `N_V × N_V` adjacency.
 pub fn decode(
     raw: &RawOutputs,
     c: &Contract,
     threshold: f32,
+    nms_iou: f32,
     width: f32,
     height: f32,
 ) -> Result<Detections> {
     if !(0.0..=1.0).contains(&threshold) {
         return Err(PerceptionError::Config(format!(
             "object threshold {threshold} must be in [0, 1]"
+        )));
+    }
+    if !(0.0..=1.0).contains(&nms_iou) {
+        return Err(PerceptionError::Config(format!(
+            "NMS IoU {nms_iou} must be in [0, 1] (1 turns it off)"
         )));
     }
     let mut probs = Vec::with_capacity(c.classes);
@@ -308,20 +316,28 @@ pub fn decode(
         }
     }
     cand.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    cand.truncate(MAX_OBJECTS);
-    let boxes = cand
-        .iter()
-        .map(|&(q, p, _)| {
-            let b = &raw.boxes[q * 4..q * 4 + 4];
-            BoundingBox {
-                x_min: ((b[0] - b[2] / 2.0) * width).clamp(0.0, width),
-                y_min: ((b[1] - b[3] / 2.0) * height).clamp(0.0, height),
-                x_max: ((b[0] + b[2] / 2.0) * width).clamp(0.0, width),
-                y_max: ((b[1] + b[3] / 2.0) * height).clamp(0.0, height),
-                score: p.clamp(0.0, 1.0),
-            }
-        })
-        .collect();
+    let pixel_box = |q: usize, p: f32| {
+        let b = &raw.boxes[q * 4..q * 4 + 4];
+        BoundingBox {
+            x_min: ((b[0] - b[2] / 2.0) * width).clamp(0.0, width),
+            y_min: ((b[1] - b[3] / 2.0) * height).clamp(0.0, height),
+            x_max: ((b[0] + b[2] / 2.0) * width).clamp(0.0, width),
+            y_max: ((b[1] + b[3] / 2.0) * height).clamp(0.0, height),
+            score: p.clamp(0.0, 1.0),
+        }
+    };
+    let mut boxes: Vec<BoundingBox> = Vec::with_capacity(MAX_OBJECTS);
+    cand.retain(|&(q, p, _)| {
+        if boxes.len() == MAX_OBJECTS {
+            return false;
+        }
+        let b = pixel_box(q, p);
+        if nms_iou < 1.0 && boxes.iter().any(|k| k.iou(&b) > nms_iou) {
+            return false;
+        }
+        boxes.push(b);
+        true
+    });
     let queries: Vec<usize> = cand.iter().map(|c| c.0).collect();
     let adjacency = Adjacency::from_fn(queries.len(), |i, j| {
         raw.adjacency[queries[i] * c.queries + queries[j]].clamp(0.0, 1.0)

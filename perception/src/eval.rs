@@ -22,6 +22,8 @@ pub struct EvalConfig {
     pub model: PathBuf,
     /// P(object) threshold.
     pub threshold: f32,
+    /// Duplicate suppression IoU (1 = off).
+    pub nms_iou: f32,
     /// Intra-op threads.
     pub threads: usize,
 }
@@ -59,7 +61,7 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalResult> {
         let t = Instant::now();
         let raw = model.infer(&rgb, w, h)?;
         latency.saturating_record(t.elapsed().as_micros() as u64);
-        let d = decode(raw, &c, cfg.threshold, w as f32, h as f32)?;
+        let d = decode(raw, &c, cfg.threshold, cfg.nms_iou, w as f32, h as f32)?;
         let det = DetectedImage {
             boxes: d
                 .boxes
@@ -106,6 +108,7 @@ pub fn to_json(cfg: &EvalConfig, r: &EvalResult) -> serde_json::Value {
         "data": cfg.data.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
         "split": cfg.split,
         "threshold": cfg.threshold,
+        "nms_iou": cfg.nms_iou,
         "threads": cfg.threads,
         "overall": totals_json(&r.report.overall),
         "ia_by_objects": r.report.by_count.iter().map(|(k, t)| (k.to_string(), json!({"images": t.images, "IA": t.ia()}))).collect::<serde_json::Map<_, _>>(),

@@ -43,6 +43,9 @@ enum Command {
         /// Keep detections with P(object) at least this.
         #[arg(long, default_value_t = 0.5)]
         threshold: f32,
+        /// Drop detections overlapping a better one by more than this IoU (1: off).
+        #[arg(long, default_value_t = 0.7)]
+        nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
@@ -85,6 +88,9 @@ enum Command {
         /// P(object) threshold.
         #[arg(long, default_value_t = 0.5)]
         threshold: f32,
+        /// Drop detections overlapping a better one by more than this IoU (1: off).
+        #[arg(long, default_value_t = 0.7)]
+        nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
@@ -100,6 +106,7 @@ fn run(cli: Cli) -> Result<()> {
             backend,
             model,
             threshold,
+            nms,
             threads,
             prefix,
             max_frames,
@@ -120,6 +127,7 @@ fn run(cli: Cli) -> Result<()> {
                     Backend::AdjNet {
                         model: Box::new(AdjNet::load(&model, threads)?),
                         threshold,
+                        nms_iou: nms,
                     }
                 }
                 BackendKind::Oracle => {
@@ -171,6 +179,7 @@ fn run(cli: Cli) -> Result<()> {
             split,
             model,
             threshold,
+            nms,
             threads,
             json,
         } => {
@@ -179,6 +188,7 @@ fn run(cli: Cli) -> Result<()> {
                 split,
                 model,
                 threshold,
+                nms_iou: nms,
                 threads,
             };
             let r = eval::evaluate(&cfg)?;

@@ -33,6 +33,8 @@ pub enum Backend {
         model: Box<AdjNet>,
         /// Keep detections with P(object) at least this.
         threshold: f32,
+        /// Duplicate suppression IoU (1 = off).
+        nms_iou: f32,
     },
     /// The ground-truth oracle (simulation only, labelled as such).
     Oracle(Box<Oracle>),
@@ -82,13 +84,18 @@ pub fn estimate(
     out.camera_pose = h.camera_pose;
     out.intrinsics = h.intrinsics;
     let boxes: Vec<BoundingBox> = match backend {
-        Backend::AdjNet { model, threshold } => {
+        Backend::AdjNet {
+            model,
+            threshold,
+            nms_iou,
+        } => {
             let c = model.contract();
             let raw = model.infer(frame.rgb(), frame.width(), frame.height())?;
             let d = decode(
                 raw,
                 &c,
                 *threshold,
+                *nms_iou,
                 frame.width() as f32,
                 frame.height() as f32,
             )?;

@@ -127,6 +127,23 @@ fn preprocessing_is_planar_rgb_in_0_to_255() {
 }
 
 #[test]
+fn duplicate_suppression_keeps_the_better_of_two_overlapping_boxes() {
+    use duqim_perception::adjnet::RawOutputs;
+    let c = Contract { height: 100, width: 100, queries: 3, classes: 2 };
+    // Queries 0 and 1 are the same box (1 more confident); 2 is elsewhere.
+    let raw = RawOutputs {
+        class_logits: vec![2.0, 0.0, 3.0, 0.0, 2.5, 0.0],
+        boxes: vec![0.3, 0.3, 0.2, 0.2, 0.31, 0.3, 0.2, 0.2, 0.8, 0.8, 0.1, 0.1],
+        adjacency: vec![0.0; 9],
+    };
+    let all = decode(&raw, &c, 0.5, 1.0, 100.0, 100.0).unwrap();
+    assert_eq!(all.queries, vec![1, 2, 0]);
+    let kept = decode(&raw, &c, 0.5, 0.7, 100.0, 100.0).unwrap();
+    assert_eq!(kept.queries, vec![1, 2]);
+    assert_eq!(kept.adjacency.len(), 2);
+}
+
+#[test]
 fn decoding_keeps_confident_queries_best_first_with_their_submatrix() {
     use duqim_perception::adjnet::RawOutputs;
     let c = Contract {
@@ -141,7 +158,7 @@ fn decoding_keeps_confident_queries_best_first_with_their_submatrix() {
         boxes: vec![0.5, 0.5, 0.2, 0.4, 0.1, 0.1, 0.1, 0.1, 0.25, 0.5, 0.5, 1.0],
         adjacency: vec![0.0, 0.3, 0.9, 0.2, 0.0, 0.4, 0.1, 0.6, 0.0],
     };
-    let d = decode(&raw, &c, 0.5, 200.0, 100.0).unwrap();
+    let d = decode(&raw, &c, 0.5, 1.0, 200.0, 100.0).unwrap();
     assert_eq!(d.queries, vec![2, 0]);
     assert!((d.boxes[0].x_min - 0.0).abs() < 1e-4 && (d.boxes[0].x_max - 100.0).abs() < 1e-4);
     assert!((d.boxes[1].x_min - 80.0).abs() < 1e-4 && (d.boxes[1].y_max - 70.0).abs() < 1e-4);
@@ -149,5 +166,6 @@ fn decoding_keeps_confident_queries_best_first_with_their_submatrix() {
     assert_eq!(d.adjacency.len(), 2);
     assert!((d.adjacency.row(0)[1] - 0.1).abs() < 1e-6);
     assert!((d.adjacency.row(1)[0] - 0.9).abs() < 1e-6);
-    assert!(decode(&raw, &c, 1.5, 200.0, 100.0).is_err());
+    assert!(decode(&raw, &c, 1.5, 1.0, 200.0, 100.0).is_err());
+    assert!(decode(&raw, &c, 0.5, f32::NAN, 200.0, 100.0).is_err());
 }
