@@ -129,7 +129,12 @@ fn preprocessing_is_planar_rgb_in_0_to_255() {
 #[test]
 fn duplicate_suppression_keeps_the_better_of_two_overlapping_boxes() {
     use duqim_perception::adjnet::RawOutputs;
-    let c = Contract { height: 100, width: 100, queries: 3, classes: 2 };
+    let c = Contract {
+        height: 100,
+        width: 100,
+        queries: 3,
+        classes: 2,
+    };
     // Queries 0 and 1 are the same box (1 more confident); 2 is elsewhere.
     let raw = RawOutputs {
         class_logits: vec![2.0, 0.0, 3.0, 0.0, 2.5, 0.0],

@@ -9,6 +9,13 @@ use glam::DVec3;
 use pathfinding::kuhn_munkres::kuhn_munkres_min;
 use pathfinding::matrix::Matrix;
 
+/// Distance between two position estimates: height counts half, since a box
+/// seen from the side reaches further down the object than one seen from above.
+pub fn distance(a: DVec3, b: DVec3) -> f64 {
+    let d = a - b;
+    (d.x * d.x + d.y * d.y + 0.25 * d.z * d.z).sqrt()
+}
+
 /// For each current object, the previous object it is (or `None`).
 pub fn associate(prev: &[Option<DVec3>], cur: &[Option<DVec3>], gate: f64) -> Vec<Option<usize>> {
     let n = prev.len().max(cur.len());
@@ -22,7 +29,7 @@ pub fn associate(prev: &[Option<DVec3>], cur: &[Option<DVec3>], gate: f64) -> Ve
             cur.get(i).copied().flatten(),
             prev.get(j).copied().flatten(),
         ) {
-            (Some(a), Some(b)) => (((a - b).length() * 1e6) as i64).min(far),
+            (Some(a), Some(b)) => ((distance(a, b) * 1e6) as i64).min(far),
             _ => far,
         }
     };

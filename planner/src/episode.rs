@@ -48,7 +48,7 @@ impl Default for EpisodeConfig {
             decision: DecisionConfig::default(),
             max_failures: 10,
             max_actions: 80,
-            gate: 0.04,
+            gate: 0.06,
             speed: 0.6,
             cell: Workcell::default(),
             timeout: Duration::from_secs(60),

@@ -1,0 +1,191 @@
+//! The planner's geometry against the simulator: the cell, reachable views,
+//! association of rendered views, and fusion after association.
+
+use duqim_perception::frame::FrameView;
+use duqim_perception::grasp::object_position;
+use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
+use duqim_planner::association::associate;
+use duqim_planner::views::candidate_views;
+use duqim_planner::workcell::Workcell;
+use duqim_shared::adjacency::{Adjacency, Association, Posterior};
+use duqim_shared::msg::{CameraFrameHeader, FrameLayout, PixelEncoding, Pose, look_at};
+use duqim_shared::panda::{self, limits};
+use duqim_sim::camera::{CameraConfig, render};
+use duqim_sim::scene::{BIN, DROP_OFF, Family, default_catalogue, generate};
+use duqim_sim::world::World;
+use glam::{DAffine3, DVec3};
+
+#[test]
+fn the_planners_cell_is_the_simulators() {
+    let cell = Workcell::default();
+    for (ours, sim) in [(cell.bin, BIN), (cell.drop_off, DROP_OFF)] {
+        assert!((ours.centre - sim.centre.as_dvec3()).length() < 1e-6);
+        assert!((ours.half_inner[0] - f64::from(sim.half_inner[0])).abs() < 1e-6);
+        assert!((ours.half_inner[1] - f64::from(sim.half_inner[1])).abs() < 1e-6);
+        assert!((ours.wall_height - f64::from(sim.wall_height)).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn every_candidate_view_is_reachable_and_puts_the_camera_where_intended() {
+    let views = candidate_views(&Workcell::default());
+    assert!(views.len() >= 10, "only {} reachable views", views.len());
+    for v in &views {
+        for i in 0..panda::JOINTS {
+            assert!(v.q[i] > limits::Q_MIN[i] && v.q[i] < limits::Q_MAX[i]);
+        }
+        let got = panda::camera_pose(&v.q);
+        assert!((got.translation - v.camera.translation).length() < 2e-3);
+        let z = got.matrix3.z_axis.dot(v.camera.matrix3.z_axis);
+        assert!(z > 0.999, "optical axis off by {:.3} rad", z.acos());
+        // It looks into the bin.
+        let c = Workcell::default().bin.centre;
+        let to_bin = (c - got.translation).normalize();
+        assert!(got.matrix3.z_axis.dot(to_bin) > 0.99);
+    }
+}
+
+struct Seen {
+    view: OracleView,
+    positions: Vec<Option<DVec3>>,
+}
+
+fn look(world: &World, truth_world: &mut World, pose: DAffine3, seed: u64) -> Seen {
+    let cfg = CameraConfig::d435_like(320, 240);
+    let f = render(world, &pose, &cfg, seed);
+    let layout = FrameLayout::rgbd(320, 240);
+    let mut bytes = vec![0u8; layout.len()];
+    bytes[layout.rgb.clone()].copy_from_slice(&f.rgb);
+    for (k, d) in f.depth.iter().enumerate() {
+        let at = layout.depth.start + 4 * k;
+        bytes[at..at + 4].copy_from_slice(&d.to_le_bytes());
+    }
+    let header = CameraFrameHeader {
+        seq: seed,
+        width: 320,
+        height: 240,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        intrinsics: cfg.intrinsics,
+        camera_pose: Pose::from_affine(&pose),
+        depth_min: cfg.depth_min,
+        depth_max: cfg.depth_max,
+        ..CameraFrameHeader::default()
+    };
+    let mut truth = truth_world.ground_truth();
+    for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
+        o.visible_fraction = v;
+    }
+    let view = Oracle::new(OracleConfig {
+        min_visible: 0.3,
+        ..OracleConfig::default()
+    })
+    .unwrap()
+    .estimate(&truth, &header)
+    .unwrap();
+    let frame = FrameView::new(header, &bytes).unwrap();
+    let positions = view
+        .boxes
+        .iter()
+        .map(|b| object_position(&frame, b))
+        .collect();
+    Seen { view, positions }
+}
+
+#[test]
+fn association_of_two_rendered_views_agrees_with_ground_truth() {
+    let target = BIN.centre.as_dvec3() + DVec3::new(0.0, 0.0, 0.03);
+    let (mut right, mut total) = (0usize, 0usize);
+    for seed in 0..6u64 {
+        let family = if seed % 2 == 0 {
+            Family::Orderly
+        } else {
+            Family::Random
+        };
+        let scene = generate(
+            family,
+            700 + seed,
+            &default_catalogue(),
+            family.default_counts(),
+        )
+        .unwrap();
+        let mut world = World::new(&scene).unwrap();
+        let mut truth_world = World::new(&scene).unwrap();
+        let a = look(
+            &world,
+            &mut truth_world,
+            look_at(target + DVec3::new(-0.1, 0.0, 0.5), target),
+            1,
+        );
+        let b = look(
+            &world,
+            &mut truth_world,
+            look_at(target + DVec3::new(0.15, 0.25, 0.35), target),
+            2,
+        );
+        let _ = &mut world;
+        let map = associate(&a.positions, &b.positions, 0.06);
+        for (k, m) in map.iter().enumerate() {
+            // The right answer: the previous detection of the same truth object, if any.
+            let want = a
+                .view
+                .truth_index
+                .iter()
+                .position(|&t| t == b.view.truth_index[k]);
+            total += 1;
+            right += usize::from(*m == want);
+        }
+    }
+    let accuracy = right as f64 / total as f64;
+    assert!(total > 20, "only {total} associations");
+    assert!(
+        accuracy >= 0.9,
+        "association accuracy {accuracy:.3} over {total}"
+    );
+    eprintln!("association accuracy {accuracy:.3} over {total} objects");
+}
+
+#[test]
+fn fusing_two_uncertain_but_right_views_after_association_gives_a_certain_posterior() {
+    // Truth: 0 rests on 1, 1 on 2. View A sees them in order 0,1,2; view B as 2,0,1.
+    let pos = [
+        DVec3::new(0.45, 0.0, 0.1),
+        DVec3::new(0.46, 0.0, 0.06),
+        DVec3::new(0.47, 0.0, 0.02),
+    ];
+    let truth = |i: usize, j: usize| j == i + 1;
+    let view = |order: &[usize]| {
+        Adjacency::from_fn(3, |i, j| if truth(order[i], order[j]) { 0.8 } else { 0.2 }).unwrap()
+    };
+    let a_order = [0, 1, 2];
+    let b_order = [2, 0, 1];
+    let a_pos: Vec<Option<DVec3>> = a_order.iter().map(|&k| Some(pos[k])).collect();
+    let b_pos: Vec<Option<DVec3>> = b_order
+        .iter()
+        .map(|&k| Some(pos[k] + DVec3::new(0.004, -0.003, 0.0)))
+        .collect();
+    let map = associate(&a_pos, &b_pos, 0.04);
+    assert_eq!(map, vec![Some(2), Some(0), Some(1)]);
+    let mut post = Posterior::from_view(&view(&a_order));
+    let single = post.adjacency().max_entropy().unwrap().1;
+    post.fuse(&view(&b_order), &Association::new(&map, 3).unwrap())
+        .unwrap();
+    let fused = post.adjacency();
+    // Two 0.8 views agree: 0.8² / (0.8² + 0.2²) = 0.941 in B's order.
+    for i in 0..3 {
+        for j in 0..3 {
+            if i != j {
+                let want = if truth(b_order[i], b_order[j]) {
+                    0.941
+                } else {
+                    0.059
+                };
+                assert!(
+                    (fused.get(i, j) - want).abs() < 2e-3,
+                    "({i},{j}) {}",
+                    fused.get(i, j)
+                );
+            }
+        }
+    }
+    assert!(fused.max_entropy().unwrap().1 < single);
+}
