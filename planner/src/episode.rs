@@ -130,9 +130,9 @@ pub fn execute_grasp(
     let reached = robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;
     let tcp_z = duqim_shared::panda::tcp_pose(&reached.q).translation.z;
     if tcp_z > grasp_z + 0.015 {
-        // Something stopped the fingers above the grasp height: do not close on it.
-        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
-        robot.move_to(&q_pre, speed).map_err(phase("retreat"))?;
+        // Something stopped the fingers above the grasp height: do not close
+        // on it, and do not open wider against it either; straight back up.
+        robot.move_to(&q_pre, 0.2).map_err(phase("retreat"))?;
         robot
             .move_to(&poses.observe, speed)
             .map_err(phase("return"))?;
