@@ -4,11 +4,11 @@
 # `duqim-perception eval` on it and writes results/adjnet_eval.json.
 #
 #   scripts/eval_adjnet.sh [--model models/adjnet.onnx] [--scenes 25] [--threads 1]
-#                          [--threshold 0.5] [--nms 0.7]
+#                          [--threshold 0.7] [--nms 0.5]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.5; nms=0.7
+model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.7; nms=0.5
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --model) model="$2"; shift 2 ;;

@@ -41,10 +41,10 @@ enum Command {
         #[arg(long, default_value = "models/adjnet.onnx")]
         model: PathBuf,
         /// Keep detections with P(object) at least this.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.7)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = 0.7)]
+        #[arg(long, default_value_t = 0.5)]
         nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
@@ -86,10 +86,10 @@ enum Command {
         #[arg(long, default_value = "models/adjnet.onnx")]
         model: PathBuf,
         /// P(object) threshold.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.7)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = 0.7)]
+        #[arg(long, default_value_t = 0.5)]
         nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
