@@ -64,8 +64,14 @@ pub fn candidates_in_box(
     }
     // The whole box (no inset) for the width: an inset cuts the object's sides.
     let mut full = Vec::new();
-    let (fu0, fu1) = ((b.x_min.max(0.0) as usize).min(w), (b.x_max.max(0.0) as usize + 1).min(w));
-    let (fv0, fv1) = ((b.y_min.max(0.0) as usize).min(h), (b.y_max.max(0.0) as usize + 1).min(h));
+    let (fu0, fu1) = (
+        (b.x_min.max(0.0) as usize).min(w),
+        (b.x_max.max(0.0) as usize + 1).min(w),
+    );
+    let (fv0, fv1) = (
+        (b.y_min.max(0.0) as usize).min(h),
+        (b.y_max.max(0.0) as usize + 1).min(h),
+    );
     for v in (fv0..fv1).step_by(cfg.stride.max(1)) {
         for u in (fu0..fu1).step_by(cfg.stride.max(1)) {
             if let Some(p) = frame.point(u, v) {
