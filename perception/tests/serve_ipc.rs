@@ -170,7 +170,7 @@ fn adjnet_serves_estimates_from_sim_frames() {
     for s in &got {
         s.validate().unwrap();
         assert_eq!(s.backend, PerceptionBackend::AdjNet.code());
-        // Threshold 0 keeps every query, capped at 32.
+        // Threshold 0 without NMS keeps every query, capped at 32.
         assert_eq!(s.n_objects, 32);
         assert_eq!(s.n_classes, 2);
     }
