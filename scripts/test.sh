@@ -38,7 +38,7 @@ cargo build --locked -p duqim-sim
 # Doc tests, then unit and conformance tests of every crate, and each criterion
 # bench once in test mode (a smoke test: it proves the benches still run).
 cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
-cargo test --workspace --all-targets --locked 2>&1 | tee -a "$log"
+cargo test --workspace --all-targets --locked --no-fail-fast 2>&1 | tee -a "$log"
 
 # One closing line over every test binary (cargo's "N passed" and unittest's "Ran N tests").
 passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s+=$1} END {print s+0}')

@@ -161,6 +161,8 @@ fn adjnet_serves_estimates_from_sim_frames() {
             model.to_str().unwrap(),
             "--threshold",
             "0.0",
+            "--nms",
+            "1.0",
         ],
     );
     std::thread::sleep(Duration::from_millis(500));
