@@ -41,8 +41,9 @@ cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
 cargo test --workspace --all-targets --locked --no-fail-fast 2>&1 | tee -a "$log"
 
 # One closing line over every test binary (cargo's "N passed" and unittest's "Ran N tests").
-passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s+=$1} END {print s+0}')
-py_ran=$(grep -Eo '^Ran [0-9]+ tests?' "$log" | awk '{s+=$2} END {print s+0}')
-py_failed=$(grep -Eo '^FAILED \((failures|errors)=[0-9]+' "$log" | grep -Eo '[0-9]+' | awk '{s+=$1} END {print s+0}')
-failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s+=$1} END {print s+0}')
+# (grep finds nothing on a clean run: `|| true` keeps pipefail from ending the script.)
+passed=$({ grep -Eo '[0-9]+ passed' "$log" || true; } | awk '{s+=$1} END {print s+0}')
+py_ran=$({ grep -Eo '^Ran [0-9]+ tests?' "$log" || true; } | awk '{s+=$2} END {print s+0}')
+py_failed=$({ grep -Eo '^FAILED \((failures|errors)=[0-9]+' "$log" || true; } | { grep -Eo '[0-9]+' || true; } | awk '{s+=$1} END {print s+0}')
+failed=$({ grep -Eo '[0-9]+ failed' "$log" || true; } | awk '{s+=$1} END {print s+0}')
 echo "total: $((passed + py_ran - py_failed)) passed, $((failed + py_failed)) failed"
