@@ -3,7 +3,7 @@
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, grasp_in_box};
 use duqim_perception::oracle::{Oracle, OracleConfig};
-use duqim_shared::msg::{CameraFrameHeader, FrameLayout, GroundTruth, PixelEncoding, Pose};
+use duqim_shared::msg::{CameraFrameHeader, GroundTruth, PixelEncoding, Pose};
 use duqim_sim::camera::{CameraConfig, look_at, render};
 use duqim_sim::scene::SceneFile;
 use duqim_sim::world::World;
@@ -44,13 +44,7 @@ fn rendered(scene: &str, pose: DAffine3) -> Rendered {
         World::new(&SceneFile::parse(scene, "grasp").unwrap().build().unwrap()).unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
     let f = render(&world, &pose, &cfg, 3);
-    let layout = FrameLayout::rgbd(320, 240);
-    let mut bytes = vec![0u8; layout.len()];
-    bytes[layout.rgb.clone()].copy_from_slice(&f.rgb);
-    for (k, d) in f.depth.iter().enumerate() {
-        let at = layout.depth.start + 4 * k;
-        bytes[at..at + 4].copy_from_slice(&d.to_le_bytes());
-    }
+    let bytes = f.rgbd_bytes();
     let header = CameraFrameHeader {
         seq: 1,
         width: 320,

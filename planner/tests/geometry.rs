@@ -8,7 +8,7 @@ use duqim_planner::association::associate;
 use duqim_planner::views::candidate_views;
 use duqim_planner::workcell::Workcell;
 use duqim_shared::adjacency::{Adjacency, Association, Posterior};
-use duqim_shared::msg::{CameraFrameHeader, FrameLayout, PixelEncoding, Pose, look_at};
+use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose, look_at};
 use duqim_shared::panda::{self, limits};
 use duqim_sim::camera::{CameraConfig, render};
 use duqim_sim::scene::{BIN, DROP_OFF, Family, default_catalogue, generate};
@@ -53,13 +53,7 @@ struct Seen {
 fn look(world: &World, truth_world: &mut World, pose: DAffine3, seed: u64) -> Seen {
     let cfg = CameraConfig::d435_like(320, 240);
     let f = render(world, &pose, &cfg, seed);
-    let layout = FrameLayout::rgbd(320, 240);
-    let mut bytes = vec![0u8; layout.len()];
-    bytes[layout.rgb.clone()].copy_from_slice(&f.rgb);
-    for (k, d) in f.depth.iter().enumerate() {
-        let at = layout.depth.start + 4 * k;
-        bytes[at..at + 4].copy_from_slice(&d.to_le_bytes());
-    }
+    let bytes = f.rgbd_bytes();
     let header = CameraFrameHeader {
         seq: seed,
         width: 320,

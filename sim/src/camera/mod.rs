@@ -141,6 +141,25 @@ fn linear_to_srgb(c: f32) -> u8 {
 
 pub use duqim_shared::msg::look_at;
 
+impl Frame {
+    /// The frame as the camera service's slice (`FrameLayout::rgbd`): RGB,
+    /// padding, little-endian f32 depth. For tools and tests; the server
+    /// writes the same layout straight into shared memory.
+    pub fn rgbd_bytes(&self) -> Vec<u8> {
+        let layout =
+            duqim_shared::msg::FrameLayout::rgbd(self.width as usize, self.height as usize);
+        let mut bytes = vec![0u8; layout.len()];
+        bytes[layout.rgb.clone()].copy_from_slice(&self.rgb);
+        for (d, z) in bytes[layout.depth.clone()]
+            .chunks_exact_mut(4)
+            .zip(&self.depth)
+        {
+            d.copy_from_slice(&z.to_le_bytes());
+        }
+        bytes
+    }
+}
+
 /// Unit direction, in the optical frame, of the ray through pixel (u, v)'s centre.
 fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
     Vec3::new(
