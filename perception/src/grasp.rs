@@ -1,14 +1,22 @@
-//! Analytic top-down grasps from depth, one candidate per detected object.
+//! Analytic top-down grasps from depth, up to two candidates per detected object.
 //!
 //! Until a learned grasp map exists (issue 9), this fills the scene
-//! estimate's grasp list with the same contract: for each box, the points of
-//! the highest surface inside it (depth back-projected into the base frame)
-//! give a centre and the closing direction (across the narrowest side). Quality falls with the opening needed (the hand's stroke is
-//! 80 mm), with a small or ragged top surface, and with anything tall where
-//! the fingers must go down.
+//! estimate's grasp list with the same contract. The frame's depth becomes a
+//! base-frame height map; for each box, the object is the connected region of
+//! the map above the fingertip height that contains the top of the box. For
+//! closing directions in 7.5° steps and a few fingertip depths, the fingers
+//! (the Franka Hand's pads, opened [`GRASP_OPENING_MARGIN`] wider than the
+//! grasp width) must fit the 80 mm stroke and find free space down to their
+//! tips; quality falls with the opening, a shallow contact and unseen space
+//! under the fingers.
+
+use std::collections::VecDeque;
 
 use duqim_shared::msg::{BoundingBox, GraspCandidate, Pose};
-use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
+use duqim_shared::panda::limits::{
+    FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
+    GRIPPER_MAX_WIDTH,
+};
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use crate::frame::FrameView;
@@ -16,7 +24,7 @@ use crate::frame::FrameView;
 /// Tunables of the analytic grasp detector.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GraspConfig {
-    /// Points within this height (m) of the highest one form the top surface.
+    /// Points within this height (m) of the highest one seed the object.
     pub top_band: f64,
     /// Clearance added to the measured width (m).
     pub width_margin: f64,
@@ -24,214 +32,401 @@ pub struct GraspConfig {
     pub stride: usize,
     /// Deepest the fingertips go below the top surface (m).
     pub max_depth: f64,
+    /// Shallowest useful contact (m).
+    pub min_depth: f64,
+    /// Free height the fingertips need above anything under them (m).
+    pub clearance: f64,
+    /// Height-map cell size (m).
+    pub cell: f64,
 }
 
 impl Default for GraspConfig {
     fn default() -> Self {
         Self {
-            top_band: 0.012,
+            top_band: 0.006,
             width_margin: 0.012,
             stride: 2,
-            max_depth: 0.025,
+            max_depth: 0.03,
+            min_depth: 0.007,
+            clearance: 0.003,
+            cell: 0.003,
         }
     }
 }
 
-/// Top-down grasps on the object in `b` that fit the hand (at most two), best first.
+/// Largest height map side (cells); a frame seeing more is cropped around its centre.
+const MAX_CELLS: usize = 400;
+/// The object region grows at most this far (m) from its top: beyond, nothing fits the hand.
+const MAX_REACH: f64 = 0.09;
+
+/// The highest surface seen in each cell of a horizontal grid (base frame).
+#[derive(Debug, Clone)]
+pub struct HeightMap {
+    origin: DVec2,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    z: Vec<f32>,
+}
+
+impl HeightMap {
+    /// Bins every depth reading of `frame` into cells of `cell` metres; `None`
+    /// if the frame has no depth.
+    pub fn from_frame(frame: &FrameView<'_>, cell: f64) -> Option<Self> {
+        let pts: Vec<DVec3> = (0..frame.height())
+            .flat_map(|v| (0..frame.width()).map(move |u| (u, v)))
+            .filter_map(|(u, v)| frame.point(u, v))
+            .collect();
+        if pts.is_empty() || !(cell > 0.0) {
+            return None;
+        }
+        let (mut lo, mut hi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));
+        for p in &pts {
+            lo = lo.min(p.truncate());
+            hi = hi.max(p.truncate());
+        }
+        let span = MAX_CELLS as f64 * cell;
+        let mid = 0.5 * (lo + hi);
+        let lo = lo.max(mid - DVec2::splat(0.5 * span));
+        let hi = hi.min(mid + DVec2::splat(0.5 * span));
+        let nx = (((hi.x - lo.x) / cell) as usize + 1).min(MAX_CELLS);
+        let ny = (((hi.y - lo.y) / cell) as usize + 1).min(MAX_CELLS);
+        let mut map = Self {
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            z: vec![f32::NEG_INFINITY; nx * ny],
+        };
+        for p in &pts {
+            if let Some(i) = map.index(p.truncate()) {
+                map.z[i] = map.z[i].max(p.z as f32);
+            }
+        }
+        Some(map)
+    }
+
+    fn index(&self, p: DVec2) -> Option<usize> {
+        let c = (p - self.origin) / self.cell;
+        if c.x < 0.0 || c.y < 0.0 {
+            return None;
+        }
+        let (i, j) = (c.x as usize, c.y as usize);
+        (i < self.nx && j < self.ny).then_some(j * self.nx + i)
+    }
+
+    fn centre(&self, i: usize) -> DVec2 {
+        self.origin + (DVec2::new((i % self.nx) as f64, (i / self.nx) as f64) + 0.5) * self.cell
+    }
+
+    /// Highest reading (m) at `p`, `None` where nothing was seen.
+    pub fn height(&self, p: DVec2) -> Option<f64> {
+        let z = self.z[self.index(p)?];
+        z.is_finite().then_some(f64::from(z))
+    }
+
+    /// Highest reading inside the rectangle centred at `c` with half sizes
+    /// `half_a` along `a` and `half_b` across it, and the fraction of its
+    /// cells that saw anything.
+    fn max_in(&self, c: DVec2, a: DVec2, half_a: f64, half_b: f64) -> (f64, f64) {
+        let b = a.perp();
+        let r = half_a.hypot(half_b);
+        let (mut top, mut known, mut all) = (f64::MIN, 0usize, 0usize);
+        let steps = (r / self.cell).ceil() as i64;
+        for dj in -steps..=steps {
+            for di in -steps..=steps {
+                let p = c + DVec2::new(di as f64, dj as f64) * self.cell;
+                let d = p - c;
+                if d.dot(a).abs() > half_a || d.dot(b).abs() > half_b {
+                    continue;
+                }
+                all += 1;
+                if let Some(z) = self.height(p) {
+                    known += 1;
+                    top = top.max(z);
+                }
+            }
+        }
+        (
+            top,
+            if all == 0 {
+                0.0
+            } else {
+                known as f64 / all as f64
+            },
+        )
+    }
+
+    /// Cells connected to `seeds` (4-neighbours) with heights in `z`, among
+    /// the `allowed` ones, no farther than `reach` from the first seed.
+    fn region(
+        &self,
+        seeds: &[usize],
+        allowed: &[bool],
+        z: core::ops::Range<f64>,
+        reach: f64,
+    ) -> Vec<usize> {
+        let Some(&first) = seeds.first() else {
+            return Vec::new();
+        };
+        let origin = self.centre(first);
+        let mut seen = vec![false; self.z.len()];
+        let mut queue: VecDeque<usize> = VecDeque::new();
+        let mut out = Vec::new();
+        let above = |i: usize| allowed[i] && z.contains(&f64::from(self.z[i]));
+        for &s in seeds {
+            if above(s) && !seen[s] {
+                seen[s] = true;
+                queue.push_back(s);
+            }
+        }
+        while let Some(i) = queue.pop_front() {
+            out.push(i);
+            let (x, y) = (i % self.nx, i / self.nx);
+            let mut next = |n: usize| {
+                if !seen[n] && above(n) && self.centre(n).distance(origin) <= reach {
+                    seen[n] = true;
+                    queue.push_back(n);
+                }
+            };
+            if x > 0 {
+                next(i - 1);
+            }
+            if x + 1 < self.nx {
+                next(i + 1);
+            }
+            if y > 0 {
+                next(i - self.nx);
+            }
+            if y + 1 < self.ny {
+                next(i + self.nx);
+            }
+        }
+        out
+    }
+}
+
+/// One feasible finger placement.
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    centre: DVec2,
+    closing: DVec2,
+    tip_z: f64,
+    width: f64,
+    quality: f64,
+}
+
+/// Top-down grasps on the object in `b` that fit the hand (at most two, at
+/// least 30° apart), best first.
 pub fn candidates_in_box(
     frame: &FrameView<'_>,
+    map: &HeightMap,
     b: &BoundingBox,
     object: i32,
     cfg: &GraspConfig,
 ) -> Vec<GraspCandidate> {
+    let mut places = placements(frame, map, b, cfg);
+    places.sort_by(|x, y| y.quality.total_cmp(&x.quality));
+    let mut chosen: Vec<Placement> = Vec::with_capacity(2);
+    for p in places {
+        if chosen.len() == 2 {
+            break;
+        }
+        // Directions are lines: 30° apart means |cos| below cos 30°.
+        if chosen
+            .iter()
+            .all(|c| c.closing.dot(p.closing).abs() < 0.866)
+        {
+            chosen.push(p);
+        }
+    }
+    chosen
+        .iter()
+        .filter_map(|p| candidate(frame, p, object))
+        .collect()
+}
+
+/// Every feasible placement on the object in `b`.
+fn placements(
+    frame: &FrameView<'_>,
+    map: &HeightMap,
+    b: &BoundingBox,
+    cfg: &GraspConfig,
+) -> Vec<Placement> {
     let (w, h) = (frame.width(), frame.height());
-    // A 10 % inset keeps background at the box edges out.
+    // A 10 % inset keeps background at the box edges out of the seeds.
     let (bw, bh) = (b.x_max - b.x_min, b.y_max - b.y_min);
     let u0 = ((b.x_min + 0.1 * bw).max(0.0) as usize).min(w);
     let u1 = ((b.x_max - 0.1 * bw).max(0.0) as usize).min(w);
     let v0 = ((b.y_min + 0.1 * bh).max(0.0) as usize).min(h);
     let v1 = ((b.y_max - 0.1 * bh).max(0.0) as usize).min(h);
-    let mut pts = Vec::new();
-    for v in (v0..v1).step_by(cfg.stride.max(1)) {
-        for u in (u0..u1).step_by(cfg.stride.max(1)) {
-            if let Some(p) = frame.point(u, v) {
-                pts.push(p);
-            }
-        }
-    }
+    let stride = cfg.stride.max(1);
+    let pts: Vec<DVec3> = (v0..v1)
+        .step_by(stride)
+        .flat_map(|v| (u0..u1).step_by(stride).map(move |u| (u, v)))
+        .filter_map(|(u, v)| frame.point(u, v))
+        .collect();
     if pts.len() < 6 {
         return Vec::new();
     }
-    // The whole box (no inset) for the width: an inset cuts the object's sides.
-    let mut full = Vec::new();
-    let (fu0, fu1) = (
-        (b.x_min.max(0.0) as usize).min(w),
-        (b.x_max.max(0.0) as usize + 1).min(w),
-    );
-    let (fv0, fv1) = (
-        (b.y_min.max(0.0) as usize).min(h),
-        (b.y_max.max(0.0) as usize + 1).min(h),
-    );
-    for v in (fv0..fv1).step_by(cfg.stride.max(1)) {
-        for u in (fu0..fu1).step_by(cfg.stride.max(1)) {
-            if let Some(p) = frame.point(u, v) {
-                full.push(p);
-            }
-        }
-    }
-    let top = pts.iter().map(|p| p.z).fold(f64::MIN, f64::max);
     let mut zs: Vec<f64> = pts.iter().map(|p| p.z).collect();
     zs.sort_by(f64::total_cmp);
-    let floor = zs[zs.len() / 10];
-    let surface: Vec<DVec3> = pts
+    // The 98th percentile: one noisy reading does not set the top.
+    let top = zs[(zs.len() * 49) / 50];
+    let mut seeds: Vec<usize> = pts
         .iter()
-        .copied()
         .filter(|p| p.z > top - cfg.top_band)
+        .filter_map(|p| map.index(p.truncate()))
         .collect();
-    if surface.len() < 4 {
+    seeds.sort_unstable();
+    seeds.dedup();
+    if seeds.len() < 3 {
         return Vec::new();
     }
-    let n = surface.len() as f64;
-    let c = surface.iter().copied().sum::<DVec3>() / n;
-    // Closing direction: the horizontal axis across which the top surface is
-    // narrowest (a caliper search in 5° steps; principal axes are arbitrary for
-    // squares and circles).
-    let extent = |axis: DVec2| {
-        surface.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-            let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);
-            (lo.min(s), hi.max(s))
-        })
-    };
-    let minor = (0..36)
-        .map(|k| {
-            let a = (k as f64 * 5.0).to_radians();
-            DVec2::new(a.cos(), a.sin())
-        })
-        .min_by(|a, b| {
-            let (la, ha) = extent(*a);
-            let (lb, hb) = extent(*b);
-            (ha - la).total_cmp(&(hb - lb))
-        })
-        .unwrap_or(DVec2::X);
-    let major = DVec2::new(minor.y, -minor.x);
-    let mut out = Vec::with_capacity(2);
-    // Across the narrowest side first; the perpendicular closing direction, if
-    // it fits the hand, as an alternative (e.g. when a wall is in the way).
-    let height = (top - floor).max(0.0);
-    let depth = (0.5 * height).clamp(0.008, cfg.max_depth);
-    let grasp_z = top - depth;
-    // Everything of the object above the fingertips lies between the fingers:
-    // the width is measured on that slice (a lying can's crest is narrow, its
-    // body is not).
-    let slice: Vec<DVec3> = pts
-        .iter()
-        .copied()
-        .filter(|p| p.z > grasp_z - 0.003)
-        .collect();
-    let slice_extent = |axis: DVec2| {
-        slice.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-            let s = DVec2::new(p.x - c.x, p.y - c.y).dot(axis);
-            (lo.min(s), hi.max(s))
-        })
-    };
-    for (minor, major) in [(minor, major), (major, minor)] {
-        let (lo, hi) = slice_extent(minor);
-        let width = hi - lo + cfg.width_margin;
-        if width > GRIPPER_MAX_WIDTH {
-            continue;
-        }
-        let (mlo, mhi) = extent(major);
-        // Mid-extent, not the centroid: an oblique view sees more of the near side.
-        let centre2 =
-            DVec2::new(c.x, c.y) + minor * (0.5 * (lo + hi)) + major * (0.5 * (mlo + mhi));
-        // Where the fingers go down: anything there above their tips is a collision.
-        let camera_inv = frame.header.camera_pose.to_affine().inverse();
-        let mut blocked = 0usize;
-        let mut probes = 0usize;
-        for side in [-1.0, 1.0] {
-            for along in [-0.01, 0.0, 0.01] {
-                let at = centre2 + minor * side * (0.5 * width + 0.01) + major * along;
-                let p = camera_inv.transform_point3(DVec3::new(at.x, at.y, grasp_z));
-                let Some((u, v)) = frame.header.intrinsics.project(p) else {
-                    continue;
-                };
-                if u < 0.0 || v < 0.0 {
-                    continue;
-                }
-                if let Some(q) = frame.point(u as usize, v as usize) {
-                    probes += 1;
-                    if q.z > grasp_z + 0.005 {
-                        blocked += 1;
-                    }
-                }
+    // The object lies in cells seen through its box (3 px slack): this keeps a
+    // touching neighbour of the same height out of its extent.
+    let mut allowed = vec![false; map.z.len()];
+    let (fu0, fu1) = (
+        (b.x_min - 3.0).max(0.0) as usize,
+        ((b.x_max + 4.0).max(0.0) as usize).min(w),
+    );
+    let (fv0, fv1) = (
+        (b.y_min - 3.0).max(0.0) as usize,
+        ((b.y_max + 4.0).max(0.0) as usize).min(h),
+    );
+    for v in fv0..fv1 {
+        for u in fu0..fu1 {
+            if let Some(i) = frame.point(u, v).and_then(|p| map.index(p.truncate())) {
+                allowed[i] = true;
             }
         }
-        let coverage = (n / pts.len() as f64).clamp(0.0, 1.0);
-        let fit = 1.0 - (width / GRIPPER_MAX_WIDTH).powi(4);
-        let clear = if probes == 0 {
-            0.5
-        } else {
-            1.0 - blocked as f64 / probes as f64
-        };
-        let quality = (coverage.sqrt() * fit * (0.2 + 0.8 * clear)).clamp(0.0, 1.0);
-        // TCP: z down (approach), y along the closing direction.
-        let z = DVec3::NEG_Z;
-        let y = DVec3::new(minor.x, minor.y, 0.0);
-        let x = y.cross(z);
-        let position = DVec3::new(centre2.x, centre2.y, grasp_z);
-        let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
-        let pc = camera_inv.transform_point3(DVec3::new(centre2.x, centre2.y, top));
-        let pa = camera_inv.transform_point3(DVec3::new(
-            centre2.x + 0.02 * minor.x,
-            centre2.y + 0.02 * minor.y,
-            top,
-        ));
-        let (Some((u, v)), Some((ua, va))) = (
-            frame.header.intrinsics.project(pc),
-            frame.header.intrinsics.project(pa),
-        ) else {
-            continue;
-        };
-        let mut angle = (va - v).atan2(ua - u);
-        if angle <= -std::f64::consts::FRAC_PI_2 {
-            angle += std::f64::consts::PI;
-        } else if angle > std::f64::consts::FRAC_PI_2 {
-            angle -= std::f64::consts::PI;
-        }
-        out.push(GraspCandidate {
-            pose: Pose::from_affine(&pose),
-            u: u as f32,
-            v: v as f32,
-            angle: angle as f32,
-            width: width as f32,
-            quality: quality as f32,
-            object,
-        });
     }
-    out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+    let opening_extra = GRASP_OPENING_MARGIN;
+    let mut out = Vec::new();
+    // Deepest first, in 3 mm steps: a support or neighbour close below the top
+    // leaves room only for a shallower grasp.
+    let levels = ((cfg.max_depth - cfg.min_depth) / 0.003).max(0.0) as usize;
+    let depths = (0..=levels)
+        .map(|k| cfg.max_depth - 0.003 * k as f64)
+        .chain(std::iter::once(cfg.min_depth));
+    for depth in depths.filter(|d| *d >= cfg.min_depth) {
+        let tip_z = top - depth;
+        // Anything higher than the top (a wall, a taller neighbour) is not the object.
+        let cells = map.region(&seeds, &allowed, tip_z..top + 0.005, MAX_REACH);
+        if cells.len() < 3 {
+            continue;
+        }
+        let xy: Vec<DVec2> = cells.iter().map(|&i| map.centre(i)).collect();
+        for k in 0..24 {
+            let angle = k as f64 * std::f64::consts::PI / 24.0;
+            let a = DVec2::from_angle(angle);
+            let across = a.perp();
+            let extent = |axis: DVec2| {
+                xy.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                    let s = p.dot(axis);
+                    (lo.min(s), hi.max(s))
+                })
+            };
+            let (lo, hi) = extent(a);
+            let width = hi - lo + map.cell + cfg.width_margin;
+            let opening = width + opening_extra;
+            if opening > GRIPPER_MAX_WIDTH {
+                continue;
+            }
+            let (blo, bhi) = extent(across);
+            let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
+            // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
+            let mut worst_known: f64 = 1.0;
+            let mut free = true;
+            for side in [-1.0, 1.0] {
+                let c = centre + a * side * (0.5 * opening + 0.5 * FINGER_PAD_THICKNESS);
+                let (z, known) = map.max_in(
+                    c,
+                    a,
+                    0.5 * FINGER_PAD_THICKNESS + 0.002,
+                    0.5 * FINGER_PAD_WIDTH + 0.002,
+                );
+                if known > 0.0 && z > tip_z - cfg.clearance {
+                    free = false;
+                }
+                worst_known = worst_known.min(known);
+            }
+            if !free {
+                continue;
+            }
+            let fit = 1.0 - (opening / GRIPPER_MAX_WIDTH).powi(4);
+            let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
+            let seen = 0.3 + 0.7 * worst_known;
+            out.push(Placement {
+                centre,
+                closing: a,
+                tip_z,
+                width,
+                quality: (fit * contact * seen).clamp(0.0, 1.0),
+            });
+        }
+    }
     out
 }
 
-/// The best grasp on the object in `b`, if one fits the hand.
+/// The message form of a placement: TCP pose (z down, y along the closing
+/// direction) and its pixel and image angle.
+fn candidate(frame: &FrameView<'_>, p: &Placement, object: i32) -> Option<GraspCandidate> {
+    let z = DVec3::NEG_Z;
+    let y = DVec3::new(p.closing.x, p.closing.y, 0.0);
+    let x = y.cross(z);
+    let tcp_z = p.tip_z + FINGERTIP_BELOW_TCP;
+    let position = DVec3::new(p.centre.x, p.centre.y, tcp_z);
+    let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
+    let camera_inv = frame.header.camera_pose.to_affine().inverse();
+    let pc = camera_inv.transform_point3(position);
+    let pa = camera_inv.transform_point3(position + 0.02 * y);
+    let (u, v) = frame.header.intrinsics.project(pc)?;
+    let (ua, va) = frame.header.intrinsics.project(pa)?;
+    let mut angle = (va - v).atan2(ua - u);
+    if angle <= -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    } else if angle > std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    }
+    Some(GraspCandidate {
+        pose: Pose::from_affine(&pose),
+        u: u as f32,
+        v: v as f32,
+        angle: angle as f32,
+        width: p.width as f32,
+        quality: p.quality as f32,
+        object,
+    })
+}
+
+/// The best grasp on the object in `b`, if one fits the hand (builds the
+/// height map; use [`grasps`] for several boxes of one frame).
 pub fn grasp_in_box(
     frame: &FrameView<'_>,
     b: &BoundingBox,
     object: i32,
     cfg: &GraspConfig,
 ) -> Option<GraspCandidate> {
-    candidates_in_box(frame, b, object, cfg).into_iter().next()
+    let map = HeightMap::from_frame(frame, cfg.cell)?;
+    candidates_in_box(frame, &map, b, object, cfg)
+        .into_iter()
+        .next()
 }
 
-/// One grasp per box (where one fits), best quality first.
+/// Up to two grasps per box (where they fit), best quality first.
 pub fn grasps(
     frame: &FrameView<'_>,
     boxes: &[BoundingBox],
     cfg: &GraspConfig,
 ) -> Vec<GraspCandidate> {
+    let Some(map) = HeightMap::from_frame(frame, cfg.cell) else {
+        return Vec::new();
+    };
     let mut out: Vec<GraspCandidate> = boxes
         .iter()
         .enumerate()
-        .flat_map(|(i, b)| candidates_in_box(frame, b, i as i32, cfg))
+        .flat_map(|(i, b)| candidates_in_box(frame, &map, b, i as i32, cfg))
         .collect();
     out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     out

@@ -98,9 +98,13 @@ fn top_down_grasps_centre_on_the_object_and_close_across_its_narrow_side() {
             assert!(at.z < 0.05 && at.z > 0.02, "grasp height {}", at.z);
             // TCP z points down; fingers close across the narrow side (local y).
             assert!(pose.matrix3.z_axis.dot(DVec3::NEG_Z) > 0.999);
-            let narrow = object.pose.to_affine().matrix3.y_axis;
+            // Either side of the square cube; the bar's narrow side.
+            let m = object.pose.to_affine().matrix3;
+            let narrow = m.y_axis;
+            let along = pose.matrix3.y_axis;
+            let square = object.half_extents[0] == object.half_extents[1];
             assert!(
-                pose.matrix3.y_axis.dot(narrow).abs() > 0.95,
+                along.dot(narrow).abs() > 0.95 || (square && along.dot(m.x_axis).abs() > 0.95),
                 "object {k}: closing direction {:?} vs narrow side {narrow:?}",
                 pose.matrix3.y_axis
             );
@@ -142,4 +146,115 @@ fn a_frame_whose_slice_does_not_match_its_header_is_refused() {
     let mut h = r.header;
     h.camera_pose.position[0] = f64::NAN;
     assert!(FrameView::new(h, &r.bytes).is_err());
+}
+
+/// The best grasp on each object of `scene`, seen top-down from above the bin.
+fn top_grasps(
+    scene: &str,
+) -> (
+    Vec<duqim_shared::msg::GraspCandidate>,
+    GroundTruth,
+    Vec<usize>,
+) {
+    let r = rendered(
+        scene,
+        look_at(DVec3::new(0.48, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0)),
+    );
+    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let seen = Oracle::new(OracleConfig::default())
+        .unwrap()
+        .estimate(&r.truth, &r.header)
+        .unwrap();
+    let g = seen
+        .boxes
+        .iter()
+        .enumerate()
+        .map(|(k, b)| grasp_in_box(&view, b, k as i32, &GraspConfig::default()).expect("a grasp"))
+        .collect();
+    (g, r.truth, seen.truth_index)
+}
+
+#[test]
+fn a_box_against_a_bin_wall_is_grasped_along_the_wall() {
+    // The bin's inner wall is at x = 0.33: no room for a finger on that side.
+    let (g, _, _) = top_grasps(
+        r#"
+[[objects]]
+name = "cube"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.353, 0.0, 0.031]
+"#,
+    );
+    let closing = g[0].pose.to_affine().matrix3.y_axis;
+    assert!(closing.y.abs() > 0.95, "closing direction {closing:?}");
+}
+
+#[test]
+fn fingertips_stay_above_the_support_under_a_small_box() {
+    // A 3 cm box on a 1.6 cm board: the board's top is at z = 0.026.
+    let (g, truth, index) = top_grasps(
+        r#"
+[[objects]]
+name = "board"
+shape = "plate"
+half_extents = [0.1, 0.03, 0.008]
+position = [0.5, 0.0, 0.018]
+[[objects]]
+name = "cube"
+shape = "box"
+half_extents = [0.02, 0.02, 0.015]
+position = [0.5, 0.0, 0.0415]
+"#,
+    );
+    let k = index
+        .iter()
+        .position(|&t| t == 1)
+        .expect("the cube is seen");
+    let cube = g.iter().find(|c| c.object == k as i32).unwrap();
+    let at = cube.pose.to_affine().translation;
+    let tip = at.z - duqim_shared::panda::limits::FINGERTIP_BELOW_TCP;
+    assert!(
+        tip > 0.026 + 0.002,
+        "fingertips at {tip:.4} reach the board"
+    );
+    assert!(tip < 0.056 - 0.006, "fingertips at {tip:.4}: no contact");
+    let centre = DVec3::from_array(truth.objects[1].pose.position);
+    assert!(((at.x - centre.x).powi(2) + (at.y - centre.y).powi(2)).sqrt() < 0.008);
+}
+
+#[test]
+fn touching_neighbours_are_not_grasped_together() {
+    // Two 4 cm cubes side by side along x: each is grasped across y alone.
+    let (g, truth, index) = top_grasps(
+        r#"
+[[objects]]
+name = "a"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.48, 0.0, 0.031]
+[[objects]]
+name = "b"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.5205, 0.0, 0.031]
+colour = [40, 150, 70]
+"#,
+    );
+    assert_eq!(g.len(), 2);
+    for c in &g {
+        let pose = c.pose.to_affine();
+        let centre = DVec3::from_array(truth.objects[index[c.object as usize]].pose.position);
+        let at = pose.translation;
+        assert!(
+            ((at.x - centre.x).powi(2) + (at.y - centre.y).powi(2)).sqrt() < 0.008,
+            "grasp at {at:?} for the cube at {centre:?}"
+        );
+        assert!(
+            pose.matrix3.y_axis.y.abs() > 0.95,
+            "{:?}",
+            pose.matrix3.y_axis
+        );
+        assert!(c.width < 0.06, "width {}", c.width);
+    }
 }

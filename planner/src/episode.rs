@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::adjacency::{Association, Posterior};
 use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
-use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
+use duqim_shared::panda::limits::{
+    FINGER_PAD_THICKNESS, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH,
+};
 use glam::DVec3;
 
 use crate::association::associate;
@@ -103,13 +105,15 @@ pub fn execute_grasp(
     let pose = g.pose.to_affine();
     let closing = pose.matrix3.y_axis;
     let at = pose.translation;
-    let span = 0.5 * f64::from(g.width) + 0.012; // fingertip outer faces
+    let open = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let span = 0.5 * open + FINGER_PAD_THICKNESS; // pads' outer faces
     if !cell.bin.contains_xy(at + closing * span, 0.003)
         || !cell.bin.contains_xy(at - closing * span, 0.003)
     {
         return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
     }
-    let grasp_z = at.z.max(cell.bin.centre.z + 0.006);
+    // Fingertips at least 2 mm above the bin floor.
+    let grasp_z = at.z.max(cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.002);
     let pre_z = (grasp_z + 0.12).max(cell.bin.rim_z() + 0.06);
     let lift_z = cell.bin.rim_z() + 0.15;
     let seed = robot.state()?.q;
@@ -124,7 +128,6 @@ pub fn execute_grasp(
         Err(PlannerError::Unreachable(why)) => return Ok(GraspOutcome::Skipped(why)),
         Err(e) => return Err(e),
     };
-    let open = (f64::from(g.width) + 0.02).min(GRIPPER_MAX_WIDTH);
     robot.hand(GripperAction::Move, open, 0.0, EPS)?;
     robot.move_to(&q_pre, speed).map_err(phase("pre-grasp"))?;
     let reached = robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;

@@ -27,6 +27,18 @@ pub const GRIPPER_MAX_WIDTH: f64 = 0.08;
 pub const GRIPPER_MAX_SPEED: f64 = 0.1;
 /// Franka Hand: largest continuous grasp force (N).
 pub const GRIPPER_MAX_FORCE: f64 = 70.0;
+/// Franka Hand finger pad: size across the pad (m).
+pub const FINGER_PAD_WIDTH: f64 = 0.022;
+/// Finger pad: thickness along the closing direction (m).
+pub const FINGER_PAD_THICKNESS: f64 = 0.010;
+/// Finger pad: length along the approach (m).
+pub const FINGER_PAD_LENGTH: f64 = 0.044;
+/// How far the fingertips reach below the TCP (m); the pads span
+/// `[-FINGERTIP_BELOW_TCP, FINGER_PAD_LENGTH - FINGERTIP_BELOW_TCP]` about it.
+pub const FINGERTIP_BELOW_TCP: f64 = 0.012;
+/// Pre-grasp opening beyond a grasp's width (m): the fingers go down this
+/// much wider than the width they close to.
+pub const GRASP_OPENING_MARGIN: f64 = 0.010;
 
 const JOINT_NAMES: [&str; JOINTS] = [
     "joint 1 position",

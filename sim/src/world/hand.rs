@@ -16,7 +16,13 @@ use crate::error::{Result, SimError};
 /// Each finger travels 0..=HALF_STROKE (m) from the centre line.
 const HALF_STROKE: f32 = 0.04;
 /// Finger pad half sizes: across (x), thickness (along the closing axis), length.
-const PAD: Vec3 = Vec3::new(0.011, 0.005, 0.022);
+const PAD: Vec3 = Vec3::new(
+    (limits::FINGER_PAD_WIDTH * 0.5) as f32,
+    (limits::FINGER_PAD_THICKNESS * 0.5) as f32,
+    (limits::FINGER_PAD_LENGTH * 0.5) as f32,
+);
+/// Pad centre above the TCP: the fingertips reach `FINGERTIP_BELOW_TCP` below it.
+const PAD_ABOVE_TCP: f32 = (limits::FINGER_PAD_LENGTH * 0.5 - limits::FINGERTIP_BELOW_TCP) as f32;
 /// Mass of one finger with its carriage (kg); the hand's published 0.73 kg includes both, so
 /// link 7 carries the hand less the fingers (see [`fingers_inertial`]).
 pub(crate) const FINGER_MASS: f32 = 0.05;
@@ -80,7 +86,7 @@ impl Hand {
         for (k, side) in [1.0f32, -1.0].into_iter().enumerate() {
             // Pads centred slightly above the TCP; X of the joint frame = ±TCP y.
             let rot = Quat::from_rotation_z(side * core::f32::consts::FRAC_PI_2);
-            let frame = tcp * Pose::from_parts(Vec3::new(0.0, 0.0, -0.01), rot);
+            let frame = tcp * Pose::from_parts(Vec3::new(0.0, 0.0, -PAD_ABOVE_TCP), rot);
             frames[k] = frame;
             let at = link7 * frame * Pose::from_translation(Vec3::new(s0 + PAD.y, 0.0, 0.0));
             let body = world.insert_body(
