@@ -5,6 +5,10 @@ use glam::DVec3;
 
 use crate::error::{PerceptionError, Result};
 
+/// Depth (m) within which the eye-in-hand camera sees only its own hand: the
+/// fingertips are 13–17 cm in front of it (`panda::CAMERA_IN_TCP`).
+pub const SELF_RANGE: f64 = 0.2;
+
 /// A validated view of one RGB-D frame; nothing is copied.
 #[derive(Debug, Clone)]
 pub struct FrameView<'a> {
@@ -49,9 +53,13 @@ impl<'a> FrameView<'a> {
             .filter(|d| d.is_finite() && *d > 0.0)
     }
 
-    /// The base-frame point seen at pixel (u, v), if it has depth.
+    /// The base-frame point seen at pixel (u, v), if it has depth and lies
+    /// beyond [`SELF_RANGE`] (nearer readings are the robot's own fingers).
     pub fn point(&self, u: usize, v: usize) -> Option<DVec3> {
         let z = f64::from(self.depth(u, v)?);
+        if z < SELF_RANGE {
+            return None;
+        }
         let p = self
             .header
             .intrinsics

@@ -4,18 +4,19 @@
 //! estimate's grasp list with the same contract. The frame's depth becomes a
 //! base-frame height map; for each box, the object is the connected region of
 //! the map above the fingertip height that contains the top of the box. For
-//! closing directions in 7.5° steps and a few fingertip depths, the fingers
+//! closing directions every 8° and along each narrowest side, and a few fingertip depths, the fingers
 //! (the Franka Hand's pads, opened [`GRASP_OPENING_MARGIN`] wider than the
 //! grasp width) must fit the 80 mm stroke and find free space down to their
-//! tips; quality falls with the opening, a shallow contact and unseen space
-//! under the fingers.
+//! tips, and the 20 cm housing above them must clear everything under it (bin
+//! walls, taller neighbours); quality falls with the object's size, a shallow
+//! contact and unseen space under the fingers.
 
 use std::collections::VecDeque;
 
 use duqim_shared::msg::{BoundingBox, GraspCandidate, Pose};
 use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
-    GRIPPER_MAX_WIDTH,
+    GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
@@ -212,6 +213,8 @@ struct Placement {
     centre: DVec2,
     closing: DVec2,
     tip_z: f64,
+    /// Highest surface seen under the pads (m).
+    support: f64,
     width: f64,
     quality: f64,
 }
@@ -317,27 +320,43 @@ fn placements(
             continue;
         }
         let xy: Vec<DVec2> = cells.iter().map(|&i| map.centre(i)).collect();
-        for k in 0..24 {
-            let angle = k as f64 * std::f64::consts::PI / 24.0;
-            let a = DVec2::from_angle(angle);
+        let extent = |axis: DVec2| {
+            xy.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                let s = p.dot(axis);
+                (lo.min(s), hi.max(s))
+            })
+        };
+        // The object's size across every direction in 1° steps; fingers are
+        // tried every 8° and at each locally narrowest direction (a long
+        // board closed a few degrees off its axis is held by two corners).
+        let axis = |k: usize| DVec2::from_angle(k as f64 * std::f64::consts::PI / 180.0);
+        let sizes: Vec<f64> = (0..180)
+            .map(|k| {
+                let (lo, hi) = extent(axis(k));
+                hi - lo
+            })
+            .collect();
+        let narrowest = |k: usize| {
+            (1..=4)
+                .all(|d| sizes[k] <= sizes[(k + d) % 180] && sizes[k] <= sizes[(k + 180 - d) % 180])
+        };
+        for k in (0..180).filter(|&k| k % 8 == 0 || narrowest(k)) {
+            let a = axis(k);
             let across = a.perp();
-            let extent = |axis: DVec2| {
-                xy.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                    let s = p.dot(axis);
-                    (lo.min(s), hi.max(s))
-                })
-            };
             let (lo, hi) = extent(a);
-            let width = hi - lo + map.cell + cfg.width_margin;
-            let opening = width + opening_extra;
-            if opening > GRIPPER_MAX_WIDTH {
+            let size = hi - lo + map.cell;
+            // Near the stroke the margins shrink: 3 mm a side is the least.
+            if size + 0.006 > GRIPPER_MAX_WIDTH {
                 continue;
             }
+            let width = (size + cfg.width_margin).min(GRIPPER_MAX_WIDTH);
+            let opening = (width + opening_extra).min(GRIPPER_MAX_WIDTH);
             let (blo, bhi) = extent(across);
             let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
             // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
             let mut worst_known: f64 = 1.0;
             let mut free = true;
+            let mut floor = f64::MIN;
             for side in [-1.0, 1.0] {
                 let c = centre + a * side * (0.5 * opening + 0.5 * FINGER_PAD_THICKNESS);
                 let (z, known) = map.max_in(
@@ -349,18 +368,34 @@ fn placements(
                 if known > 0.0 && z > tip_z - cfg.clearance {
                     free = false;
                 }
+                floor = floor.max(z);
                 worst_known = worst_known.min(known);
             }
-            if !free {
+            // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP.
+            let (z, _) = map.max_in(
+                centre,
+                a,
+                HAND_BODY_HALF_LENGTH + 0.005,
+                HAND_BODY_HALF_WIDTH + 0.005,
+            );
+            let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
+            if !free || z > housing - cfg.clearance {
                 continue;
             }
-            let fit = 1.0 - (opening / GRIPPER_MAX_WIDTH).powi(4);
+            let fit = 1.0 - (size / GRIPPER_MAX_WIDTH).powi(4);
             let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
             let seen = 0.3 + 0.7 * worst_known;
+            // Unseen under both pads: assume the object may reach 5 cm down.
+            let support = if floor > f64::MIN {
+                floor
+            } else {
+                tip_z - 0.05
+            };
             out.push(Placement {
                 centre,
                 closing: a,
                 tip_z,
+                support,
                 width,
                 quality: (fit * contact * seen).clamp(0.0, 1.0),
             });
@@ -397,6 +432,8 @@ fn candidate(frame: &FrameView<'_>, p: &Placement, object: i32) -> Option<GraspC
         width: p.width as f32,
         quality: p.quality as f32,
         object,
+        standoff: (tcp_z - p.support).max(0.0) as f32,
+        _pad: 0,
     })
 }
 

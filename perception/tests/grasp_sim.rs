@@ -183,7 +183,7 @@ fn a_box_against_a_bin_wall_is_grasped_along_the_wall() {
 name = "cube"
 shape = "box"
 half_extents = [0.02, 0.02, 0.02]
-position = [0.353, 0.0, 0.031]
+position = [0.368, 0.0, 0.031]
 "#,
     );
     let closing = g[0].pose.to_affine().matrix3.y_axis;

@@ -168,8 +168,23 @@ pub fn execute_grasp(
     );
     if held {
         robot.move_to(&poses.drop, speed).map_err(phase("carry"))?;
+        // Set it down: the object reaches at most `standoff` below the TCP, so
+        // this leaves it at most 1.2 cm above the drop-off floor (a fall of
+        // 0.49 m/s; fragile objects break above 0.6).
+        let high = duqim_shared::panda::tcp_pose(&poses.drop);
+        let floor = cell.drop_off.centre.z;
+        let low_z = (floor + f64::from(g.standoff) + 0.012).min(high.translation.z);
+        let mut low = high;
+        low.translation.z = low_z;
+        let q_low = solve_tcp(&low, &poses.drop).ok();
+        if let Some(q) = &q_low {
+            robot.move_to(q, 0.3).map_err(phase("set down"))?;
+        }
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
         robot.pause(300_000_000)?;
+        if q_low.is_some() {
+            robot.move_to(&poses.drop, speed).map_err(phase("leave"))?;
+        }
     } else {
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     }
@@ -314,7 +329,9 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         p_safe: None,
                         forced: false,
                         note: None,
-                    });
+                        broke: 0,
+                        spilled: 0,
+                    })?;
                 }
                 Decision::Grasp {
                     grasp,
@@ -377,7 +394,17 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         p_safe: duqim.then_some(p_safe),
                         forced,
                         note,
-                    });
+                        broke: 0,
+                        spilled: 0,
+                    })?;
+                    if let Some(last) = scorer.last() {
+                        if last.broke + last.spilled > 0 {
+                            eprintln!(
+                                "duqim-planner:    (scorer: {} broken, {} spilled during it)",
+                                last.broke, last.spilled
+                            );
+                        }
+                    }
                     break;
                 }
                 Decision::NoGrasp => {

@@ -38,6 +38,10 @@ pub struct ActionRecord {
     pub forced: bool,
     /// Why a grasp was not executed or failed, if so.
     pub note: Option<String>,
+    /// Fragile objects broken during this action (filled in by [`Scorer::record`]).
+    pub broke: u32,
+    /// Objects that left the bin other than into the drop-off box during it.
+    pub spilled: u32,
 }
 
 /// The episode's figures (Table III) and its actions.
@@ -96,6 +100,8 @@ pub struct Scorer {
     latest: Option<GroundTruth>,
     first: Option<GroundTruth>,
     score: EpisodeScore,
+    /// Broken and fell events counted by the last record.
+    events: (u32, u32),
 }
 
 impl core::fmt::Debug for Scorer {
@@ -120,6 +126,7 @@ impl Scorer {
             latest: None,
             first: None,
             score: EpisodeScore::default(),
+            events: (0, 0),
         };
         let t = Instant::now();
         while s.refresh()?.is_none() {
@@ -133,6 +140,7 @@ impl Scorer {
             std::thread::sleep(Duration::from_millis(1));
         }
         s.first = s.latest;
+        s.events = s.latest.map_or((0, 0), |t| (t.broken_events, t.fell_events));
         s.score.objects = s.latest.map_or(0, |t| t.n_objects as usize);
         Ok(s)
     }
@@ -187,8 +195,13 @@ impl Scorer {
         }))
     }
 
-    /// Records an action.
-    pub fn record(&mut self, a: ActionRecord) {
+    /// Records an action, with the breakages and spills since the previous one.
+    pub fn record(&mut self, mut a: ActionRecord) -> Result<()> {
+        if let Some(t) = self.refresh()?.copied() {
+            a.broke = t.broken_events.saturating_sub(self.events.0);
+            a.spilled = t.fell_events.saturating_sub(self.events.1);
+            self.events = (t.broken_events, t.fell_events);
+        }
         match a.kind {
             "grasp" => {
                 self.score.grasp_attempts += 1;
@@ -198,6 +211,12 @@ impl Scorer {
             _ => self.score.views_added += 1,
         }
         self.score.actions.push(a);
+        Ok(())
+    }
+
+    /// The action recorded last.
+    pub fn last(&self) -> Option<&ActionRecord> {
+        self.score.actions.last()
     }
 
     /// The figures at the end of the episode.

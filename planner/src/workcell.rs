@@ -1,7 +1,7 @@
 //! Where things are: the bin, the drop-off box and the arm's fixed poses.
 //!
-//! A real cell is measured once and configured; these defaults are the
-//! simulator's cell (a test checks they agree).
+//! The cell's geometry is the shared contract ([`duqim_shared::workcell`]);
+//! this module adds the arm's poses in it.
 
 use duqim_shared::msg::look_at;
 use duqim_shared::panda::{self, IkConfig, Joints, READY};
@@ -9,29 +9,7 @@ use glam::{DAffine3, DMat3, DVec3};
 
 use crate::error::{PlannerError, Result};
 
-/// An open box: inner floor centre, inner half sizes, wall height (m).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Container {
-    /// Inner floor centre in the base frame.
-    pub centre: DVec3,
-    /// Inner half sizes along x and y.
-    pub half_inner: [f64; 2],
-    /// Wall height above the floor.
-    pub wall_height: f64,
-}
-
-impl Container {
-    /// True if (x, y) lies inside the walls less `margin`.
-    pub fn contains_xy(&self, p: DVec3, margin: f64) -> bool {
-        (p.x - self.centre.x).abs() <= self.half_inner[0] - margin
-            && (p.y - self.centre.y).abs() <= self.half_inner[1] - margin
-    }
-
-    /// Height of the wall tops.
-    pub fn rim_z(&self) -> f64 {
-        self.centre.z + self.wall_height
-    }
-}
+pub use duqim_shared::workcell::Container;
 
 /// The cell.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,18 +21,11 @@ pub struct Workcell {
 }
 
 impl Default for Workcell {
+    /// The shared cell, which the simulator builds.
     fn default() -> Self {
         Self {
-            bin: Container {
-                centre: DVec3::new(0.5, 0.0, 0.01),
-                half_inner: [0.17, 0.22],
-                wall_height: 0.10,
-            },
-            drop_off: Container {
-                centre: DVec3::new(0.25, 0.45, 0.01),
-                half_inner: [0.12, 0.10],
-                wall_height: 0.08,
-            },
+            bin: duqim_shared::workcell::BIN,
+            drop_off: duqim_shared::workcell::DROP_OFF,
         }
     }
 }

@@ -8,6 +8,7 @@
 //! - [`services`]: every iceoryx2 service, with its versioned name, payload and QoS.
 //! - [`adjacency`]: the paper's matrix algebra (eqs. 3, 4, 7, moments, relations).
 //! - [`panda`]: the Franka Emika Panda model (kinematics, dynamics, limits, IK).
+//! - [`workcell`]: the bin and the drop-off box.
 //!
 //! Conventions, everywhere: SI units and radians; the base frame is `panda_link0`
 //! with z up; poses are "child expressed in parent" (`base_T_child`); quaternions
@@ -21,6 +22,7 @@ pub mod msg;
 pub mod panda;
 pub mod services;
 pub mod validate;
+pub mod workcell;
 
 pub use error::{Error, Result};
 

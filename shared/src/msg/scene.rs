@@ -83,8 +83,13 @@ pub struct GraspCandidate {
     pub quality: f32,
     /// Index of the object whose box holds the grasp, -1 for none.
     pub object: i32,
+    /// Height of the TCP above the surface beside the object (m): how far
+    /// the held object may reach below the TCP, so how low it can be set down.
+    pub standoff: f32,
+    /// Zero.
+    pub _pad: u32,
 }
-assert_layout!(GraspCandidate, size = 80, align = 8);
+assert_layout!(GraspCandidate, size = 88, align = 8);
 
 /// `duqim/v1/perception/scene`: boxes, classes, the adjacency matrix and grasps of one frame.
 #[repr(C)]
@@ -126,7 +131,7 @@ pub struct SceneEstimate {
     /// Reserved, zero.
     pub _pad: u32,
 }
-assert_layout!(SceneEstimate, size = 14_480, align = 8);
+assert_layout!(SceneEstimate, size = 14_992, align = 8);
 
 impl SceneEstimate {
     /// An estimate with no objects and no grasps.
@@ -209,7 +214,7 @@ impl SceneEstimate {
         }
         for g in self.grasps() {
             g.pose.validate()?;
-            validate::all_finite_f32("scene.grasps", &[g.u, g.v, g.angle, g.width])?;
+            validate::all_finite_f32("scene.grasps", &[g.u, g.v, g.angle, g.width, g.standoff])?;
             validate::probability("scene.grasps.quality", g.quality)?;
             if g.object < -1 || g.object >= self.n_objects as i32 {
                 return Err(Error::OutOfRange {

@@ -36,6 +36,16 @@ pub const FINGER_PAD_LENGTH: f64 = 0.044;
 /// How far the fingertips reach below the TCP (m); the pads span
 /// `[-FINGERTIP_BELOW_TCP, FINGER_PAD_LENGTH - FINGERTIP_BELOW_TCP]` about it.
 pub const FINGERTIP_BELOW_TCP: f64 = 0.012;
+/// Franka Hand body (the housing above the fingers): half length along the
+/// closing direction (m).
+pub const HAND_BODY_HALF_LENGTH: f64 = 0.1;
+/// Hand body: half size across the closing direction (m).
+pub const HAND_BODY_HALF_WIDTH: f64 = 0.025;
+/// Hand body: half height (m).
+pub const HAND_BODY_HALF_HEIGHT: f64 = 0.03;
+/// Hand body: its lower face above the TCP (m); anything higher than this
+/// under the housing stops a grasp before the fingers arrive.
+pub const HAND_BODY_ABOVE_TCP: f64 = 0.0384;
 /// Pre-grasp opening beyond a grasp's width (m): the fingers go down this
 /// much wider than the width they close to.
 pub const GRASP_OPENING_MARGIN: f64 = 0.010;

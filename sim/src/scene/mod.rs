@@ -13,6 +13,7 @@ pub use file::{ExplicitObject, SceneFile};
 pub use generate::{Family, generate};
 
 use duqim_shared::msg::ShapeKind;
+use duqim_shared::workcell;
 use glam::{Quat, Vec3};
 
 /// The bin: inner floor centre in the base frame, inner half sizes, wall height (m).
@@ -28,23 +29,23 @@ pub struct BinGeometry {
     pub thickness: f32,
 }
 
-/// The bin the experiments clear, in front of the robot on the table (z = 0).
-pub const BIN: BinGeometry = BinGeometry {
-    centre: Vec3::new(0.5, 0.0, 0.01),
-    half_inner: [0.17, 0.22],
-    wall_height: 0.10,
-    thickness: 0.01,
-};
+/// The bin the experiments clear: [`duqim_shared::workcell::BIN`].
+pub const BIN: BinGeometry = BinGeometry::of(&workcell::BIN);
 
-/// The drop-off box cleared objects go to, to the robot's left.
-pub const DROP_OFF: BinGeometry = BinGeometry {
-    centre: Vec3::new(0.25, 0.45, 0.01),
-    half_inner: [0.12, 0.10],
-    wall_height: 0.08,
-    thickness: 0.01,
-};
+/// The drop-off box: [`duqim_shared::workcell::DROP_OFF`].
+pub const DROP_OFF: BinGeometry = BinGeometry::of(&workcell::DROP_OFF);
 
 impl BinGeometry {
+    /// The simulator's (f32) copy of a shared container.
+    pub const fn of(c: &workcell::Container) -> Self {
+        Self {
+            centre: Vec3::new(c.centre.x as f32, c.centre.y as f32, c.centre.z as f32),
+            half_inner: [c.half_inner[0] as f32, c.half_inner[1] as f32],
+            wall_height: c.wall_height as f32,
+            thickness: c.thickness as f32,
+        }
+    }
+
     /// True if the point lies above the inner floor and inside the walls.
     pub fn contains_xy(&self, p: Vec3, margin: f32) -> bool {
         (p.x - self.centre.x).abs() <= self.half_inner[0] - margin

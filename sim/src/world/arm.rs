@@ -10,7 +10,7 @@
 //! small armature (rotor inertia, which also keeps 1 kHz stable) and viscous
 //! friction; limits are rapier joint limits.
 
-use duqim_shared::panda::{self, JOINTS, Joints, PandaModel, limits};
+use duqim_shared::panda::{self, FLANGE_D, JOINTS, Joints, PandaModel, TCP_D, limits};
 use glam::{Mat3, Quat, Vec3};
 use rapier3d::prelude::*;
 
@@ -241,9 +241,18 @@ fn link_colliders(i: usize) -> Vec<ColliderBuilder> {
         _ => vec![
             // Link 7 and the Franka Hand body (fingers are separate).
             cap(Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.08), 0.045),
-            ColliderBuilder::cuboid(0.025, 0.1, 0.03)
-                .translation(Vector::new(0.0, 0.0, 0.107 + 0.035))
-                .rotation(Vector::new(0.0, 0.0, -core::f32::consts::FRAC_PI_4)),
+            ColliderBuilder::cuboid(
+                limits::HAND_BODY_HALF_WIDTH as f32,
+                limits::HAND_BODY_HALF_LENGTH as f32,
+                limits::HAND_BODY_HALF_HEIGHT as f32,
+            )
+            .translation(Vector::new(
+                0.0,
+                0.0,
+                (FLANGE_D + TCP_D - limits::HAND_BODY_ABOVE_TCP - limits::HAND_BODY_HALF_HEIGHT)
+                    as f32,
+            ))
+            .rotation(Vector::new(0.0, 0.0, -core::f32::consts::FRAC_PI_4)),
         ],
     }
 }

@@ -26,6 +26,8 @@ pub const DT: f32 = 0.001;
 
 /// Speeds above this (m/s or rad/s) mean the integration blew up.
 const RUNAWAY_SPEED: f32 = 50.0;
+/// Objects below this height (m) fell off the table; they are frozen there.
+const LOST_Z: f32 = -0.5;
 
 /// Natural frequency of contact constraints between dynamic bodies (Hz).
 const CONTACT_FREQUENCY: f32 = 300.0;
@@ -253,7 +255,13 @@ impl World {
             });
         }
         for o in self.objects.iter_mut().filter(|o| !o.removed) {
-            let rb = &self.physics.bodies[o.body];
+            let rb = &mut self.physics.bodies[o.body];
+            if rb.translation().z < LOST_Z && !rb.is_fixed() {
+                // Off the table: on the floor of the room, for good. Freeze it
+                // there rather than let it fall forever.
+                rb.set_body_type(RigidBodyType::Fixed, false);
+                continue;
+            }
             let (p, v, w) = (rb.translation(), rb.linvel(), rb.angvel());
             if !(p.is_finite() && v.is_finite() && w.is_finite())
                 || v.length() > RUNAWAY_SPEED

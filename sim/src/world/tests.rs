@@ -101,6 +101,25 @@ fragile = true
 }
 
 #[test]
+fn an_object_off_the_table_comes_to_rest_below_it_and_counts_as_fallen() {
+    let mut world = stack_world();
+    let body = world.objects[3].body;
+    let rb = &mut world.physics.bodies[body];
+    let mut pose = *rb.position();
+    pose.translation = Vector::new(3.0, 0.0, 0.5);
+    rb.set_position(pose, true);
+    // Ten seconds of free fall would exceed the runaway speed; it must not.
+    for _ in 0..10_000 {
+        world.step().unwrap();
+    }
+    let z = world.physics.bodies[body].translation().z;
+    assert!((-0.6..-0.45).contains(&z), "z = {z}");
+    let gt = world.ground_truth();
+    assert!(gt.objects[3].flags & object_flags::FELL != 0);
+    assert_eq!(gt.fell_events, 1);
+}
+
+#[test]
 fn divergence_is_reported_not_ignored() {
     let mut world = stack_world();
     let body = world.objects[3].body;

@@ -1,0 +1,67 @@
+//! The cell's fixed geometry: the bin the robot clears and the drop-off box.
+//!
+//! A real cell is measured once and configured; the simulator builds exactly
+//! this cell, and the planner plans in it. The bin is shallow (6 cm walls) on
+//! purpose: the Franka Hand's 20 cm housing sits 5 cm above its fingertips,
+//! and deeper walls would leave objects near them out of reach from above.
+
+use glam::DVec3;
+
+/// An open box on the table: inner floor centre, inner half sizes, walls (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Container {
+    /// Centre of the inner floor (top face of the floor slab), base frame.
+    pub centre: DVec3,
+    /// Inner half sizes along x and y.
+    pub half_inner: [f64; 2],
+    /// Wall height above the inner floor.
+    pub wall_height: f64,
+    /// Wall and floor thickness.
+    pub thickness: f64,
+}
+
+impl Container {
+    /// True if (x, y) of `p` lies inside the walls less `margin`.
+    pub fn contains_xy(&self, p: DVec3, margin: f64) -> bool {
+        (p.x - self.centre.x).abs() <= self.half_inner[0] - margin
+            && (p.y - self.centre.y).abs() <= self.half_inner[1] - margin
+    }
+
+    /// Height of the wall tops.
+    pub fn rim_z(&self) -> f64 {
+        self.centre.z + self.wall_height
+    }
+}
+
+/// The bin the experiments clear, in front of the robot on the table (z = 0).
+pub const BIN: Container = Container {
+    centre: DVec3::new(0.5, 0.0, 0.01),
+    half_inner: [0.17, 0.22],
+    wall_height: 0.06,
+    thickness: 0.01,
+};
+
+/// The drop-off box cleared objects go to, to the robot's left.
+pub const DROP_OFF: Container = Container {
+    centre: DVec3::new(0.25, 0.45, 0.01),
+    half_inner: [0.12, 0.10],
+    wall_height: 0.08,
+    thickness: 0.01,
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn containment_respects_the_margin_and_the_rim_is_above_the_floor() {
+        let inside = BIN.centre + DVec3::new(0.16, -0.21, 0.0);
+        assert!(BIN.contains_xy(inside, 0.0));
+        assert!(!BIN.contains_xy(inside, 0.02));
+        assert!(!BIN.contains_xy(BIN.centre + DVec3::new(0.18, 0.0, 0.0), 0.0));
+        assert!((BIN.rim_z() - 0.07).abs() < 1e-12);
+        // The bins do not overlap.
+        let gap = (DROP_OFF.centre.y - DROP_OFF.half_inner[1]) - (BIN.centre.y + BIN.half_inner[1]);
+        assert!(gap > 2.0 * BIN.thickness, "gap {gap}");
+    }
+}
