@@ -8,8 +8,8 @@
 //! (the Franka Hand's pads, opened [`GRASP_OPENING_MARGIN`] wider than the
 //! grasp width) must fit the 80 mm stroke and find free space down to their
 //! tips, and the 20 cm housing above them must clear everything under it (bin
-//! walls, taller neighbours); quality falls with the object's size, a shallow
-//! contact and unseen space under the fingers.
+//! walls, taller neighbours); quality falls near the end of the stroke, with a
+//! shallow contact, pads only partly on the object and unseen space under them.
 
 use std::collections::VecDeque;
 
@@ -382,7 +382,11 @@ fn placements(
             if !free || z > housing - cfg.clearance {
                 continue;
             }
-            let fit = 1.0 - (size / GRIPPER_MAX_WIDTH).powi(4);
+            // Only the last centimetres of the stroke cost quality (alignment
+            // errors there put a pad on the object); pads fully on the object
+            // hold better than on a narrow strip.
+            let fit = 1.0 - (size / GRIPPER_MAX_WIDTH).powi(8);
+            let cover = ((bhi - blo + map.cell) / FINGER_PAD_WIDTH).min(1.0);
             let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
             let seen = 0.3 + 0.7 * worst_known;
             // Unseen under both pads: assume the object may reach 5 cm down.
@@ -397,7 +401,7 @@ fn placements(
                 tip_z,
                 support,
                 width,
-                quality: (fit * contact * seen).clamp(0.0, 1.0),
+                quality: (fit * contact * seen * (0.5 + 0.5 * cover)).clamp(0.0, 1.0),
             });
         }
     }

@@ -94,13 +94,25 @@ fn phase(name: &'static str) -> impl Fn(PlannerError) -> PlannerError {
     }
 }
 
-/// Picks `g` and drops it in the drop-off box; returns with the hand open above the bin.
+/// Where the `k`-th delivered object is set down, relative to the drop-off
+/// box's centre: spread out, so that objects do not land on each other.
+const DROP_SLOTS: [(f64, f64); 5] = [
+    (-0.06, -0.05),
+    (0.06, 0.05),
+    (-0.06, 0.05),
+    (0.06, -0.05),
+    (0.0, 0.0),
+];
+
+/// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
+/// with the hand open above the bin.
 pub fn execute_grasp(
     robot: &mut Robot,
     cell: &Workcell,
     poses: &Poses,
     g: &GraspCandidate,
     speed: f64,
+    slot: usize,
 ) -> Result<GraspOutcome> {
     let pose = g.pose.to_affine();
     let closing = pose.matrix3.y_axis;
@@ -167,18 +179,28 @@ pub fn execute_grasp(
         after.gripper_grasped
     );
     if held {
-        robot.move_to(&poses.drop, speed).map_err(phase("carry"))?;
+        // Gently: a swing turns a long object in the fingers.
+        robot
+            .move_to(&poses.drop, speed.min(0.4))
+            .map_err(phase("carry"))?;
         // Set it down: the object reaches at most `standoff` below the TCP, so
         // this leaves it at most 1.2 cm above the drop-off floor (a fall of
         // 0.49 m/s; fragile objects break above 0.6).
         let high = duqim_shared::panda::tcp_pose(&poses.drop);
         let floor = cell.drop_off.centre.z;
         let low_z = (floor + f64::from(g.standoff) + 0.012).min(high.translation.z);
+        let (dx, dy) = DROP_SLOTS[slot % DROP_SLOTS.len()];
         let mut low = high;
+        low.translation += DVec3::new(dx, dy, 0.0);
         low.translation.z = low_z;
         let q_low = solve_tcp(&low, &poses.drop).ok();
         if let Some(q) = &q_low {
-            robot.move_to(q, 0.3).map_err(phase("set down"))?;
+            // Slowly: a tilted object may reach lower than `standoff` and touch
+            // down early; the controller's tracking guard then stops the arm,
+            // which is as good as arriving.
+            if let Err(e) = robot.move_to(q, 0.1) {
+                eprintln!("duqim-planner:    set down stopped early: {e}");
+            }
         }
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
         robot.pause(300_000_000)?;
@@ -253,6 +275,8 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
     robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     robot.move_to(&poses.observe, cfg.speed)?;
     let (mut failures, mut actions, mut empty, mut no_grasp) = (0usize, 0usize, 0usize, 0usize);
+    // Objects carried to the drop-off box so far (as the gripper saw it).
+    let mut delivered = 0usize;
     // Recent failed grasps (position, closing direction).
     let mut failed: Vec<(DVec3, DVec3)> = Vec::new();
     let end = loop {
@@ -331,6 +355,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         note: None,
                         broke: 0,
                         spilled: 0,
+                        damaged: Vec::new(),
                     })?;
                 }
                 Decision::Grasp {
@@ -351,18 +376,19 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         grasp.quality,
                         if forced { " (view budget spent)" } else { "" }
                     );
-                    let (outcome, note) =
-                        match execute_grasp(&mut robot, &cfg.cell, &poses, &grasp, cfg.speed) {
-                            Ok(o) => (o, None),
-                            Err(e @ PlannerError::Motion { .. }) => {
-                                // A tracking error (e.g. a collision) or a refused
-                                // motion mid-grasp: a failed attempt.
-                                eprintln!("duqim-planner: grasp aborted: {e}");
-                                recover(&mut robot, &poses, cfg.speed, &e)?;
-                                (GraspOutcome::Empty, Some(e.to_string()))
-                            }
-                            Err(e) => return Err(e),
-                        };
+                    let (outcome, note) = match execute_grasp(
+                        &mut robot, &cfg.cell, &poses, &grasp, cfg.speed, delivered,
+                    ) {
+                        Ok(o) => (o, None),
+                        Err(e @ PlannerError::Motion { .. }) => {
+                            // A tracking error (e.g. a collision) or a refused
+                            // motion mid-grasp: a failed attempt.
+                            eprintln!("duqim-planner: grasp aborted: {e}");
+                            recover(&mut robot, &poses, cfg.speed, &e)?;
+                            (GraspOutcome::Empty, Some(e.to_string()))
+                        }
+                        Err(e) => return Err(e),
+                    };
                     if let GraspOutcome::Skipped(why) = &outcome {
                         // Not an attempt: nothing moved. Decide again without it.
                         eprintln!("duqim-planner: grasp skipped: {why}");
@@ -375,6 +401,9 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         None => false,
                     };
                     eprintln!("duqim-planner: -> {outcome:?}, in the drop-off box: {success}");
+                    if outcome == GraspOutcome::Held {
+                        delivered += 1;
+                    }
                     failures = if success { 0 } else { failures + 1 };
                     if !success {
                         if failed.len() == 6 {
@@ -396,12 +425,13 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         note,
                         broke: 0,
                         spilled: 0,
+                        damaged: Vec::new(),
                     })?;
                     if let Some(last) = scorer.last() {
                         if last.broke + last.spilled > 0 {
                             eprintln!(
-                                "duqim-planner:    (scorer: {} broken, {} spilled during it)",
-                                last.broke, last.spilled
+                                "duqim-planner:    (scorer: {} broken, {} spilled during it: objects {:?}; grasped {:?})",
+                                last.broke, last.spilled, last.damaged, last.object
                             );
                         }
                     }

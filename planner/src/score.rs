@@ -42,6 +42,8 @@ pub struct ActionRecord {
     pub broke: u32,
     /// Objects that left the bin other than into the drop-off box during it.
     pub spilled: u32,
+    /// Truth ids of the objects newly broken or fallen (filled in by [`Scorer::record`]).
+    pub damaged: Vec<u32>,
 }
 
 /// The episode's figures (Table III) and its actions.
@@ -102,6 +104,8 @@ pub struct Scorer {
     score: EpisodeScore,
     /// Broken and fell events counted by the last record.
     events: (u32, u32),
+    /// The truth at the last record.
+    previous: Option<GroundTruth>,
 }
 
 impl core::fmt::Debug for Scorer {
@@ -127,6 +131,7 @@ impl Scorer {
             first: None,
             score: EpisodeScore::default(),
             events: (0, 0),
+            previous: None,
         };
         let t = Instant::now();
         while s.refresh()?.is_none() {
@@ -140,7 +145,10 @@ impl Scorer {
             std::thread::sleep(Duration::from_millis(1));
         }
         s.first = s.latest;
-        s.events = s.latest.map_or((0, 0), |t| (t.broken_events, t.fell_events));
+        s.events = s
+            .latest
+            .map_or((0, 0), |t| (t.broken_events, t.fell_events));
+        s.previous = s.latest;
         s.score.objects = s.latest.map_or(0, |t| t.n_objects as usize);
         Ok(s)
     }
@@ -201,6 +209,17 @@ impl Scorer {
             a.broke = t.broken_events.saturating_sub(self.events.0);
             a.spilled = t.fell_events.saturating_sub(self.events.1);
             self.events = (t.broken_events, t.fell_events);
+            let bad = object_flags::BROKEN | object_flags::FELL;
+            if let Some(before) = &self.previous {
+                a.damaged = t
+                    .objects()
+                    .iter()
+                    .zip(before.objects())
+                    .filter(|(now, was)| now.flags & bad & !was.flags != 0)
+                    .map(|(now, _)| now.id)
+                    .collect();
+            }
+            self.previous = Some(t);
         }
         match a.kind {
             "grasp" => {

@@ -277,6 +277,7 @@ impl World {
                 && o.spec.fragile
                 && dv > o.spec.max_impact_speed
                 && o.sticky_flags & object_flags::BROKEN == 0
+                && !touches_robot(&self.physics, o.collider)
             {
                 o.sticky_flags |= object_flags::BROKEN;
                 self.broken_events += 1;
@@ -393,6 +394,27 @@ impl World {
 
 /// Where an object is: in the bin, in the drop-off box, fallen elsewhere
 /// (resting low outside both), or none of these (carried, or in flight).
+/// Whether `collider` is in contact with the robot (fingers or links). A
+/// fragile object squeezed between the fingers sees the solver's velocity
+/// corrections, not impacts: those must not break it.
+fn touches_robot(world: &PhysicsWorld, collider: ColliderHandle) -> bool {
+    world
+        .narrow_phase
+        .contact_pairs_with(collider)
+        .filter(|pair| pair.has_any_active_contact())
+        .any(|pair| {
+            let other = if pair.collider1 == collider {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            world
+                .colliders
+                .get(other)
+                .is_some_and(|c| environment::tag(c.user_data) == environment::Tag::Other)
+        })
+}
+
 fn location_flags(p: Vec3, speed: f32) -> u8 {
     if BIN.contains_xy(p, -0.005) && p.z > BIN.centre.z - 0.01 {
         object_flags::IN_BIN
