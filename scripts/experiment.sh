@@ -6,9 +6,10 @@
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
 #                         [--out runs/experiment] [--seed 100]
 #
-# Lockstep runs are deterministic: with Adj-Net, repeated runs of one scene
-# are identical, so RUNS varies only the oracle's noise seed. The table is
-# written from whatever episodes finished.
+# Lockstep runs are deterministic, so run r of a scene sets it up again with
+# millimetre differences (`--run r`, as a person rebuilding it would) and
+# gives the oracle its own noise seed. The table is written from whatever
+# episodes finished; finished episodes are skipped when it is run again.
 set -uo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -20,7 +21,7 @@ while [[ $# -gt 0 ]]; do
     --perception) perception="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -39,7 +40,7 @@ for kind in "${kinds[@]}"; do
           if [[ -f "$dir/done" ]]; then continue; fi
           printf 'experiment: [%d/%d] %s %s %s scene %d run %d\n' "$n" "$total" "$kind" "$family" "$policy" "$((seed + s))" "$r" >&2
           bash scripts/launch.sh --no-build --policy "$policy" --family "$family" --seed "$((seed + s))" \
-            --perception "$kind" --oracle-seed "$(( (seed + s) * 100 + r ))" --out "$dir" | tail -n 1 >&2
+            --perception "$kind" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
           touch "$dir/done"
         done
       done

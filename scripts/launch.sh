@@ -7,7 +7,12 @@
 #   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random]
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
-#                     [--no-build] [--bin-dir DIR]
+#                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
+#
+# --latency-frames N times N frames from capture to planner decision instead
+# of running an episode (forces --realtime) and prints the percentile table.
+# --run N > 0 sets the same scene up again with millimetre differences (a
+# repeated trial); the episode JSON then ends in -runN.
 #
 # Exit codes: 0 every episode ran; 1 an episode failed (planner error);
 # 2 bad usage or set-up; 3 a process died or never became ready.
@@ -31,6 +36,8 @@ build=1
 bin=target/release
 SCENE=""
 ORACLE_SEED=""
+RUN=0
+LATENCY_FRAMES=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -43,17 +50,19 @@ while [[ $# -gt 0 ]]; do
     --out) out="$2"; shift 2 ;;
     --max-actions) MAX_ACTIONS="$2"; shift 2 ;;
     --oracle-seed) ORACLE_SEED="$2"; shift 2 ;;
+    --run) RUN="$2"; shift 2 ;;
+    --latency-frames) LATENCY_FRAMES="$2"; REALTIME=1; shift 2 ;;
     --scene) SCENE="$2"; shift 2 ;;
     --bin-dir) bin="$2"; build=0; shift 2 ;;
     --no-build) build=0; shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 case "$POLICY" in duqim|baseline) ;; *) echo "launch: --policy must be duqim or baseline" >&2; exit 2 ;; esac
 case "$FAMILY" in orderly|random) ;; *) echo "launch: --family must be orderly or random" >&2; exit 2 ;; esac
 case "$PERCEPTION" in adjnet|oracle) ;; *) echo "launch: --perception must be adjnet or oracle" >&2; exit 2 ;; esac
-[[ "$SEED" =~ ^[0-9]+$ && "$EPISODES" =~ ^[1-9][0-9]*$ ]] || { echo "launch: --seed and --episodes must be whole numbers" >&2; exit 2; }
+[[ "$SEED" =~ ^[0-9]+$ && "$EPISODES" =~ ^[1-9][0-9]*$ && "$RUN" =~ ^[0-9]+$ && "$LATENCY_FRAMES" =~ ^[0-9]+$ ]] || { echo "launch: --seed, --episodes, --run and --latency-frames must be whole numbers" >&2; exit 2; }
 
 # Set-up: release binaries, and ONNX Runtime from the PyPI wheel.
 if [[ $build == 1 ]]; then
@@ -131,10 +140,10 @@ if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); fi
 for ((k = 0; k < EPISODES; k++)); do
   seed=$((SEED + k))
   prefix="launch-$$-$k/"
-  ep="$out/episode-$POLICY-$FAMILY-$seed.json"
+  ep="$out/episode-$POLICY-$FAMILY-$seed$([[ $RUN -gt 0 ]] && echo "-run$RUN").json"
   echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $([[ $REALTIME == 1 ]] && echo realtime || echo lockstep)" >&2
-  scene=(--family "$FAMILY" --seed "$seed")
-  [[ -n "$SCENE" ]] && scene=(--scene "$SCENE")
+  scene=(--family "$FAMILY" --seed "$seed" --run "$RUN")
+  [[ -n "$SCENE" ]] && scene=(--scene "$SCENE" --run "$RUN")
   start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
     --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix"
   wait_ready duqim-sim "$out/duqim-sim.log" || { status=3; break; }
@@ -149,10 +158,15 @@ for ((k = 0; k < EPISODES; k++)); do
       $ORACLE_NOISE --oracle-seed "${ORACLE_SEED:-$seed}" --prefix "$prefix"
   fi
   wait_ready duqim-perception "$out/duqim-perception.log" || { status=3; break; }
-  "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
-    --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
-    --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
-    --label "perception=$PERCEPTION" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+  if ((LATENCY_FRAMES > 0)); then
+    "$bin/duqim-planner" latency --policy "$POLICY" --prefix "$prefix" --frames "$LATENCY_FRAMES" \
+      --timeout "$REPLY_TIMEOUT" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+  else
+    "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
+      --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
+      --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
+      --label "perception=$PERCEPTION" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+  fi
   planner=$!
   while running "$planner"; do
     for k2 in "${!pids[@]}"; do

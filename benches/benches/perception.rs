@@ -1,7 +1,7 @@
 //! Adj-Net inference with ONNX Runtime on one thread (the committed
-//! `models/adjnet.onnx`, 320×240), and decoding its outputs. Needs the
-//! onnxruntime library (`training/setup_venv.sh`; scripts/test.sh sets
-//! ORT_DYLIB_PATH).
+//! `models/adjnet.onnx`, 320×240), decoding its outputs, and the depth-based
+//! grasp detector on a rendered random pile. Needs the onnxruntime library
+//! (`training/setup_venv.sh`; scripts/test.sh sets ORT_DYLIB_PATH).
 
 use std::path::PathBuf;
 
@@ -25,6 +25,61 @@ fn perception(c: &mut Criterion) {
     c.bench_function("adjnet decode (threshold 0.5, NMS 0.7)", |b| {
         b.iter(|| decode(&raw, &k, 0.5, 0.7, k.width as f32, k.height as f32).unwrap())
     });
+    grasp_detector(c);
+}
+
+/// Heightmap grasps for every object of a random pile seen from the observe pose.
+fn grasp_detector(c: &mut Criterion) {
+    use duqim_perception::frame::FrameView;
+    use duqim_perception::grasp::{GraspConfig, HeightMap, grasps};
+    use duqim_perception::oracle::{Oracle, OracleConfig};
+    use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose};
+    use duqim_sim::camera::{CameraConfig, look_at, render};
+    use duqim_sim::scene::{Family, default_catalogue, generate};
+    use duqim_sim::world::World;
+    use glam::DVec3;
+
+    let scene = generate(
+        Family::Random,
+        100,
+        &default_catalogue(),
+        Family::Random.default_counts(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut world = World::new(&scene).unwrap_or_else(|e| panic!("{e}"));
+    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let cam = CameraConfig::d435_like(320, 240);
+    let f = render(&world, &pose, &cam, 3);
+    let bytes = f.rgbd_bytes();
+    let header = CameraFrameHeader {
+        seq: 1,
+        width: 320,
+        height: 240,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        intrinsics: cam.intrinsics,
+        camera_pose: Pose::from_affine(&pose),
+        depth_min: cam.depth_min,
+        depth_max: cam.depth_max,
+        ..CameraFrameHeader::default()
+    };
+    let mut truth = world.ground_truth();
+    truth.frame_seq = 1;
+    for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
+        o.visible_fraction = v;
+    }
+    let view = FrameView::new(header, &bytes).unwrap_or_else(|e| panic!("{e}"));
+    let boxes = Oracle::new(OracleConfig::default())
+        .and_then(|mut o| o.estimate(&truth, &header))
+        .unwrap_or_else(|e| panic!("{e}"))
+        .boxes;
+    let cfg = GraspConfig::default();
+    c.bench_function("height map 320x240", |b| {
+        b.iter(|| HeightMap::from_frame(&view, cfg.cell))
+    });
+    c.bench_function(
+        &format!("grasps, random pile ({} boxes)", boxes.len()),
+        |b| b.iter(|| grasps(&view, &boxes, &cfg)),
+    );
 }
 
 criterion_group!(benches, perception);

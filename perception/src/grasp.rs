@@ -131,16 +131,12 @@ impl HeightMap {
     /// cells that saw anything.
     fn max_in(&self, c: DVec2, a: DVec2, half_a: f64, half_b: f64) -> (f64, f64) {
         let b = a.perp();
-        let r = half_a.hypot(half_b);
+        // Samples one cell apart in the rectangle's own axes.
+        let (na, nb) = ((half_a / self.cell) as i64, (half_b / self.cell) as i64);
         let (mut top, mut known, mut all) = (f64::MIN, 0usize, 0usize);
-        let steps = (r / self.cell).ceil() as i64;
-        for dj in -steps..=steps {
-            for di in -steps..=steps {
-                let p = c + DVec2::new(di as f64, dj as f64) * self.cell;
-                let d = p - c;
-                if d.dot(a).abs() > half_a || d.dot(b).abs() > half_b {
-                    continue;
-                }
+        for j in -nb..=nb {
+            for i in -na..=na {
+                let p = c + a * (i as f64 * self.cell) + b * (j as f64 * self.cell);
                 all += 1;
                 if let Some(z) = self.height(p) {
                     known += 1;
@@ -148,22 +144,29 @@ impl HeightMap {
                 }
             }
         }
-        (
-            top,
-            if all == 0 {
-                0.0
-            } else {
-                known as f64 / all as f64
-            },
-        )
+        (top, known as f64 / all.max(1) as f64)
+    }
+
+    /// Whether every reading in the rectangle centred at `c` (half sizes
+    /// `half.0` along `a`, `half.1` across) is at most `limit`; stops at the
+    /// first one above.
+    fn all_below(&self, c: DVec2, a: DVec2, half: (f64, f64), limit: f64) -> bool {
+        let b = a.perp();
+        let (na, nb) = ((half.0 / self.cell) as i64, (half.1 / self.cell) as i64);
+        (-nb..=nb).all(|j| {
+            (-na..=na).all(|i| {
+                let p = c + a * (i as f64 * self.cell) + b * (j as f64 * self.cell);
+                self.height(p).is_none_or(|z| z <= limit)
+            })
+        })
     }
 
     /// Cells connected to `seeds` (4-neighbours) with heights in `z`, among
-    /// the `allowed` ones, no farther than `reach` from the first seed.
+    /// the window's allowed ones, no farther than `reach` from the first seed.
     fn region(
         &self,
         seeds: &[usize],
-        allowed: &[bool],
+        win: &Window,
         z: core::ops::Range<f64>,
         reach: f64,
     ) -> Vec<usize> {
@@ -171,39 +174,84 @@ impl HeightMap {
             return Vec::new();
         };
         let origin = self.centre(first);
-        let mut seen = vec![false; self.z.len()];
+        let mut seen = vec![false; win.allowed.len()];
         let mut queue: VecDeque<usize> = VecDeque::new();
         let mut out = Vec::new();
-        let above = |i: usize| allowed[i] && z.contains(&f64::from(self.z[i]));
-        for &s in seeds {
-            if above(s) && !seen[s] {
-                seen[s] = true;
-                queue.push_back(s);
+        let mut visit = |i: usize, queue: &mut VecDeque<usize>| {
+            if let Some(l) = win.local(i, self.nx)
+                && !seen[l]
+                && win.allowed[l]
+                && z.contains(&f64::from(self.z[i]))
+                && self.centre(i).distance(origin) <= reach
+            {
+                seen[l] = true;
+                queue.push_back(i);
             }
+        };
+        for &s in seeds {
+            visit(s, &mut queue);
         }
         while let Some(i) = queue.pop_front() {
             out.push(i);
             let (x, y) = (i % self.nx, i / self.nx);
-            let mut next = |n: usize| {
-                if !seen[n] && above(n) && self.centre(n).distance(origin) <= reach {
-                    seen[n] = true;
-                    queue.push_back(n);
-                }
-            };
             if x > 0 {
-                next(i - 1);
+                visit(i - 1, &mut queue);
             }
             if x + 1 < self.nx {
-                next(i + 1);
+                visit(i + 1, &mut queue);
             }
             if y > 0 {
-                next(i - self.nx);
+                visit(i - self.nx, &mut queue);
             }
             if y + 1 < self.ny {
-                next(i + self.nx);
+                visit(i + self.nx, &mut queue);
             }
         }
         out
+    }
+}
+
+/// The cells of the map seen through one box: a rectangle of the grid with
+/// a mask, so per-object work does not touch the whole map.
+struct Window {
+    i0: usize,
+    j0: usize,
+    w: usize,
+    h: usize,
+    allowed: Vec<bool>,
+}
+
+impl Window {
+    /// The window around `cells` (global indices), each allowed.
+    fn around(cells: &[usize], nx: usize) -> Self {
+        let (mut i0, mut j0, mut i1, mut j1) = (usize::MAX, usize::MAX, 0, 0);
+        for &c in cells {
+            let (i, j) = (c % nx, c / nx);
+            (i0, j0, i1, j1) = (i0.min(i), j0.min(j), i1.max(i), j1.max(j));
+        }
+        if cells.is_empty() {
+            (i0, j0) = (0, 0);
+        }
+        let (w, h) = (i1 + 1 - i0.min(i1 + 1), j1 + 1 - j0.min(j1 + 1));
+        let mut win = Self {
+            i0,
+            j0,
+            w,
+            h,
+            allowed: vec![false; w * h],
+        };
+        for &c in cells {
+            if let Some(l) = win.local(c, nx) {
+                win.allowed[l] = true;
+            }
+        }
+        win
+    }
+
+    fn local(&self, global: usize, nx: usize) -> Option<usize> {
+        let (i, j) = (global % nx, global / nx);
+        let (li, lj) = (i.checked_sub(self.i0)?, j.checked_sub(self.j0)?);
+        (li < self.w && lj < self.h).then_some(lj * self.w + li)
     }
 }
 
@@ -288,7 +336,7 @@ fn placements(
     }
     // The object lies in cells seen through its box (3 px slack): this keeps a
     // touching neighbour of the same height out of its extent.
-    let mut allowed = vec![false; map.z.len()];
+    let mut seen_cells = Vec::new();
     let (fu0, fu1) = (
         (b.x_min - 3.0).max(0.0) as usize,
         ((b.x_max + 4.0).max(0.0) as usize).min(w),
@@ -300,26 +348,30 @@ fn placements(
     for v in fv0..fv1 {
         for u in fu0..fu1 {
             if let Some(i) = frame.point(u, v).and_then(|p| map.index(p.truncate())) {
-                allowed[i] = true;
+                seen_cells.push(i);
             }
         }
     }
+    let window = Window::around(&seen_cells, map.nx);
     let opening_extra = GRASP_OPENING_MARGIN;
     let mut out = Vec::new();
-    // Deepest first, in 3 mm steps: a support or neighbour close below the top
-    // leaves room only for a shallower grasp.
-    let levels = ((cfg.max_depth - cfg.min_depth) / 0.003).max(0.0) as usize;
-    let depths = (0..=levels)
-        .map(|k| cfg.max_depth - 0.003 * k as f64)
+    // Deepest first (30, 24, 18, 13, 9, 7 mm by default): a support or
+    // neighbour close below the top leaves room only for a shallower grasp.
+    let depths = [1.0, 0.8, 0.6, 0.43, 0.3]
+        .map(|f| cfg.max_depth * f)
+        .into_iter()
         .chain(std::iter::once(cfg.min_depth));
+    // Each direction keeps its deepest feasible depth.
+    let mut placed = [false; 180];
     for depth in depths.filter(|d| *d >= cfg.min_depth) {
         let tip_z = top - depth;
         // Anything higher than the top (a wall, a taller neighbour) is not the object.
-        let cells = map.region(&seeds, &allowed, tip_z..top + 0.005, MAX_REACH);
+        let cells = map.region(&seeds, &window, tip_z..top + 0.005, MAX_REACH);
         if cells.len() < 3 {
             continue;
         }
-        let xy: Vec<DVec2> = cells.iter().map(|&i| map.centre(i)).collect();
+        // Extents along any direction are those of the convex hull.
+        let xy = convex_hull(cells.iter().map(|&i| map.centre(i)).collect());
         let extent = |axis: DVec2| {
             xy.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
                 let s = p.dot(axis);
@@ -340,7 +392,10 @@ fn placements(
             (1..=4)
                 .all(|d| sizes[k] <= sizes[(k + d) % 180] && sizes[k] <= sizes[(k + 180 - d) % 180])
         };
-        for k in (0..180).filter(|&k| k % 8 == 0 || narrowest(k)) {
+        let tried: Vec<usize> = (0..180)
+            .filter(|&k| !placed[k] && (k % 8 == 0 || narrowest(k)))
+            .collect();
+        for k in tried {
             let a = axis(k);
             let across = a.perp();
             let (lo, hi) = extent(a);
@@ -371,15 +426,17 @@ fn placements(
                 floor = floor.max(z);
                 worst_known = worst_known.min(known);
             }
+            if !free {
+                continue;
+            }
             // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP.
-            let (z, _) = map.max_in(
+            let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
+            if !map.all_below(
                 centre,
                 a,
-                HAND_BODY_HALF_LENGTH + 0.005,
-                HAND_BODY_HALF_WIDTH + 0.005,
-            );
-            let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
-            if !free || z > housing - cfg.clearance {
+                (HAND_BODY_HALF_LENGTH + 0.005, HAND_BODY_HALF_WIDTH + 0.005),
+                housing - cfg.clearance,
+            ) {
                 continue;
             }
             // Only the last centimetres of the stroke cost quality (alignment
@@ -387,6 +444,13 @@ fn placements(
             // hold better than on a narrow strip.
             let fit = 1.0 - (size / GRIPPER_MAX_WIDTH).powi(8);
             let cover = ((bhi - blo + map.cell) / FINGER_PAD_WIDTH).min(1.0);
+            // Closing across faces, not corners: the size should be the
+            // narrowest within ±20° (a cube closed 20° off its axis is held by
+            // two edges).
+            let local_min = (0..=40)
+                .map(|d| sizes[(k + 160 + d) % 180])
+                .fold(f64::MAX, f64::min);
+            let align = ((local_min + map.cell) / size).min(1.0).powi(6);
             let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
             let seen = 0.3 + 0.7 * worst_known;
             // Unseen under both pads: assume the object may reach 5 cm down.
@@ -395,17 +459,46 @@ fn placements(
             } else {
                 tip_z - 0.05
             };
+            placed[k] = true;
             out.push(Placement {
                 centre,
                 closing: a,
                 tip_z,
                 support,
                 width,
-                quality: (fit * contact * seen * (0.5 + 0.5 * cover)).clamp(0.0, 1.0),
+                quality: (fit * contact * seen * align * (0.5 + 0.5 * cover)).clamp(0.0, 1.0),
             });
         }
     }
     out
+}
+
+/// The convex hull of `pts` (Andrew's monotone chain), counter-clockwise.
+fn convex_hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
+    if pts.len() < 3 {
+        return pts;
+    }
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let cross = |o: DVec2, a: DVec2, b: DVec2| (a - o).perp_dot(b - o);
+    let mut hull: Vec<DVec2> = Vec::with_capacity(pts.len() + 1);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 /// The message form of a placement: TCP pose (z down, y along the closing
@@ -501,4 +594,30 @@ pub fn object_position(frame: &FrameView<'_>, b: &BoundingBox) -> Option<DVec3> 
     }
     let n = xs.len();
     Some(DVec3::new(xs[n / 2], ys[n / 2], zs[(n * 9) / 10]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hull_keeps_the_extreme_points_only() {
+        let mut pts = Vec::new();
+        for i in 0..10 {
+            for j in 0..5 {
+                pts.push(DVec2::new(i as f64, j as f64));
+            }
+        }
+        let hull = convex_hull(pts.clone());
+        assert_eq!(hull.len(), 4, "{hull:?}");
+        for axis in [DVec2::X, DVec2::Y, DVec2::new(0.6, 0.8)] {
+            let ext = |v: &[DVec2]| {
+                v.iter()
+                    .map(|p| p.dot(axis))
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), s| (lo.min(s), hi.max(s)))
+            };
+            assert_eq!(ext(&hull), ext(&pts));
+        }
+        assert_eq!(convex_hull(vec![DVec2::ZERO]).len(), 1);
+    }
 }

@@ -8,11 +8,13 @@
 //! - [`episode`]: one bin-clearing episode.
 //! - [`score`]: the SCORER (ground truth, for the figures only).
 //! - [`table`]: Table III from many episodes.
+//! - [`latency`]: the live frame → estimate → decision latency probe.
 
 pub mod association;
 pub mod decision;
 pub mod episode;
 pub mod error;
+pub mod latency;
 pub mod robot;
 pub mod score;
 pub mod table;

@@ -1,4 +1,5 @@
 //! `duqim-planner run`: one bin-clearing episode; prints and writes its figures.
+//! `table`: Table III from episode JSON; `latency`: the frame → decision probe.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -51,6 +52,22 @@ enum Command {
         #[arg(long, default_value = "")]
         label: Vec<String>,
     },
+    /// Time frames from capture to decision (simulator in --realtime mode);
+    /// prints a percentile table. The arm stays where it is.
+    Latency {
+        /// Service-name prefix.
+        #[arg(long, default_value = "")]
+        prefix: String,
+        /// Frames to time.
+        #[arg(long, default_value_t = 300)]
+        frames: usize,
+        /// Policy whose decision is timed.
+        #[arg(long, default_value = "duqim")]
+        policy: Policy,
+        /// Seconds to wait for another process before giving up.
+        #[arg(long, default_value_t = 60.0)]
+        timeout: f64,
+    },
     /// Aggregate episode JSON files into the Table III layout.
     Table {
         /// Folder searched (recursively) for episode-*.json.
@@ -65,6 +82,12 @@ enum Command {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Table { runs, markdown } => table(&runs, markdown.as_deref()),
+        Command::Latency {
+            prefix,
+            frames,
+            policy,
+            timeout,
+        } => latency(&prefix, frames, policy, timeout),
         run @ Command::Run { .. } => episode(run),
     }
 }
@@ -85,6 +108,22 @@ fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<(
         }
         Ok(())
     }
+}
+
+fn latency(prefix: &str, frames: usize, policy: Policy, timeout: f64) -> Result<()> {
+    if frames == 0 || !(timeout.is_finite() && timeout > 0.0) {
+        return Err(PlannerError::Config(format!(
+            "--frames {frames} and --timeout {timeout} must be positive"
+        )));
+    }
+    let mut robot = duqim_planner::robot::Robot::open(prefix)?;
+    robot.timeout = Duration::from_secs_f64(timeout);
+    let cell = duqim_planner::workcell::Workcell::default();
+    let views = duqim_planner::views::candidate_views(&cell);
+    let cfg = DecisionConfig::default();
+    let report = duqim_planner::latency::probe(&mut robot, frames, policy, &cfg, &views)?;
+    print!("{}", report.table());
+    Ok(())
 }
 
 fn episode(command: Command) -> Result<()> {

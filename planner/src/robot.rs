@@ -8,6 +8,7 @@
 
 use std::time::{Duration, Instant};
 
+use duqim_shared::clock::monotonic_ns;
 use duqim_shared::msg::{
     CameraRequest, GripperAction, GripperCommand, JointState, MotionError, MotionKind,
     MotionRequest, MotionState, MotionStatus, SceneEstimate,
@@ -35,6 +36,8 @@ pub struct Robot {
     next_id: u64,
     gripper_seq: u64,
     camera_seq: u64,
+    /// `CLOCK_MONOTONIC` when the last scene estimate arrived.
+    received_ns: u64,
     /// Wall-clock limit on any one wait.
     pub timeout: Duration,
 }
@@ -87,6 +90,7 @@ impl Robot {
             next_id: 1,
             gripper_seq: 0,
             camera_seq: 0,
+            received_ns: 0,
             timeout: Duration::from_secs(60),
         })
     }
@@ -248,6 +252,11 @@ impl Robot {
         self.wait_robot_time(robot_ns, "robot time to pass", |_| false)
     }
 
+    /// `CLOCK_MONOTONIC` (ns) when the last [`Robot::capture`] received its estimate.
+    pub fn last_received_ns(&self) -> u64 {
+        self.received_ns
+    }
+
     /// Takes a picture now and waits for perception's estimate of it.
     pub fn capture(&mut self) -> Result<SceneEstimate> {
         let since = self.state()?.stamp_ns;
@@ -267,6 +276,7 @@ impl Robot {
         loop {
             while let Some(s) = self.scenes.receive().map_err(ipc("scene receive"))? {
                 if s.source_stamp_ns >= since {
+                    self.received_ns = monotonic_ns();
                     s.validate()?;
                     return Ok(*s.payload());
                 }

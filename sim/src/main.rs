@@ -69,6 +69,10 @@ struct SceneArgs {
     /// Generator seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Trial number: run N > 0 rebuilds the same scene with millimetre
+    /// differences, as a person setting it up again would.
+    #[arg(long, default_value_t = 0)]
+    run: u64,
 }
 
 #[derive(Args)]
@@ -108,7 +112,7 @@ fn build_world(args: &SceneArgs) -> Result<World> {
             )?
         }
     };
-    let mut world = World::new(&scene)?;
+    let mut world = World::new(&scene.rebuilt(args.run))?;
     world.add_arm(&PandaModel::default(), &READY)?;
     Ok(world)
 }

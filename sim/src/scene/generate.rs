@@ -380,6 +380,26 @@ mod tests {
     }
 
     #[test]
+    fn a_rebuilt_scene_differs_by_millimetres_and_is_repeatable() {
+        let cat = default_catalogue();
+        let a = generate(Family::Orderly, 7, &cat, Family::Orderly.default_counts()).unwrap();
+        assert_eq!(a.clone().rebuilt(0), a);
+        let (r1, r1_again, r2) = (
+            a.clone().rebuilt(1),
+            a.clone().rebuilt(1),
+            a.clone().rebuilt(2),
+        );
+        assert_eq!(r1, r1_again);
+        assert_ne!(r1, r2);
+        for (o, p) in a.objects.iter().zip(&r1.objects) {
+            let d = (o.position - p.position).length();
+            assert!(d > 0.0 && d <= 0.0015 * 2f32.sqrt() + 1e-6, "moved {d}");
+            assert_eq!(o.position.z, p.position.z);
+            assert!(o.rotation.angle_between(p.rotation) <= 1.0f32.to_radians() + 1e-4);
+        }
+    }
+
+    #[test]
     fn orderly_scenes_stack_small_objects_on_flat_supports() {
         // Across seeds, most orderly scenes put something on a support.
         let cat = default_catalogue();

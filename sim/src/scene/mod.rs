@@ -116,3 +116,23 @@ pub struct Scene {
     /// Whether the objects must be dropped and settled before use (random piles).
     pub settle: bool,
 }
+
+impl Scene {
+    /// Set up again by hand for run `run` (0: exactly as generated): every
+    /// object moves by up to 1.5 mm and turns by up to 1°, as when a person
+    /// rebuilds the same scene for the next trial. Deterministic in `run`.
+    pub fn rebuilt(mut self, run: u64) -> Self {
+        use rand::{Rng, SeedableRng};
+        if run == 0 {
+            return self;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed ^ run.rotate_left(32));
+        for o in &mut self.objects {
+            o.position.x += rng.random_range(-0.0015..=0.0015);
+            o.position.y += rng.random_range(-0.0015..=0.0015);
+            let yaw = rng.random_range(-1.0f32..=1.0).to_radians();
+            o.rotation = Quat::from_rotation_z(yaw) * o.rotation;
+        }
+        self
+    }
+}
