@@ -155,9 +155,10 @@ pub fn decide(
                     forced: !certain,
                 };
             }
-            // Nothing safe has a grasp: look again while allowed, then take
-            // the safest object that has one.
-            if views_left {
+            // Nothing safe has a grasp: one more look (another angle may show
+            // a grasp on it), then the safest object that has one. More views
+            // would not change a certain hierarchy.
+            if views_left && (!certain || views == 0) {
                 return Decision::View { h_max };
             }
             let mut objects: Vec<usize> = (0..a.len()).collect();
@@ -275,7 +276,7 @@ mod tests {
     }
 
     #[test]
-    fn no_graspable_safe_object_means_another_view_then_the_safest_graspable_one() {
+    fn no_graspable_safe_object_means_one_more_view_then_the_safest_graspable_one() {
         // 0 on 1 (0.9), 1 on 2 (0.99): P(¬ε) ≈ 0.98, 0.099, 0.0099; all certain.
         let a = Adjacency::from_fn(3, |i, j| match (i, j) {
             (0, 1) => 0.9,
@@ -288,11 +289,14 @@ mod tests {
         assert!(
             matches!(decide(Policy::Duqim, &a, &grasps, 0, &cfg), Decision::View { h_max } if h_max <= 0.45)
         );
-        let d = decide(Policy::Duqim, &a, &grasps, cfg.max_views, &cfg);
-        assert!(
-            matches!(d, Decision::Grasp { grasp, forced: true, .. } if grasp.object == 1),
-            "{d:?}"
-        );
+        // Certain: one look is enough, the second decision grasps.
+        for views in [1, cfg.max_views] {
+            let d = decide(Policy::Duqim, &a, &grasps, views, &cfg);
+            assert!(
+                matches!(d, Decision::Grasp { grasp, forced: true, .. } if grasp.object == 1),
+                "{d:?}"
+            );
+        }
     }
 
     #[test]

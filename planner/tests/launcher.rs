@@ -183,3 +183,102 @@ fn a_crashed_child_stops_everything_with_exit_code_3() {
         assert!(!alive(pid), "pid {pid} survived the crash of duqim-sim");
     }
 }
+
+#[test]
+fn the_latency_probe_times_every_frame_in_realtime_and_refuses_lockstep() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("latency");
+    let result = launch(
+        &out,
+        &[
+            "--scene",
+            "planner/tests/stack.toml",
+            "--latency-frames",
+            "20",
+        ],
+    )
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "latency run failed: {stderr}");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    let total = stdout
+        .lines()
+        .find(|l| l.contains("frame captured → decision"))
+        .unwrap_or_else(|| panic!("no total row in {stdout}"));
+    let cells: Vec<f64> = total
+        .split('|')
+        .skip(2)
+        .filter_map(|c| c.trim().parse().ok())
+        .collect();
+    // frames, p50, p90, p99, p99.9, max: ordered, positive, below the 60 s timeout.
+    assert_eq!(cells.len(), 6, "{total}");
+    assert_eq!(cells[0], 20.0, "{total}");
+    assert!(
+        cells[1] > 0.0 && cells.windows(2).skip(1).all(|w| w[0] <= w[1]),
+        "{total}"
+    );
+    assert!(cells[5] < 60_000.0, "{total}");
+
+    // The probe itself refuses simulated (lockstep) stamps.
+    let bin = bin_dir();
+    let prefix = format!("latency-lockstep-{}/", std::process::id());
+    std::fs::create_dir_all(&out).unwrap();
+    // Started one by one, each once the previous reports ready (as the launcher does).
+    let start = |name: &str, args: &[&str]| {
+        let log = out.join(format!("{name}-lockstep.log"));
+        let child = Command::new(bin.join(name))
+            .args(args)
+            .args(["--prefix", &prefix])
+            .current_dir(root())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        let t = Instant::now();
+        while !std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("ready")
+        {
+            assert!(
+                t.elapsed() < Duration::from_secs(60),
+                "{name} never became ready"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        child
+    };
+    let mut sim = start(
+        "duqim-sim",
+        &[
+            "run",
+            "--scene",
+            "planner/tests/stack.toml",
+            "--camera-period",
+            "0",
+        ],
+    );
+    let mut controller = start("duqim-controller", &["run", "--robot", "sim", "--lockstep"]);
+    let mut perception = start("duqim-perception", &["run", "--backend", "oracle"]);
+    let probe = Command::new(bin.join("duqim-planner"))
+        .args([
+            "latency",
+            "--frames",
+            "3",
+            "--timeout",
+            "20",
+            "--prefix",
+            &prefix,
+        ])
+        .output()
+        .unwrap();
+    for c in [&mut sim, &mut perception, &mut controller] {
+        let _ = Command::new("kill")
+            .args(["-TERM", &c.id().to_string()])
+            .status();
+        let _ = c.wait();
+    }
+    let err = String::from_utf8_lossy(&probe.stderr);
+    assert_eq!(probe.status.code(), Some(2), "{err}");
+    assert!(err.contains("--realtime"), "{err}");
+}
