@@ -78,7 +78,7 @@ impl HeightMap {
             .flat_map(|v| (0..frame.width()).map(move |u| (u, v)))
             .filter_map(|(u, v)| frame.point(u, v))
             .collect();
-        if pts.is_empty() || !(cell > 0.0) {
+        if pts.is_empty() || !cell.is_finite() || cell <= 0.0 {
             return None;
         }
         let (mut lo, mut hi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));

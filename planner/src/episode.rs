@@ -427,13 +427,13 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         spilled: 0,
                         damaged: Vec::new(),
                     })?;
-                    if let Some(last) = scorer.last() {
-                        if last.broke + last.spilled > 0 {
-                            eprintln!(
-                                "duqim-planner:    (scorer: {} broken, {} spilled during it: objects {:?}; grasped {:?})",
-                                last.broke, last.spilled, last.damaged, last.object
-                            );
-                        }
+                    if let Some(last) = scorer.last()
+                        && last.broke + last.spilled > 0
+                    {
+                        eprintln!(
+                            "duqim-planner:    (scorer: {} broken, {} spilled during it: objects {:?}; grasped {:?})",
+                            last.broke, last.spilled, last.damaged, last.object
+                        );
                     }
                     break;
                 }
