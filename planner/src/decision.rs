@@ -138,7 +138,9 @@ pub fn decide(
             None => Decision::NoGrasp,
         },
         Policy::Duqim => {
-            if a.is_empty() {
+            // Nothing to grasp anywhere (an empty bin with a few false
+            // detections): views would not change that.
+            if a.is_empty() || !grasps.iter().any(|g| usable(&g)) {
                 return Decision::NoGrasp;
             }
             let (p, h_max) = hierarchy(a);
@@ -260,15 +262,12 @@ mod tests {
             decide(Policy::Baseline, &certain_stack(), &grasps, 0, &cfg),
             Decision::NoGrasp
         );
-        // DUQIM views while it can, then gives up.
-        assert!(matches!(
-            decide(Policy::Duqim, &certain_stack(), &grasps, 0, &cfg),
-            Decision::View { .. }
-        ));
-        assert_eq!(
-            decide(Policy::Duqim, &certain_stack(), &grasps, 3, &cfg),
-            Decision::NoGrasp
-        );
+        // DUQIM does not look around for grasps when none is usable at all,
+        // not even with an uncertain matrix (an empty bin, false detections).
+        let unsure = Adjacency::from_fn(3, |_, _| 0.5).unwrap();
+        for (a, views) in [(certain_stack(), 0), (certain_stack(), 3), (unsure, 0)] {
+            assert_eq!(decide(Policy::Duqim, &a, &grasps, views, &cfg), Decision::NoGrasp);
+        }
         assert_eq!(
             decide(Policy::Duqim, &Adjacency::default(), &grasps, 0, &cfg),
             Decision::NoGrasp
