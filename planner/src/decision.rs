@@ -266,7 +266,10 @@ mod tests {
         // not even with an uncertain matrix (an empty bin, false detections).
         let unsure = Adjacency::from_fn(3, |_, _| 0.5).unwrap();
         for (a, views) in [(certain_stack(), 0), (certain_stack(), 3), (unsure, 0)] {
-            assert_eq!(decide(Policy::Duqim, &a, &grasps, views, &cfg), Decision::NoGrasp);
+            assert_eq!(
+                decide(Policy::Duqim, &a, &grasps, views, &cfg),
+                Decision::NoGrasp
+            );
         }
         assert_eq!(
             decide(Policy::Duqim, &Adjacency::default(), &grasps, 0, &cfg),
