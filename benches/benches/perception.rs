@@ -33,8 +33,7 @@ fn grasp_detector(c: &mut Criterion) {
     use duqim_perception::frame::FrameView;
     use duqim_perception::grasp::{GraspConfig, HeightMap, grasps};
     use duqim_perception::oracle::{Oracle, OracleConfig};
-    use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose};
-    use duqim_sim::camera::{CameraConfig, look_at, render};
+    use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
     use duqim_sim::scene::{Family, default_catalogue, generate};
     use duqim_sim::world::World;
     use glam::DVec3;
@@ -51,17 +50,7 @@ fn grasp_detector(c: &mut Criterion) {
     let cam = CameraConfig::d435_like(320, 240);
     let f = render(&world, &pose, &cam, 3);
     let bytes = f.rgbd_bytes();
-    let header = CameraFrameHeader {
-        seq: 1,
-        width: 320,
-        height: 240,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics: cam.intrinsics,
-        camera_pose: Pose::from_affine(&pose),
-        depth_min: cam.depth_min,
-        depth_max: cam.depth_max,
-        ..CameraFrameHeader::default()
-    };
+    let header = frame_header(&cam, 1, 0, 0, &pose);
     let mut truth = world.ground_truth();
     truth.frame_seq = 1;
     for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {

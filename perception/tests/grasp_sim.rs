@@ -3,8 +3,8 @@
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, grasp_in_box};
 use duqim_perception::oracle::{Oracle, OracleConfig};
-use duqim_shared::msg::{CameraFrameHeader, GroundTruth, PixelEncoding, Pose};
-use duqim_sim::camera::{CameraConfig, look_at, render};
+use duqim_shared::msg::{CameraFrameHeader, GroundTruth};
+use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
 use duqim_sim::scene::SceneFile;
 use duqim_sim::world::World;
 use glam::{DAffine3, DVec3};
@@ -45,17 +45,7 @@ fn rendered(scene: &str, pose: DAffine3) -> Rendered {
     let cfg = CameraConfig::d435_like(320, 240);
     let f = render(&world, &pose, &cfg, 3);
     let bytes = f.rgbd_bytes();
-    let header = CameraFrameHeader {
-        seq: 1,
-        width: 320,
-        height: 240,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics: cfg.intrinsics,
-        camera_pose: Pose::from_affine(&pose),
-        depth_min: cfg.depth_min,
-        depth_max: cfg.depth_max,
-        ..CameraFrameHeader::default()
-    };
+    let header = frame_header(&cfg, 1, 0, 0, &pose);
     let mut truth = world.ground_truth();
     truth.frame_seq = 1;
     for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {

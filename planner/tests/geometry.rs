@@ -8,9 +8,9 @@ use duqim_planner::association::associate;
 use duqim_planner::views::candidate_views;
 use duqim_planner::workcell::Workcell;
 use duqim_shared::adjacency::{Adjacency, Association, Posterior};
-use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose, look_at};
+use duqim_shared::msg::look_at;
 use duqim_shared::panda::{self, limits};
-use duqim_sim::camera::{CameraConfig, render};
+use duqim_sim::camera::{CameraConfig, frame_header, render};
 use duqim_sim::scene::{BIN, DROP_OFF, Family, default_catalogue, generate};
 use duqim_sim::world::World;
 use glam::{DAffine3, DVec3};
@@ -54,17 +54,7 @@ fn look(world: &World, truth_world: &mut World, pose: DAffine3, seed: u64) -> Se
     let cfg = CameraConfig::d435_like(320, 240);
     let f = render(world, &pose, &cfg, seed);
     let bytes = f.rgbd_bytes();
-    let header = CameraFrameHeader {
-        seq: seed,
-        width: 320,
-        height: 240,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics: cfg.intrinsics,
-        camera_pose: Pose::from_affine(&pose),
-        depth_min: cfg.depth_min,
-        depth_max: cfg.depth_max,
-        ..CameraFrameHeader::default()
-    };
+    let header = frame_header(&cfg, seed, 0, 0, &pose);
     let mut truth = truth_world.ground_truth();
     for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
         o.visible_fraction = v;

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{
     CameraFrameHeader, CameraRequest, FrameLayout, GripperCommand, GroundTruth, JointState,
-    PixelEncoding, Pose, RobotMode, TorqueCommand,
+    RobotMode, TorqueCommand,
 };
 use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
 use duqim_shared::services::{self, Ipc};
@@ -29,7 +29,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::camera::{self, CameraConfig, Frame};
+use crate::camera::{self, CameraConfig, Frame, frame_header};
 use crate::error::{Result, SimError};
 use crate::world::World;
 
@@ -387,28 +387,6 @@ fn finish(mut report: ServeReport, ticks: u64) -> ServeReport {
 
 fn pose_of(h: &CameraFrameHeader) -> DAffine3 {
     h.camera_pose.to_affine()
-}
-
-fn frame_header(
-    cam: &CameraConfig,
-    seq: u64,
-    stamp: u64,
-    state_seq: u64,
-    pose: &DAffine3,
-) -> CameraFrameHeader {
-    CameraFrameHeader {
-        seq,
-        stamp_ns: stamp,
-        joint_state_seq: state_seq,
-        width: cam.width,
-        height: cam.height,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        _pad: 0,
-        intrinsics: cam.intrinsics,
-        camera_pose: Pose::from_affine(pose),
-        depth_min: cam.depth_min,
-        depth_max: cam.depth_max,
-    }
 }
 
 fn publish_frame_and_truth(

@@ -320,6 +320,31 @@ fn visibility(snap: &Snapshot, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8
     fractions
 }
 
+/// The header that describes a frame of `cam` taken at `pose`: the one
+/// format the simulator publishes and the tests and benches feed perception.
+pub fn frame_header(
+    cam: &CameraConfig,
+    seq: u64,
+    stamp: u64,
+    state_seq: u64,
+    pose: &DAffine3,
+) -> duqim_shared::msg::CameraFrameHeader {
+    use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose};
+    CameraFrameHeader {
+        seq,
+        stamp_ns: stamp,
+        joint_state_seq: state_seq,
+        width: cam.width,
+        height: cam.height,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        _pad: 0,
+        intrinsics: cam.intrinsics,
+        camera_pose: Pose::from_affine(pose),
+        depth_min: cam.depth_min,
+        depth_max: cam.depth_max,
+    }
+}
+
 /// Writes the RGB image as a PNG.
 pub fn write_png(frame: &Frame, path: &std::path::Path) -> std::io::Result<()> {
     let file = std::io::BufWriter::new(std::fs::File::create(path)?);
