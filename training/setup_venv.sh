@@ -13,5 +13,5 @@ if [[ -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; then
   exit 0
 fi
 python3 -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check -r "$req"
+"$venv/bin/pip" install --quiet --no-cache-dir --disable-pip-version-check -r "$req"
 echo "$want" > "$stamp"
