@@ -40,6 +40,10 @@ cargo build --locked -p duqim-sim
 cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
 cargo test --workspace --all-targets --locked --no-fail-fast 2>&1 | tee -a "$log"
 
+# Hardware-in-the-loop rehearsal: the controller's FCI link against franka-sim
+# on loopback, beside the official libfranka (its own venv, .venv-hil).
+bash scripts/hil.sh 2>&1 | tee -a "$log"
+
 # One closing line over every test binary (cargo's "N passed" and unittest's "Ran N tests").
 # (grep finds nothing on a clean run: `|| true` keeps pipefail from ending the script.)
 passed=$({ grep -Eo '[0-9]+ passed' "$log" || true; } | awk '{s+=$1} END {print s+0}')

@@ -11,7 +11,7 @@ use duqim_shared::msg::{
 use duqim_shared::panda::{JOINTS, Joints, PandaModel, limits};
 
 use crate::error::{ControllerError, Result};
-use crate::law::{Gains, TorqueShaper, impedance};
+use crate::law::{Gains, Gravity, TorqueShaper, impedance};
 use crate::trajectory::{Desired, PlanOutcome, PlanRequest, Planner, Segment, SegmentKind};
 
 /// Safety and timing settings.
@@ -48,6 +48,7 @@ impl Default for SafetyConfig {
 pub struct Controller {
     model: PandaModel,
     gains: Gains,
+    gravity: Gravity,
     safety: SafetyConfig,
     planner: Planner,
     shaper: Option<TorqueShaper>,
@@ -73,6 +74,7 @@ impl Controller {
         Self {
             model,
             gains,
+            gravity: Gravity::Controller,
             safety,
             planner: Planner::start(),
             shaper: None,
@@ -98,6 +100,12 @@ impl Controller {
         }
     }
 
+    /// Who cancels gravity (the robot, on FCI); the controller by default.
+    pub fn with_gravity(mut self, gravity: Gravity) -> Self {
+        self.gravity = gravity;
+        self
+    }
+
     fn set_status(&mut self, id: u64, state: MotionState, error: MotionError) {
         self.status.request_id = id;
         self.status.state = state.code();
@@ -110,6 +118,11 @@ impl Controller {
         let changed = self.status_changed;
         self.status_changed = false;
         (self.status, changed)
+    }
+
+    /// The latest status, without marking it taken.
+    pub fn status(&self) -> &MotionStatus {
+        &self.status
     }
 
     /// Ticks the watchdog has held the arm.
@@ -147,15 +160,24 @@ impl Controller {
         if r.id == self.latest_request && kind == MotionKind::JointTarget {
             return Ok(()); // heartbeat
         }
-        if self
+        // Only a robot that is ready (idle, or already moving under us) may move.
+        if let Some(mode) = self
             .last_state
-            .is_some_and(|s| s.mode().is_ok_and(|m| m == RobotMode::Reflex))
+            .map(|s| s.mode())
+            .filter(|m| !matches!(m, Ok(RobotMode::Idle | RobotMode::Move)))
         {
             self.set_status(r.id, MotionState::Failed, MotionError::RobotNotReady);
             return Err(ControllerError::Refused {
                 id: r.id,
                 code: MotionError::RobotNotReady,
-                reason: "the robot is in reflex mode; recover it before moving".into(),
+                reason: match mode {
+                    Ok(RobotMode::Reflex) => {
+                        "the robot is in reflex mode; recover it before moving".into()
+                    }
+                    Ok(RobotMode::UserStopped) => "the user stop is pressed; release it".into(),
+                    Ok(m) => format!("the robot is not ready ({m:?})"),
+                    Err(e) => format!("the robot reports an unknown mode: {e}"),
+                },
             });
         }
         self.latest_request = r.id;
@@ -322,7 +344,14 @@ impl Controller {
             desired = (self.hold, [0.0; JOINTS], [0.0; JOINTS]);
         }
 
-        let tau = impedance(&self.model, &self.gains, &s.q, &s.dq, &desired);
+        let tau = impedance(
+            &self.model,
+            &self.gains,
+            self.gravity,
+            &s.q,
+            &s.dq,
+            &desired,
+        );
         self.command(s.seq, s.stamp_ns, &tau)
     }
 
@@ -338,13 +367,20 @@ impl Controller {
             if self.active.is_some() || self.pending.is_some() {
                 self.abort(&s.q, MotionError::Watchdog);
             }
-            let g = self.model.gravity(&s.q);
+            let g = self.gravity.torque(&self.model, &s.q);
             let tau: Joints = core::array::from_fn(|i| g[i] - self.gains.damping[i] * s.dq[i]);
             return self.command(s.seq, s.stamp_ns, &tau);
         }
         // Briefly: keep the law running on the last state.
         let desired = self.desired();
-        let tau = impedance(&self.model, &self.gains, &s.q, &s.dq, &desired);
+        let tau = impedance(
+            &self.model,
+            &self.gains,
+            self.gravity,
+            &s.q,
+            &s.dq,
+            &desired,
+        );
         self.command(s.seq, s.stamp_ns, &tau)
     }
 
@@ -422,6 +458,59 @@ mod tests {
             status.decode().unwrap(),
             (MotionState::Aborted, MotionError::Watchdog)
         );
+    }
+
+    #[test]
+    fn the_first_command_continues_the_robots_torque_even_far_from_the_law() {
+        // A robot applying 5 N·m on joint 2 while the law wants about 30
+        // (gravity, in the simulator) or 0 (FCI): the first command moves
+        // by at most one cycle's rate limit from what the robot applies.
+        let step = limits::DTAU_MAX[1] * 0.9 * 1e-3;
+        for gravity in [Gravity::Controller, Gravity::Robot] {
+            let mut ctl = Controller::new(
+                PandaModel::default(),
+                Gains::default(),
+                SafetyConfig::default(),
+            )
+            .with_gravity(gravity);
+            let mut s = state(1);
+            s.tau_commanded[1] = 5.0;
+            let first = ctl.tick(&s);
+            assert!(
+                (first.tau[1] - 5.0).abs() <= step + 1e-12,
+                "{gravity:?}: {}",
+                first.tau[1]
+            );
+            let second = ctl.tick(&state(2));
+            assert!((second.tau[1] - first.tau[1]).abs() <= step + 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_robot_that_is_not_ready_refuses_motion() {
+        for mode in [RobotMode::Reflex, RobotMode::UserStopped, RobotMode::Other] {
+            let mut ctl = Controller::new(
+                PandaModel::default(),
+                Gains::default(),
+                SafetyConfig::default(),
+            );
+            let mut s = state(1);
+            s.robot_mode = mode.code();
+            ctl.tick(&s);
+            let err = ctl.request(&move_request(1, 0.2)).unwrap_err();
+            assert!(matches!(
+                err,
+                ControllerError::Refused {
+                    code: MotionError::RobotNotReady,
+                    ..
+                }
+            ));
+            // Back to idle (recovered on request): motion is accepted again.
+            let mut s = state(2);
+            s.robot_mode = RobotMode::Idle.code();
+            ctl.tick(&s);
+            assert!(ctl.request(&move_request(2, 0.2)).is_ok(), "{mode:?}");
+        }
     }
 
     #[test]

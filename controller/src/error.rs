@@ -31,6 +31,17 @@ pub enum ControllerError {
         /// How long we waited.
         ms: u64,
     },
+    /// The Franka Control Interface failed.
+    #[error("FCI {what}: {detail}")]
+    Fci {
+        /// What was being done.
+        what: &'static str,
+        /// franka-rs's error.
+        detail: String,
+    },
+    /// The robot may not be driven now; the message says why and what to do.
+    #[error("robot not ready: {0}")]
+    RobotNotReady(String),
     /// A child process (the latency benchmark's simulator) failed.
     #[error("{0}")]
     Process(String),

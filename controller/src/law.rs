@@ -24,16 +24,38 @@ impl Default for Gains {
     }
 }
 
-/// `τ = K(q_d − q) + D(q̇_d − q̇) + g(q) [+ M(q) q̈_d]`.
+/// Who cancels gravity: the controller (the simulator applies what it is
+/// sent) or the robot itself (FCI takes gravity-free torques).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Gravity {
+    /// The law adds g(q).
+    Controller,
+    /// The robot adds it; the law must not.
+    Robot,
+}
+
+impl Gravity {
+    /// g(q), or zeros where the robot compensates.
+    pub fn torque(self, model: &PandaModel, q: &Joints) -> Joints {
+        match self {
+            Self::Controller => model.gravity(q),
+            Self::Robot => [0.0; JOINTS],
+        }
+    }
+}
+
+/// `τ = K(q_d − q) + D(q̇_d − q̇) + g(q) [+ M(q) q̈_d]` (g(q) only where
+/// `gravity` is the controller's job).
 pub fn impedance(
     model: &PandaModel,
     gains: &Gains,
+    gravity: Gravity,
     q: &Joints,
     dq: &Joints,
     desired: &(Joints, Joints, Joints),
 ) -> Joints {
     let (qd, dqd, ddqd) = desired;
-    let g = model.gravity(q);
+    let g = gravity.torque(model, q);
     let ff = if gains.feedforward {
         model.inverse_dynamics(q, &[0.0; JOINTS], ddqd, 0.0)
     } else {
@@ -90,6 +112,7 @@ mod tests {
         let tau = impedance(
             &model,
             &Gains::default(),
+            Gravity::Controller,
             &READY,
             &[0.0; JOINTS],
             &(READY, [0.0; JOINTS], [0.0; JOINTS]),
@@ -103,11 +126,40 @@ mod tests {
         let tau = impedance(
             &model,
             &Gains::default(),
+            Gravity::Controller,
             &READY,
             &[0.0; JOINTS],
             &(qd, [0.0; JOINTS], [0.0; JOINTS]),
         );
         assert!((tau[3] - g[3] - 6.0).abs() < 1e-9, "K·Δq = 600·0.01");
+    }
+
+    #[test]
+    fn a_robot_that_compensates_gravity_gets_none_from_the_law() {
+        let model = PandaModel::default();
+        let gains = Gains {
+            feedforward: false,
+            ..Gains::default()
+        };
+        let at_rest = (READY, [0.0; JOINTS], [0.0; JOINTS]);
+        let tau = impedance(
+            &model,
+            &gains,
+            Gravity::Robot,
+            &READY,
+            &[0.0; JOINTS],
+            &at_rest,
+        );
+        assert_eq!(tau, [0.0; JOINTS], "nothing to correct, nothing sent");
+        let with = impedance(
+            &model,
+            &gains,
+            Gravity::Controller,
+            &READY,
+            &[0.0; JOINTS],
+            &at_rest,
+        );
+        assert!(with[1].abs() > 1.0, "the simulator needs g(q): {with:?}");
     }
 
     #[test]

@@ -5,14 +5,19 @@
 //! - [`trajectory`]: ruckig motions computed on a worker and sampled into
 //!   preallocated segments, so the tick never allocates.
 //! - [`controller`]: the tick, motion requests, guards and watchdogs.
-//! - [`link`]: the robot link: the simulator over iceoryx2 now, a Franka FCI
-//!   link later, chosen at start-up.
+//! - [`link`]: the robot link, chosen at start-up: the simulator over
+//!   iceoryx2, or (feature `fci`) [`fci`], a Franka over FCI with franka-rs.
+//! - [`rehearsal`] (feature `fci`): the hardware-in-the-loop scenarios.
 //! - [`stats`]: tick-time and latency histograms.
 
 pub mod controller;
 pub mod error;
+#[cfg(feature = "fci")]
+pub mod fci;
 pub mod law;
 pub mod link;
+#[cfg(feature = "fci")]
+pub mod rehearsal;
 pub mod stats;
 pub mod trajectory;
 

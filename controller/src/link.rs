@@ -2,11 +2,12 @@
 //! start-up, so the control code does not change when hardware is swapped in.
 //!
 //! [`SimLink`] talks to `duqim-sim` over iceoryx2 (either clock: the simulator
-//! decides). A Franka FCI link (`--robot fci`) implements the same trait.
+//! decides). [`crate::fci::FciLink`] (`--robot fci`, feature `fci`) drives a
+//! real Franka through the same trait.
 
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{JointState, TorqueCommand};
+use duqim_shared::msg::{GripperCommand, JointState, TorqueCommand};
 use duqim_shared::services::{self, Ipc};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -22,6 +23,28 @@ pub trait RobotLink {
     fn send_torque(&mut self, command: &TorqueCommand) -> Result<()>;
     /// A short name for logs and reports.
     fn name(&self) -> &'static str;
+    /// True when the robot removes gravity itself (FCI torques are
+    /// gravity-free); the control law then leaves out g(q).
+    fn robot_compensates_gravity(&self) -> bool {
+        false
+    }
+    /// True when the robot side publishes its states for the other processes
+    /// (the simulator does); otherwise the controller republishes them.
+    fn publishes_state(&self) -> bool {
+        true
+    }
+    /// Passes a gripper command on, where the link owns the gripper (FCI);
+    /// the simulator takes gripper commands itself.
+    fn gripper(&mut self, _command: &GripperCommand) -> Result<()> {
+        Err(ControllerError::RobotNotReady(format!(
+            "the {} link takes no gripper commands from the controller",
+            self.name()
+        )))
+    }
+    /// Ends control cleanly (FCI: a last command marked finished).
+    fn close(&mut self) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// Which link to build (the `--robot` option).
@@ -29,6 +52,8 @@ pub trait RobotLink {
 pub enum LinkKind {
     /// `duqim-sim` over iceoryx2.
     Sim,
+    /// A Franka over the Franka Control Interface.
+    Fci,
 }
 
 impl std::str::FromStr for LinkKind {
@@ -36,8 +61,12 @@ impl std::str::FromStr for LinkKind {
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "sim" => Ok(Self::Sim),
+            "fci" if cfg!(feature = "fci") => Ok(Self::Fci),
+            "fci" => Err(ControllerError::Process(
+                "this duqim-controller was built without the fci feature; rebuild with --features fci".into(),
+            )),
             other => Err(ControllerError::Process(format!(
-                "unknown robot link \"{other}\"; available: sim (the FCI link for a real Panda is issue 8)"
+                "unknown robot link \"{other}\"; available: sim, fci"
             ))),
         }
     }

@@ -6,12 +6,14 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
 use duqim_controller::controller::{Controller, SafetyConfig};
-use duqim_controller::law::Gains;
+use duqim_controller::law::{Gains, Gravity};
 use duqim_controller::link::{LinkKind, RobotLink, SimLink};
 use duqim_controller::stats::LoopStats;
 use duqim_controller::{ControllerError, Result};
 use duqim_shared::clock::monotonic_ns;
-use duqim_shared::msg::{ControllerStatus, MotionRequest, MotionStatus};
+use duqim_shared::msg::{
+    ControllerStatus, GripperCommand, JointState, MotionRequest, MotionStatus,
+};
 use duqim_shared::panda::PandaModel;
 use duqim_shared::services;
 
@@ -30,9 +32,12 @@ struct Cli {
 enum Command {
     /// Control the robot: answer every state with a torque, execute motion requests.
     Run {
-        /// The robot link: `sim` (duqim-sim over iceoryx2).
+        /// The robot link: `sim` (duqim-sim over iceoryx2) or `fci` (a Franka,
+        /// or franka-sim, over the Franka Control Interface).
         #[arg(long, default_value = "sim")]
         robot: String,
+        #[command(flatten)]
+        fci: FciArgs,
         /// Service name prefix (must match the simulator's).
         #[arg(long, default_value = "")]
         prefix: String,
@@ -43,6 +48,25 @@ enum Command {
         /// (deterministic runs; never with a real robot).
         #[arg(long)]
         lockstep: bool,
+    },
+    /// Hardware-in-the-loop rehearsal against an FCI robot (franka-sim on
+    /// loopback, or the real one): hold, a multi-joint motion, the gripper.
+    Rehearse {
+        #[command(flatten)]
+        fci: FciArgs,
+        /// Seconds to hold the start pose.
+        #[arg(long, default_value_t = 10.0)]
+        hold_seconds: f64,
+        /// Write the reports as JSON here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Write the motion's desired trajectory (CSV) here, for replaying it
+        /// with another client.
+        #[arg(long)]
+        trajectory: Option<PathBuf>,
+        /// Require a real-time kernel (as on the robot's PC).
+        #[arg(long)]
+        rt: bool,
     },
     /// Start duqim-sim in realtime, control it for N seconds, print latency percentiles.
     Latency {
@@ -56,6 +80,33 @@ enum Command {
         #[arg(long)]
         rt: bool,
     },
+}
+
+/// Where the FCI robot is (used with `--robot fci` and by `rehearse`).
+#[derive(clap::Args, Debug, Clone)]
+struct FciArgs {
+    /// The robot's (control box's) address; 127.0.0.1 for franka-sim.
+    #[arg(long, default_value = "172.16.0.2")]
+    robot_ip: String,
+    /// Clear a reflex before starting (automatic error recovery). Never done
+    /// without this flag: remove the cause of the reflex first.
+    #[arg(long)]
+    recover: bool,
+    /// Leave the Franka Hand alone.
+    #[arg(long)]
+    no_gripper: bool,
+}
+
+#[cfg(feature = "fci")]
+impl FciArgs {
+    fn config(&self, realtime: bool) -> duqim_controller::fci::FciConfig {
+        duqim_controller::fci::FciConfig {
+            address: self.robot_ip.clone(),
+            realtime,
+            recover: self.recover,
+            gripper: !self.no_gripper,
+        }
+    }
 }
 
 /// SCHED_FIFO priority 80 and locked memory, when the process may.
@@ -87,6 +138,7 @@ fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ControllerError {
 fn control(
     prefix: &str,
     link_kind: LinkKind,
+    fci: Option<&FciArgs>,
     realtime: bool,
     lockstep: bool,
     until: Option<Instant>,
@@ -96,6 +148,37 @@ fn control(
     let node = services::node("duqim-controller")?;
     let mut link: Box<dyn RobotLink> = match link_kind {
         LinkKind::Sim => Box::new(SimLink::open(&node, prefix)?),
+        #[cfg(feature = "fci")]
+        LinkKind::Fci => {
+            let args =
+                fci.ok_or_else(|| ControllerError::Process("--robot fci needs --robot-ip".into()))?;
+            Box::new(duqim_controller::fci::FciLink::connect(
+                &args.config(realtime),
+            )?)
+        }
+        #[cfg(not(feature = "fci"))]
+        LinkKind::Fci => {
+            let _ = fci;
+            return Err(ControllerError::Process(
+                "built without the fci feature; rebuild with --features fci".into(),
+            ));
+        }
+    };
+    // A real robot publishes nothing on our buses: the controller passes its
+    // states on to the planner, and the planner's gripper commands to it.
+    let bridge = if link.publishes_state() {
+        None
+    } else {
+        let state_pub = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| ipc("state publisher")(&e))?;
+        let gripper_sub =
+            services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("gripper command subscriber")(&e))?;
+        Some((state_pub, gripper_sub))
     };
     let requests = services::open::<MotionRequest>(&node, prefix, &services::MOTION_REQUEST)?
         .subscriber_builder()
@@ -110,12 +193,58 @@ fn control(
             .publisher_builder()
             .create()
             .map_err(|e| ipc("controller status publisher")(&e))?;
+    let gravity = if link.robot_compensates_gravity() {
+        Gravity::Robot
+    } else {
+        Gravity::Controller
+    };
     let mut ctl = Controller::new(
         PandaModel::default(),
         Gains::default(),
         SafetyConfig::default(),
-    );
+    )
+    .with_gravity(gravity);
     eprintln!("duqim-controller: ready (robot link: {})", link.name());
+    let result = control_loop(
+        &node,
+        &mut *link,
+        &mut ctl,
+        bridge.as_ref(),
+        lockstep,
+        until,
+        realtime,
+        stats,
+        (&requests, &status_pub, &health_pub),
+    );
+    let closed = link.close();
+    let ticks = result?;
+    closed?;
+    Ok(ticks)
+}
+
+type Bridge = (
+    iceoryx2::port::publisher::Publisher<services::Ipc, JointState, ()>,
+    iceoryx2::port::subscriber::Subscriber<services::Ipc, GripperCommand, ()>,
+);
+type Ports<'a> = (
+    &'a iceoryx2::port::subscriber::Subscriber<services::Ipc, MotionRequest, ()>,
+    &'a iceoryx2::port::publisher::Publisher<services::Ipc, MotionStatus, ()>,
+    &'a iceoryx2::port::publisher::Publisher<services::Ipc, ControllerStatus, ()>,
+);
+
+#[allow(clippy::too_many_arguments)]
+fn control_loop(
+    node: &iceoryx2::node::Node<services::Ipc>,
+    link: &mut dyn RobotLink,
+    ctl: &mut Controller,
+    bridge: Option<&Bridge>,
+    lockstep: bool,
+    until: Option<Instant>,
+    realtime: bool,
+    stats: &mut LoopStats,
+    (requests, status_pub, health_pub): Ports<'_>,
+) -> Result<u64> {
+    let mut last_gripper_seq = 0u64;
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
@@ -142,6 +271,24 @@ fn control(
         link.send_torque(&cmd)?;
         let sent = monotonic_ns();
         ticks += 1;
+        if let Some((state_pub, gripper_sub)) = bridge {
+            let sample = state_pub.loan_uninit().map_err(|e| ipc("loan state")(&e))?;
+            sample
+                .write_payload(state)
+                .send()
+                .map_err(|e| ipc("send state")(&e))?;
+            while let Some(c) = gripper_sub
+                .receive()
+                .map_err(|e| ipc("gripper command receive")(&e))?
+            {
+                if c.seq != last_gripper_seq {
+                    last_gripper_seq = c.seq;
+                    if let Err(e) = link.gripper(c.payload()) {
+                        eprintln!("duqim-controller: gripper command {}: {e}", c.seq);
+                    }
+                }
+            }
+        }
         LoopStats::record(&mut stats.compute, t1 - t0);
         // Stamps share CLOCK_MONOTONIC only in realtime mode (lockstep stamps
         // are simulated time, far from the monotonic clock).
@@ -233,6 +380,7 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
     let result = control(
         &prefix,
         LinkKind::Sim,
+        None,
         rt,
         false,
         Some(Instant::now() + Duration::from_secs(seconds + 3)),
@@ -254,19 +402,105 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
     Ok(())
 }
 
+#[cfg(feature = "fci")]
+fn rehearse(
+    args: &FciArgs,
+    hold_s: f64,
+    report: Option<&std::path::Path>,
+    trajectory: Option<&std::path::Path>,
+    rt: bool,
+) -> Result<()> {
+    use duqim_controller::fci::FciLink;
+    if !(hold_s.is_finite() && (0.0..=600.0).contains(&hold_s)) {
+        return Err(ControllerError::Process(format!(
+            "--hold-seconds {hold_s} must be between 0 and 600"
+        )));
+    }
+    let realtime = rt && try_realtime();
+    let mut link = FciLink::connect(&args.config(rt))?;
+    eprintln!(
+        "duqim-controller: rehearsal on {} (FCI v{}){}",
+        args.robot_ip,
+        link.protocol_version(),
+        if realtime {
+            ", real-time scheduling on"
+        } else {
+            ""
+        }
+    );
+    let mut ctl = Controller::new(
+        PandaModel::default(),
+        Gains::default(),
+        SafetyConfig::default(),
+    )
+    .with_gravity(Gravity::Robot);
+    let result = duqim_controller::rehearsal::rehearse(
+        &mut link,
+        &mut ctl,
+        hold_s,
+        !args.no_gripper,
+        trajectory,
+    );
+    let closed = link.close();
+    let reports = result?;
+    closed?;
+    print!("{}", duqim_controller::rehearsal::table(&reports));
+    if let Some(path) = report {
+        let text = serde_json::to_string_pretty(&reports)
+            .map_err(|e| ControllerError::Process(format!("cannot encode the report: {e}")))?;
+        std::fs::write(path, text).map_err(|e| {
+            ControllerError::Process(format!("cannot write {}: {e}", path.display()))
+        })?;
+    }
+    if reports.iter().all(|r| r.passed) {
+        Ok(())
+    } else {
+        Err(ControllerError::Process(
+            "a rehearsal scenario failed (see the table)".into(),
+        ))
+    }
+}
+
+#[cfg(not(feature = "fci"))]
+fn rehearse(
+    _: &FciArgs,
+    _: f64,
+    _: Option<&std::path::Path>,
+    _: Option<&std::path::Path>,
+    _: bool,
+) -> Result<()> {
+    Err(ControllerError::Process(
+        "built without the fci feature; rebuild with --features fci".into(),
+    ))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {
             robot,
+            fci,
             prefix,
             rt,
             lockstep,
         } => (|| {
             let kind: LinkKind = robot.parse()?;
+            if kind == LinkKind::Fci && lockstep {
+                return Err(ControllerError::Process(
+                    "--lockstep is for the simulator only; a real robot runs in real time".into(),
+                ));
+            }
             let realtime = rt && try_realtime();
             let mut stats = LoopStats::default();
-            let ticks = control(&prefix, kind, realtime, lockstep, None, &mut stats)?;
+            let ticks = control(
+                &prefix,
+                kind,
+                Some(&fci),
+                realtime,
+                lockstep,
+                None,
+                &mut stats,
+            )?;
             eprintln!(
                 "duqim-controller: stopped after {ticks} ticks (real-time scheduling {})",
                 if realtime { "on" } else { "off" }
@@ -275,6 +509,19 @@ fn main() -> ExitCode {
             Ok(())
         })(),
         Command::Latency { seconds, sim, rt } => latency(seconds, sim, rt),
+        Command::Rehearse {
+            fci,
+            hold_seconds,
+            report,
+            trajectory,
+            rt,
+        } => rehearse(
+            &fci,
+            hold_seconds,
+            report.as_deref(),
+            trajectory.as_deref(),
+            rt,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
