@@ -20,6 +20,8 @@ use duqim_shared::panda::limits::{
 };
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
+use duqim_shared::workcell;
+
 use crate::frame::FrameView;
 
 /// Tunables of the analytic grasp detector.
@@ -408,6 +410,18 @@ fn placements(
             let opening = (width + opening_extra).min(GRIPPER_MAX_WIDTH);
             let (blo, bhi) = extent(across);
             let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
+            // The bin is part of the cell, known without seeing it: pads whose
+            // outer faces would cross a wall are not tried (a wall hidden
+            // behind the object reads as free in the height map).
+            let span = 0.5 * opening + FINGER_PAD_THICKNESS;
+            if [-1.0, 1.0].into_iter().any(|side| {
+                !workcell::BIN.contains_xy(
+                    (centre + a * side * span).extend(0.0),
+                    workcell::PAD_WALL_CLEARANCE,
+                )
+            }) {
+                continue;
+            }
             // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
             let mut worst_known: f64 = 1.0;
             let mut free = true;
@@ -429,8 +443,20 @@ fn placements(
             if !free {
                 continue;
             }
-            // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP.
+            // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP;
+            // where it reaches over a wall it must clear the rim.
             let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
+            let over_wall = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+                .into_iter()
+                .any(|(u, v)| {
+                    let corner = centre
+                        + a * u * (HAND_BODY_HALF_LENGTH + 0.005)
+                        + across * v * (HAND_BODY_HALF_WIDTH + 0.005);
+                    !workcell::BIN.contains_xy(corner.extend(0.0), 0.0)
+                });
+            if over_wall && housing < workcell::BIN.rim_z() + cfg.clearance {
+                continue;
+            }
             if !map.all_below(
                 centre,
                 a,

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::adjacency::{Association, Posterior};
 use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
+use duqim_shared::panda::Joints;
 use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH,
 };
@@ -104,6 +105,32 @@ const DROP_SLOTS: [(f64, f64); 5] = [
     (0.0, 0.0),
 ];
 
+/// Height between the waypoints of a vertical TCP path (m).
+const STRAIGHT_STEP: f64 = 0.02;
+
+/// Joint targets along the vertical line at `at` from `from_z` to `to_z`, one
+/// every [`STRAIGHT_STEP`], each seeded by the previous. A single joint-space
+/// move between poses 12 cm apart bows sideways by over a centimetre: enough
+/// for a pad to land on the object's edge on the way down, or to drag a
+/// grasped object along its neighbours on the way up.
+fn vertical_path(
+    at: DVec3,
+    closing: DVec3,
+    from_z: f64,
+    to_z: f64,
+    seed: &Joints,
+) -> Result<Vec<Joints>> {
+    let n = ((to_z - from_z).abs() / STRAIGHT_STEP).ceil().max(1.0) as usize;
+    let mut q = *seed;
+    let mut path = Vec::with_capacity(n);
+    for k in 1..=n {
+        let z = from_z + (to_z - from_z) * k as f64 / n as f64;
+        q = solve_tcp(&top_down(DVec3::new(at.x, at.y, z), closing), &q)?;
+        path.push(q);
+    }
+    Ok(path)
+}
+
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
 /// with the hand open above the bin.
 pub fn execute_grasp(
@@ -119,8 +146,9 @@ pub fn execute_grasp(
     let at = pose.translation;
     let open = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     let span = 0.5 * open + FINGER_PAD_THICKNESS; // pads' outer faces
-    if !cell.bin.contains_xy(at + closing * span, 0.003)
-        || !cell.bin.contains_xy(at - closing * span, 0.003)
+    let clear = duqim_shared::workcell::PAD_WALL_CLEARANCE;
+    if !cell.bin.contains_xy(at + closing * span, clear)
+        || !cell.bin.contains_xy(at - closing * span, clear)
     {
         return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
     }
@@ -131,27 +159,34 @@ pub fn execute_grasp(
     let seed = robot.state()?.q;
     let plan = (|| -> Result<_> {
         let q_pre = solve_tcp(&top_down(DVec3::new(at.x, at.y, pre_z), closing), &seed)?;
-        let q_grasp = solve_tcp(&top_down(DVec3::new(at.x, at.y, grasp_z), closing), &q_pre)?;
-        let q_lift = solve_tcp(&top_down(DVec3::new(at.x, at.y, lift_z), closing), &q_grasp)?;
-        Ok((q_pre, q_grasp, q_lift))
+        let down = vertical_path(at, closing, pre_z, grasp_z, &q_pre)?;
+        let up = vertical_path(at, closing, grasp_z, lift_z, &down[down.len() - 1])?;
+        Ok((q_pre, down, up))
     })();
-    let (q_pre, q_grasp, q_lift) = match plan {
+    let (q_pre, down, up) = match plan {
         Ok(p) => p,
         Err(PlannerError::Unreachable(why)) => return Ok(GraspOutcome::Skipped(why)),
         Err(e) => return Err(e),
     };
     robot.hand(GripperAction::Move, open, 0.0, EPS)?;
     robot.move_to(&q_pre, speed).map_err(phase("pre-grasp"))?;
-    let reached = robot.move_to(&q_grasp, 0.2).map_err(phase("approach"))?;
-    let tcp_z = duqim_shared::panda::tcp_pose(&reached.q).translation.z;
-    if tcp_z > grasp_z + 0.015 {
-        // Something stopped the fingers above the grasp height: do not close
-        // on it, and do not open wider against it either; straight back up.
-        robot.move_to(&q_pre, 0.2).map_err(phase("retreat"))?;
-        robot
-            .move_to(&poses.observe, speed)
-            .map_err(phase("return"))?;
-        return Ok(GraspOutcome::Blocked(tcp_z - grasp_z));
+    for (k, q) in down.iter().enumerate() {
+        let reached = robot.move_to(q, 0.2).map_err(phase("approach"))?;
+        let want = duqim_shared::panda::tcp_pose(q).translation.z;
+        let tcp_z = duqim_shared::panda::tcp_pose(&reached.q).translation.z;
+        if tcp_z > want + 0.015 {
+            // Something stopped the fingers above the grasp height: do not
+            // close on it, and do not open wider against it either; straight
+            // back up the way down.
+            for q in down[..k].iter().rev() {
+                robot.move_to(q, 0.2).map_err(phase("retreat"))?;
+            }
+            robot.move_to(&q_pre, 0.2).map_err(phase("retreat"))?;
+            robot
+                .move_to(&poses.observe, speed)
+                .map_err(phase("return"))?;
+            return Ok(GraspOutcome::Blocked(tcp_z - grasp_z));
+        }
     }
     // "Grasped" anywhere between closed and nearly the opening: the measured
     // width is only an estimate; an empty hand is caught by the width check.
@@ -164,7 +199,9 @@ pub fn execute_grasp(
     )?;
     // Let the squeeze build up before lifting.
     let closed = robot.pause(150_000_000)?;
-    robot.move_to(&q_lift, 0.3).map_err(phase("lift"))?;
+    for q in &up {
+        robot.move_to(q, 0.3).map_err(phase("lift"))?;
+    }
     let after = robot.pause(200_000_000)?;
     let held = after.gripper_grasped != 0 && after.gripper_width > 0.004;
     let tcp = duqim_shared::panda::tcp_pose(&closed.q).translation;
@@ -245,14 +282,18 @@ fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspC
         .iter()
         .map(|g| {
             let p = g.pose.to_affine();
-            let repeat = failed.iter().any(|(at, closing)| {
-                let d = p.translation - *at;
-                (d.x * d.x + d.y * d.y).sqrt() < 0.015 && p.matrix3.y_axis.dot(*closing).abs() > 0.9
-            });
+            // Each earlier failure of nearly this grasp divides its quality by
+            // three: a spot that failed twice is rarely worth a third try.
+            let repeats = failed
+                .iter()
+                .filter(|(at, closing)| {
+                    let d = p.translation - *at;
+                    (d.x * d.x + d.y * d.y).sqrt() < 0.015
+                        && p.matrix3.y_axis.dot(*closing).abs() > 0.9
+                })
+                .count();
             let mut g = *g;
-            if repeat {
-                g.quality /= 3.0;
-            }
+            g.quality /= 3f32.powi(repeats as i32);
             g
         })
         .collect()

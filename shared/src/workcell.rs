@@ -33,6 +33,10 @@ impl Container {
     }
 }
 
+/// Least gap (m) between a finger pad's outer face and a bin wall for a
+/// grasp to be tried (perception proposes, the planner checks again).
+pub const PAD_WALL_CLEARANCE: f64 = 0.003;
+
 /// The bin the experiments clear, in front of the robot on the table (z = 0).
 pub const BIN: Container = Container {
     centre: DVec3::new(0.5, 0.0, 0.01),

@@ -31,6 +31,8 @@ const LOST_Z: f32 = -0.5;
 
 /// Natural frequency of contact constraints between dynamic bodies (Hz).
 const CONTACT_FREQUENCY: f32 = 300.0;
+/// Speculative contact distance (m, with rapier's length unit of 1 m).
+const PREDICTION_DISTANCE: f32 = 0.002;
 
 /// A velocity change within one step larger than this (m/s) is an impact.
 const IMPACT_DV: f32 = 0.25;
@@ -83,6 +85,18 @@ impl World {
             .integration_parameters
             .contact_softness
             .natural_frequency = CONTACT_FREQUENCY;
+        // Speculative contacts within 2 mm, not rapier's default 2 cm (tuned for
+        // metre-sized bodies): at 2 cm a finger pad centimetres from a bottle
+        // already pushed it through the arm's joint coupling. CCD on the
+        // objects keeps them from tunnelling.
+        physics
+            .integration_parameters
+            .normalized_prediction_distance = if std::env::var_os("DUQIM_OLD_PREDICTION").is_some()
+        {
+            0.02
+        } else {
+            PREDICTION_DISTANCE
+        };
         environment::build(&mut physics);
         let mut world = Self {
             physics,
