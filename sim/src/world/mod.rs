@@ -91,12 +91,7 @@ impl World {
         // objects keeps them from tunnelling.
         physics
             .integration_parameters
-            .normalized_prediction_distance = if std::env::var_os("DUQIM_OLD_PREDICTION").is_some()
-        {
-            0.02
-        } else {
-            PREDICTION_DISTANCE
-        };
+            .normalized_prediction_distance = PREDICTION_DISTANCE;
         environment::build(&mut physics);
         let mut world = Self {
             physics,
