@@ -8,6 +8,13 @@
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
+#                     [--robot sim|fci] [--robot-ip ADDR]
+#
+# --robot fci drives a real Franka (or franka-sim) over FCI instead of starting
+# duqim-sim: realtime only, Adj-Net perception only, no scoring (no ground
+# truth); the camera comes from CAMERA_CMD in the config, an RGB-D driver that
+# answers duqim/v1/camera/request with duqim/v1/camera/frame (see
+# shared/src/services.rs). The launcher refuses to start without one.
 #
 # --latency-frames N times N frames from capture to planner decision instead
 # of running an episode (forces --realtime) and prints the percentile table.
@@ -55,6 +62,8 @@ while [[ $# -gt 0 ]]; do
     --scene) SCENE="$2"; shift 2 ;;
     --bin-dir) bin="$2"; build=0; shift 2 ;;
     --no-build) build=0; shift ;;
+    --robot) ROBOT="$2"; shift 2 ;;
+    --robot-ip) ROBOT_IP="$2"; shift 2 ;;
     -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -62,6 +71,17 @@ done
 case "$POLICY" in duqim|baseline) ;; *) echo "launch: --policy must be duqim or baseline" >&2; exit 2 ;; esac
 case "$FAMILY" in orderly|random) ;; *) echo "launch: --family must be orderly or random" >&2; exit 2 ;; esac
 case "$PERCEPTION" in adjnet|oracle) ;; *) echo "launch: --perception must be adjnet or oracle" >&2; exit 2 ;; esac
+ROBOT="${ROBOT:-sim}"
+case "$ROBOT" in
+  sim) ;;
+  fci)
+    [[ "$PERCEPTION" == adjnet ]] || { echo "launch: --robot fci needs --perception adjnet (the oracle reads simulator ground truth)" >&2; exit 2; }
+    [[ -n "${ROBOT_IP:-}" ]] || { echo "launch: --robot fci needs --robot-ip ADDR (or ROBOT_IP in the config)" >&2; exit 2; }
+    [[ -n "${CAMERA_CMD:-}" ]] || { echo "launch: --robot fci needs a camera: set CAMERA_CMD in $config to an RGB-D driver publishing duqim/v1/camera/frame (the simulator's camera is not used with a real robot)" >&2; exit 2; }
+    [[ -z "$SCENE" ]] || { echo "launch: --scene is for the simulator only" >&2; exit 2; }
+    REALTIME=1 ;;
+  *) echo "launch: --robot must be sim or fci" >&2; exit 2 ;;
+esac
 [[ "$SEED" =~ ^[0-9]+$ && "$EPISODES" =~ ^[1-9][0-9]*$ && "$RUN" =~ ^[0-9]+$ && "$LATENCY_FRAMES" =~ ^[0-9]+$ ]] || { echo "launch: --seed, --episodes, --run and --latency-frames must be whole numbers" >&2; exit 2; }
 
 # Set-up: release binaries, and ONNX Runtime from the PyPI wheel.
@@ -70,6 +90,7 @@ if [[ $build == 1 ]]; then
     || { echo "launch: build failed" >&2; exit 2; }
 fi
 for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
+  [[ "$ROBOT" == fci && "$b" == duqim-sim ]] && continue
   [[ -x "$bin/$b" ]] || { echo "launch: $bin/$b missing (run without --no-build)" >&2; exit 2; }
 done
 if [[ "$PERCEPTION" == adjnet ]]; then
@@ -144,10 +165,20 @@ for ((k = 0; k < EPISODES; k++)); do
   echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $([[ $REALTIME == 1 ]] && echo realtime || echo lockstep)" >&2
   scene=(--family "$FAMILY" --seed "$seed" --run "$RUN")
   [[ -n "$SCENE" ]] && scene=(--scene "$SCENE" --run "$RUN")
-  start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
-    --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix"
-  wait_ready duqim-sim "$out/duqim-sim.log" || { status=3; break; }
-  start duqim-controller "$out/duqim-controller.log" "$bin/duqim-controller" run --robot sim --prefix "$prefix" "${ctl_clock[@]}"
+  unscored=()
+  if [[ "$ROBOT" == sim ]]; then
+    start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
+      --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix"
+    wait_ready duqim-sim "$out/duqim-sim.log" || { status=3; break; }
+    start duqim-controller "$out/duqim-controller.log" "$bin/duqim-controller" run --robot sim --prefix "$prefix" "${ctl_clock[@]}"
+  else
+    # A real robot: the controller republishes its states; a driver gives frames.
+    start duqim-controller "$out/duqim-controller.log" "$bin/duqim-controller" run --robot fci \
+      --robot-ip "$ROBOT_IP" --prefix "$prefix" --rt
+    # shellcheck disable=SC2086
+    start camera "$out/camera.log" $CAMERA_CMD --prefix "$prefix"
+    unscored=(--unscored)
+  fi
   wait_ready duqim-controller "$out/duqim-controller.log" || { status=3; break; }
   if [[ "$PERCEPTION" == adjnet ]]; then
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend adjnet \
@@ -165,7 +196,7 @@ for ((k = 0; k < EPISODES; k++)); do
     "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
       --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
       --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
-      --label "perception=$PERCEPTION" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+      --label "perception=$PERCEPTION" "${unscored[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   fi
   planner=$!
   while running "$planner"; do

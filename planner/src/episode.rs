@@ -9,6 +9,7 @@ use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
 use duqim_shared::panda::Joints;
 use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH,
+    HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_WIDTH,
 };
 use glam::DVec3;
 
@@ -41,6 +42,8 @@ pub struct EpisodeConfig {
     pub cell: Workcell,
     /// Wall-clock limit on any wait for another process.
     pub timeout: Duration,
+    /// Score against the simulator's ground truth; false in a real cell.
+    pub scored: bool,
 }
 
 impl Default for EpisodeConfig {
@@ -55,6 +58,7 @@ impl Default for EpisodeConfig {
             speed: 0.6,
             cell: Workcell::default(),
             timeout: Duration::from_secs(60),
+            scored: true,
         }
     }
 }
@@ -299,13 +303,129 @@ fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspC
         .collect()
 }
 
+/// Objects whose centre is this close to a wall (m) and that have no grasp
+/// are slid away from it.
+const PUSH_NEAR_WALL: f64 = 0.08;
+/// How far a push slides an object (m).
+const PUSH_DISTANCE: f64 = 0.07;
+/// Pushes per episode at most.
+const MAX_PUSHES: usize = 12;
+
+/// The object to slide and the way to slide it: of the detected objects near
+/// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`].
+/// Objects already pushed twice from about here are left alone.
+fn push_target(
+    positions: &[Option<DVec3>],
+    bin: &duqim_shared::workcell::Container,
+    pushed: &[DVec3],
+) -> Option<(DVec3, DVec3)> {
+    let mut best: Option<(f64, DVec3, DVec3)> = None;
+    for p in positions.iter().flatten() {
+        if !bin.contains_xy(*p, 0.0) {
+            continue;
+        }
+        let d = p.truncate() - bin.centre.truncate();
+        let gaps = [
+            (bin.half_inner[0] - d.x, DVec3::NEG_X),
+            (bin.half_inner[0] + d.x, DVec3::X),
+            (bin.half_inner[1] - d.y, DVec3::NEG_Y),
+            (bin.half_inner[1] + d.y, DVec3::Y),
+        ];
+        let near: Vec<_> = gaps.iter().filter(|(g, _)| *g < PUSH_NEAR_WALL).collect();
+        let away = near.iter().fold(DVec3::ZERO, |a, (_, n)| a + *n);
+        let Some(away) = away.try_normalize() else {
+            continue;
+        };
+        let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
+        let again = pushed
+            .iter()
+            .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
+            .count();
+        if again < 2 && best.is_none_or(|(g, _, _)| gap < g) {
+            best = Some((gap, *p, away));
+        }
+    }
+    best.map(|(_, p, n)| (p, n))
+}
+
+/// Slides the object whose top is at `p` by [`PUSH_DISTANCE`] along `away`:
+/// closed fingertips pressed just into its top, on the wall side of its
+/// centre, dragged straight, lifted straight. The hand's housing runs along
+/// the wall, so it stays over the bin.
+fn execute_push(
+    robot: &mut Robot,
+    cell: &Workcell,
+    poses: &Poses,
+    p: DVec3,
+    away: DVec3,
+    speed: f64,
+) -> Result<Option<String>> {
+    let closing = DVec3::new(-away.y, away.x, 0.0);
+    let start = p - away * 0.01;
+    let floor = cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.003;
+    let tcp_z = (p.z - 0.005 + FINGERTIP_BELOW_TCP).max(floor);
+    let end = start + away * PUSH_DISTANCE;
+    if !cell.bin.contains_xy(end, 0.03) {
+        return Ok(Some("no room to slide it".into()));
+    }
+    let housing_low = tcp_z + HAND_BODY_ABOVE_TCP < cell.bin.rim_z() + 0.005;
+    let behind = start - away * (HAND_BODY_HALF_WIDTH + 0.005);
+    if housing_low && !cell.bin.contains_xy(behind, 0.0) {
+        return Ok(Some("the hand's housing would hit the wall".into()));
+    }
+    let high = cell.bin.rim_z() + 0.08;
+    let seed = robot.state()?.q;
+    let plan = (|| -> Result<_> {
+        let q_pre = solve_tcp(
+            &top_down(DVec3::new(start.x, start.y, high), closing),
+            &seed,
+        )?;
+        let down = vertical_path(start, closing, high, tcp_z, &q_pre)?;
+        let mut q = down[down.len() - 1];
+        let steps = (PUSH_DISTANCE / 0.01).ceil() as usize;
+        let mut drag = Vec::with_capacity(steps);
+        for k in 1..=steps {
+            let at = start + away * (PUSH_DISTANCE * k as f64 / steps as f64);
+            q = solve_tcp(&top_down(DVec3::new(at.x, at.y, tcp_z), closing), &q)?;
+            drag.push(q);
+        }
+        let up = vertical_path(end, closing, tcp_z, high, &q)?;
+        Ok((q_pre, down, drag, up))
+    })();
+    let (q_pre, down, drag, up) = match plan {
+        Ok(p) => p,
+        Err(PlannerError::Unreachable(why)) => return Ok(Some(why)),
+        Err(e) => return Err(e),
+    };
+    robot.hand(GripperAction::Move, 0.0, 0.0, EPS)?;
+    robot.move_to(&q_pre, speed).map_err(phase("push: above"))?;
+    for q in &down {
+        robot.move_to(q, 0.2).map_err(phase("push: down"))?;
+    }
+    for q in &drag {
+        robot.move_to(q, 0.1).map_err(phase("push: slide"))?;
+    }
+    for q in &up {
+        robot.move_to(q, 0.3).map_err(phase("push: up"))?;
+    }
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+    robot
+        .move_to(&poses.observe, speed)
+        .map_err(phase("push: return"))?;
+    Ok(None)
+}
+
 /// Runs one episode against the processes under `cfg.prefix`.
 pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
     cfg.decision.validate()?;
     let wall = Instant::now();
     let mut robot = Robot::open(&cfg.prefix)?;
     robot.timeout = cfg.timeout;
-    let mut scorer = Scorer::open(&cfg.prefix, cfg.timeout)?;
+    let mut scorer = if cfg.scored {
+        Scorer::open(&cfg.prefix, cfg.timeout)?
+    } else {
+        Scorer::unscored()?
+    };
     let poses = Poses::new(&cfg.cell)?;
     let views: Vec<Viewpoint> = if cfg.policy == Policy::Duqim {
         candidate_views(&cfg.cell)
@@ -320,6 +440,8 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
     let mut delivered = 0usize;
     // Recent failed grasps (position, closing direction).
     let mut failed: Vec<(DVec3, DVec3)> = Vec::new();
+    // Where objects were pushed from.
+    let mut pushed: Vec<DVec3> = Vec::new();
     let end = loop {
         if failures >= cfg.max_failures {
             break format!("{failures} consecutive failed grasps");
@@ -439,7 +561,8 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     no_grasp = 0;
                     let success = match object {
                         Some(id) => scorer.cleared(id)?,
-                        None => false,
+                        // No ground truth (a real cell): the gripper's word.
+                        None => !scorer.scored() && outcome == GraspOutcome::Held,
                     };
                     eprintln!("duqim-planner: -> {outcome:?}, in the drop-off box: {success}");
                     if outcome == GraspOutcome::Held {
@@ -479,7 +602,49 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     break;
                 }
                 Decision::NoGrasp => {
-                    no_grasp += 1;
+                    // Objects without a grasp that lie against a wall: slide
+                    // one away from it and look again.
+                    let target = (pushed.len() < MAX_PUSHES)
+                        .then(|| push_target(&pos, &cfg.cell.bin, &pushed))
+                        .flatten();
+                    let Some((p, away)) = target else {
+                        no_grasp += 1;
+                        break;
+                    };
+                    pushed.push(p);
+                    eprintln!(
+                        "duqim-planner: no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
+                        p.x, p.y, p.z, away.x, away.y
+                    );
+                    let note = match execute_push(&mut robot, &cfg.cell, &poses, p, away, cfg.speed)
+                    {
+                        Ok(None) => None,
+                        Ok(Some(why)) => {
+                            eprintln!("duqim-planner: push skipped: {why}");
+                            continue;
+                        }
+                        Err(e @ PlannerError::Motion { .. }) => {
+                            eprintln!("duqim-planner: push aborted: {e}");
+                            recover(&mut robot, &poses, cfg.speed, &e)?;
+                            Some(e.to_string())
+                        }
+                        Err(e) => return Err(e),
+                    };
+                    actions += 1;
+                    scorer.record(ActionRecord {
+                        kind: "push",
+                        object: None,
+                        order_error: false,
+                        held: false,
+                        success: false,
+                        h_max: None,
+                        p_safe: None,
+                        forced: false,
+                        note,
+                        broke: 0,
+                        spilled: 0,
+                        damaged: Vec::new(),
+                    })?;
                     break;
                 }
             }

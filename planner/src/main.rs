@@ -51,6 +51,10 @@ enum Command {
         /// Labels copied into the JSON (scene family, seed, perception backend).
         #[arg(long, default_value = "")]
         label: Vec<String>,
+        /// A real cell: no ground truth to score against. Grasp success is
+        /// the gripper's judgement; order error and clearing stay unknown.
+        #[arg(long)]
+        unscored: bool,
     },
     /// Time frames from capture to decision (simulator in --realtime mode);
     /// prints a percentile table. The arm stays where it is.
@@ -137,6 +141,7 @@ fn episode(command: Command) -> Result<()> {
         timeout,
         json,
         label,
+        unscored,
     } = command
     else {
         return Err(PlannerError::Config("not a run command".into()));
@@ -157,6 +162,7 @@ fn episode(command: Command) -> Result<()> {
         },
         max_actions,
         timeout: Duration::from_secs_f64(timeout),
+        scored: !unscored,
         ..EpisodeConfig::default()
     };
     let score = run_episode(&cfg)?;

@@ -55,7 +55,7 @@ pub struct EpisodeScore {
     pub grasp_successes: usize,
     /// Extra views taken.
     pub views_added: usize,
-    /// Pushes (this planner never pushes).
+    /// Pushes: objects without a grasp slid away from a wall.
     pub pushes: usize,
     /// Attempts on an object that supported another.
     pub order_errors: usize,
@@ -98,7 +98,8 @@ fn pct(a: usize, b: usize) -> f64 {
 /// Keeps the latest ground truth and turns actions into figures.
 pub struct Scorer {
     _node: Node<Ipc>,
-    truth: Subscriber<Ipc, GroundTruth, ()>,
+    /// `None` in a real cell: nothing to score against.
+    truth: Option<Subscriber<Ipc, GroundTruth, ()>>,
     latest: Option<GroundTruth>,
     first: Option<GroundTruth>,
     score: EpisodeScore,
@@ -126,7 +127,7 @@ impl Scorer {
             .map_err(ipc("ground truth subscriber"))?;
         let mut s = Self {
             _node: node,
-            truth,
+            truth: Some(truth),
             latest: None,
             first: None,
             score: EpisodeScore::default(),
@@ -153,9 +154,32 @@ impl Scorer {
         Ok(s)
     }
 
+    /// A scorer for a real cell, where no ground truth exists: actions are
+    /// counted, grasp success is the gripper's own judgement (held after the
+    /// lift), and the order error and the clearing figures stay unknown (0).
+    pub fn unscored() -> Result<Self> {
+        Ok(Self {
+            _node: services::node("duqim-scorer")?,
+            truth: None,
+            latest: None,
+            first: None,
+            score: EpisodeScore::default(),
+            events: (0, 0),
+            previous: None,
+        })
+    }
+
+    /// Whether figures come from ground truth (the simulator).
+    pub fn scored(&self) -> bool {
+        self.truth.is_some()
+    }
+
     /// Reads every waiting message; the newest truth.
     pub fn refresh(&mut self) -> Result<Option<&GroundTruth>> {
-        while let Some(t) = self.truth.receive().map_err(ipc("ground truth receive"))? {
+        let Some(truth) = &self.truth else {
+            return Ok(None);
+        };
+        while let Some(t) = truth.receive().map_err(ipc("ground truth receive"))? {
             self.latest = Some(*t.payload());
         }
         Ok(self.latest.as_ref())
@@ -227,6 +251,7 @@ impl Scorer {
                 self.score.grasp_successes += usize::from(a.success);
                 self.score.order_errors += usize::from(a.order_error);
             }
+            "push" => self.score.pushes += 1,
             _ => self.score.views_added += 1,
         }
         self.score.actions.push(a);

@@ -19,6 +19,8 @@ pub struct Cell {
     pub successes: f64,
     /// Views added.
     pub views: f64,
+    /// Pushes.
+    pub pushes: f64,
     /// Order errors.
     pub order_errors: f64,
     /// Objects spilled.
@@ -42,9 +44,9 @@ impl Cell {
     pub fn grasp_success(&self) -> f64 {
         Self::pct(self.successes, self.attempts)
     }
-    /// Action efficiency (%): successes over attempts + views.
+    /// Action efficiency (%): successes over attempts + pushes + views.
     pub fn action_efficiency(&self) -> f64 {
-        Self::pct(self.successes, self.attempts + self.views)
+        Self::pct(self.successes, self.attempts + self.pushes + self.views)
     }
     /// Object order error (%), over attempts.
     pub fn order_error(&self) -> f64 {
@@ -112,6 +114,7 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
         c.attempts += num("grasp_attempts");
         c.successes += num("grasp_successes");
         c.views += num("views_added");
+        c.pushes += num("pushes");
         c.order_errors += num("order_errors");
         c.spilled += num("spilled");
         c.broken += num("broken");
@@ -132,9 +135,12 @@ pub fn markdown(cells: &BTreeMap<(String, String, String), Cell>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| perception | scenario | method | episodes | grasp att. ↓ | grasp suc. | views added | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled | broken |"
+        "| perception | scenario | method | episodes | grasp att. ↓ | grasp suc. | views added | pushes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled | broken |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for ((perception, family, policy), c) in cells {
         let name = if policy == "duqim" {
             "DUQIM-Net (ours)"
@@ -143,11 +149,12 @@ pub fn markdown(cells: &BTreeMap<(String, String, String), Cell>) -> String {
         };
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {name} | {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0} | {} | {} |",
+            "| {perception} | {family} | {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0} | {} | {} |",
             c.episodes,
             c.per(c.attempts),
             c.per(c.successes),
             c.per(c.views),
+            c.per(c.pushes),
             c.grasp_success(),
             c.action_efficiency(),
             c.order_error(),
@@ -164,7 +171,7 @@ pub fn markdown(cells: &BTreeMap<(String, String, String), Cell>) -> String {
         };
         let _ = writeln!(
             s,
-            "| (real robot) | {family} | {name} | – | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | – | – | – |",
+            "| (real robot) | {family} | {name} | – | {:.2} | {:.2} | {:.2} | – | {:.1} | {:.1} | {:.1} | – | – | – |",
             p[0], p[1], p[2], p[3], p[4], p[5]
         );
     }
@@ -184,6 +191,7 @@ mod tests {
             serde_json::json!({
                 "policy": "duqim", "labels": ["family=orderly", "seed=1", "perception=oracle"],
                 "grasp_attempts": attempts, "grasp_successes": successes, "views_added": views,
+                "pushes": if completed { 2 } else { 0 },
                 "order_errors": errors, "completed": completed, "spilled": 0, "broken": 0,
             })
             .to_string()
@@ -195,10 +203,10 @@ mod tests {
         let c = &cells[&("oracle".into(), "orderly".into(), "duqim".into())];
         assert_eq!(c.episodes, 2);
         assert!((c.grasp_success() - 70.0).abs() < 1e-9); // 7 / 10
-        assert!((c.action_efficiency() - 700.0 / 12.0).abs() < 1e-9); // 7 / 12
+        assert!((c.action_efficiency() - 700.0 / 14.0).abs() < 1e-9); // 7 / (10 + 2 + 2)
         assert!((c.order_error() - 30.0).abs() < 1e-9);
         let md = markdown(&cells);
-        assert!(md.contains("| oracle | orderly | DUQIM-Net (ours) | 2 | 5.00 | 3.50 | 1.00 | 70.0 | 58.3 | 30.0 | 50 |"), "{md}");
+        assert!(md.contains("| oracle | orderly | DUQIM-Net (ours) | 2 | 5.00 | 3.50 | 1.00 | 1.00 | 70.0 | 50.0 | 30.0 | 50 |"), "{md}");
         assert!(md.contains("paper: GR-ConvNet"));
         let _ = std::fs::remove_dir_all(&dir);
         assert!(collect(&dir).is_err());

@@ -282,3 +282,35 @@ fn the_latency_probe_times_every_frame_in_realtime_and_refuses_lockstep() {
     assert_eq!(probe.status.code(), Some(2), "{err}");
     assert!(err.contains("--realtime"), "{err}");
 }
+
+#[test]
+fn pointed_at_a_real_robot_the_launcher_refuses_what_a_real_cell_lacks() {
+    // The oracle reads simulator ground truth; a real cell has none.
+    let out = out_dir("fci-oracle");
+    let o = launch(&out, &["--robot", "fci", "--robot-ip", "127.0.0.1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--perception adjnet"));
+    // Adj-Net, but no camera driver configured: refused before starting anything.
+    let o = launch(
+        &out,
+        &[
+            "--robot",
+            "fci",
+            "--robot-ip",
+            "127.0.0.1",
+            "--perception",
+            "adjnet",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("CAMERA_CMD"), "{err}");
+    assert!(
+        !out.join("duqim-controller.log").exists(),
+        "nothing was started"
+    );
+}
