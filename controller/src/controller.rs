@@ -344,14 +344,7 @@ impl Controller {
             desired = (self.hold, [0.0; JOINTS], [0.0; JOINTS]);
         }
 
-        let tau = impedance(
-            &self.model,
-            &self.gains,
-            self.gravity,
-            &s.q,
-            &s.dq,
-            &desired,
-        );
+        let tau = self.law(s, &desired);
         self.command(s.seq, s.stamp_ns, &tau)
     }
 
@@ -373,15 +366,13 @@ impl Controller {
         }
         // Briefly: keep the law running on the last state.
         let desired = self.desired();
-        let tau = impedance(
-            &self.model,
-            &self.gains,
-            self.gravity,
-            &s.q,
-            &s.dq,
-            &desired,
-        );
+        let tau = self.law(&s, &desired);
         self.command(s.seq, s.stamp_ns, &tau)
+    }
+
+    /// The control law on state `s` towards `desired`, with this robot's gravity.
+    fn law(&self, s: &JointState, desired: &Desired) -> Joints {
+        impedance(&self.model, &self.gains, self.gravity, &s.q, &s.dq, desired)
     }
 
     fn command(&mut self, state_seq: u64, stamp: u64, tau: &Joints) -> TorqueCommand {

@@ -125,15 +125,7 @@ impl Scorer {
             .subscriber_builder()
             .create()
             .map_err(ipc("ground truth subscriber"))?;
-        let mut s = Self {
-            _node: node,
-            truth: Some(truth),
-            latest: None,
-            first: None,
-            score: EpisodeScore::default(),
-            events: (0, 0),
-            previous: None,
-        };
+        let mut s = Self::with(node, Some(truth));
         let t = Instant::now();
         while s.refresh()?.is_none() {
             if t.elapsed() > timeout {
@@ -158,15 +150,19 @@ impl Scorer {
     /// counted, grasp success is the gripper's own judgement (held after the
     /// lift), and the order error and the clearing figures stay unknown (0).
     pub fn unscored() -> Result<Self> {
-        Ok(Self {
-            _node: services::node("duqim-scorer")?,
-            truth: None,
+        Ok(Self::with(services::node("duqim-scorer")?, None))
+    }
+
+    fn with(node: Node<Ipc>, truth: Option<Subscriber<Ipc, GroundTruth, ()>>) -> Self {
+        Self {
+            _node: node,
+            truth,
             latest: None,
             first: None,
             score: EpisodeScore::default(),
             events: (0, 0),
             previous: None,
-        })
+        }
     }
 
     /// Whether figures come from ground truth (the simulator).
