@@ -1,5 +1,6 @@
 //! The launcher (scripts/launch.sh) with all four processes in lockstep.
 
+use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -31,18 +32,24 @@ fn bin_dir() -> PathBuf {
     dir
 }
 
-fn iceoryx_files() -> usize {
-    let count = |dir: &str, keep: &dyn Fn(&str) -> bool| {
-        std::fs::read_dir(dir).map_or(0, |d| {
+/// The iceoryx2 files now in shared memory and the service and node registries.
+fn iceoryx_files() -> BTreeSet<String> {
+    let list = |dir: &str, keep: &dyn Fn(&str) -> bool| -> Vec<String> {
+        std::fs::read_dir(dir).map_or(Vec::new(), |d| {
             d.filter_map(|e| e.ok())
-                .filter(|e| keep(&e.file_name().to_string_lossy()))
-                .count()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| keep(n))
+                .map(|n| format!("{dir}/{n}"))
+                .collect()
         })
     };
-    count("/dev/shm", &|n| {
+    let mut all = BTreeSet::new();
+    all.extend(list("/dev/shm", &|n| {
         n.starts_with("iox2_") && !n.ends_with("global_mgmt")
-    }) + count("/tmp/iceoryx2/services", &|_| true)
-        + count("/tmp/iceoryx2/nodes", &|_| true)
+    }));
+    all.extend(list("/tmp/iceoryx2/services", &|_| true));
+    all.extend(list("/tmp/iceoryx2/nodes", &|_| true));
+    all
 }
 
 fn out_dir(name: &str) -> PathBuf {
@@ -119,10 +126,11 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
             .unwrap();
         assert!(!alive(pid), "pid {pid} still running: {line}");
     }
-    assert_eq!(
-        iceoryx_files(),
-        before,
-        "stale iceoryx2 files after the launcher"
+    // Files a killed process left earlier may be cleaned up by this run; none may be added.
+    let added: Vec<String> = iceoryx_files().difference(&before).cloned().collect();
+    assert!(
+        added.is_empty(),
+        "stale iceoryx2 files after the launcher: {added:?}"
     );
 }
 
