@@ -4,8 +4,9 @@
 # each to report ready, runs bin-clearing episodes and prints their figures.
 # Ctrl-C, a crashed child or the end stops every process cleanly.
 #
-#   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random]
+#   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random|isolated]
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
+#                     [--grasps network|analytic]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
 #                     [--robot sim|fci] [--robot-ip ADDR]
@@ -53,6 +54,7 @@ while [[ $# -gt 0 ]]; do
     --seed) SEED="$2"; shift 2 ;;
     --episodes) EPISODES="$2"; shift 2 ;;
     --perception) PERCEPTION="$2"; shift 2 ;;
+    --grasps) GRASPS="$2"; shift 2 ;;
     --realtime) REALTIME=1; shift ;;
     --out) out="$2"; shift 2 ;;
     --max-actions) MAX_ACTIONS="$2"; shift 2 ;;
@@ -64,13 +66,14 @@ while [[ $# -gt 0 ]]; do
     --no-build) build=0; shift ;;
     --robot) ROBOT="$2"; shift 2 ;;
     --robot-ip) ROBOT_IP="$2"; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 case "$POLICY" in duqim|baseline) ;; *) echo "launch: --policy must be duqim or baseline" >&2; exit 2 ;; esac
-case "$FAMILY" in orderly|random) ;; *) echo "launch: --family must be orderly or random" >&2; exit 2 ;; esac
+case "$FAMILY" in orderly|random|isolated) ;; *) echo "launch: --family must be orderly, random or isolated" >&2; exit 2 ;; esac
 case "$PERCEPTION" in adjnet|oracle) ;; *) echo "launch: --perception must be adjnet or oracle" >&2; exit 2 ;; esac
+case "$GRASPS" in network|analytic) ;; *) echo "launch: --grasps must be network or analytic" >&2; exit 2 ;; esac
 ROBOT="${ROBOT:-sim}"
 case "$ROBOT" in
   sim) ;;
@@ -182,11 +185,13 @@ for ((k = 0; k < EPISODES; k++)); do
   wait_ready duqim-controller "$out/duqim-controller.log" || { status=3; break; }
   if [[ "$PERCEPTION" == adjnet ]]; then
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend adjnet \
-      --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --nms "$OBJECT_NMS" --prefix "$prefix"
+      --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --nms "$OBJECT_NMS" \
+      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix"
   else
     # shellcheck disable=SC2086
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend oracle \
-      $ORACLE_NOISE --oracle-seed "${ORACLE_SEED:-$seed}" --prefix "$prefix"
+      $ORACLE_NOISE --oracle-seed "${ORACLE_SEED:-$seed}" \
+      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix"
   fi
   wait_ready duqim-perception "$out/duqim-perception.log" || { status=3; break; }
   if ((LATENCY_FRAMES > 0)); then

@@ -21,8 +21,9 @@ export ORT_DYLIB_PATH
 # Python tests (data loading, losses, model shapes, export).
 (cd training && ../"$py" -m unittest discover -s tests -t . 2>&1) | tee -a "$log"
 
-# Parity fixture: a tiny Adj-Net trained for a few steps on a few generated
-# scenes, exported to ONNX; PyTorch's outputs for the Rust side to match.
+# Parity fixtures: a tiny Adj-Net and a tiny grasp network, each trained for a
+# few steps on a few generated scenes and exported to ONNX; PyTorch's outputs
+# for the Rust side to match.
 export DUQIM_PARITY_DIR="$PWD/target/parity"
 rm -rf "$DUQIM_PARITY_DIR"
 mkdir -p "$DUQIM_PARITY_DIR"
@@ -33,7 +34,13 @@ cargo build --locked -p duqim-sim
   --max-steps 3 --batch 2 --log-every 1 --val-split trainval --val-images 2 \
   && ../"$py" -m adjnet.export --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --out "$DUQIM_PARITY_DIR/tiny.onnx" \
   && ../"$py" -m adjnet.parity --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --data "$DUQIM_PARITY_DIR/data" \
-       --images 4 --out "$DUQIM_PARITY_DIR/reference.json" --other-io "$DUQIM_PARITY_DIR/other_io.onnx")
+       --images 4 --out "$DUQIM_PARITY_DIR/reference.json" --other-io "$DUQIM_PARITY_DIR/other_io.onnx" \
+  && ../"$py" -m grasp.train --data "$DUQIM_PARITY_DIR/data" --out "$DUQIM_PARITY_DIR/grasp-run" \
+       --max-steps 3 --batch 2 --log-every 1 --val-split trainval \
+  && ../"$py" -m grasp.export --checkpoint "$DUQIM_PARITY_DIR/grasp-run/model.pt" \
+       --out "$DUQIM_PARITY_DIR/grasp/tiny.onnx" \
+  && ../"$py" -m grasp.parity --checkpoint "$DUQIM_PARITY_DIR/grasp-run/model.pt" \
+       --data "$DUQIM_PARITY_DIR/data" --views 2 --out "$DUQIM_PARITY_DIR/grasp")
 
 # Doc tests, then unit and conformance tests of every crate, and each criterion
 # bench once in test mode (a smoke test: it proves the benches still run).

@@ -1,5 +1,6 @@
-//! Adj-Net inference with ONNX Runtime on one thread (the committed
-//! `models/adjnet.onnx`, 320×240), decoding its outputs, and the depth-based
+//! Adj-Net and grasp network inference with ONNX Runtime on one thread (the
+//! committed `models/adjnet.onnx` and `models/grasp.onnx`, 320×240), decoding
+//! Adj-Net's outputs, grasps from the network's maps and the depth-based
 //! grasp detector on a rendered random pile. Needs the onnxruntime library
 //! (`training/setup_venv.sh`; scripts/test.sh sets ORT_DYLIB_PATH).
 
@@ -32,6 +33,7 @@ fn perception(c: &mut Criterion) {
 fn grasp_detector(c: &mut Criterion) {
     use duqim_perception::frame::FrameView;
     use duqim_perception::grasp::{GraspConfig, HeightMap, grasps};
+    use duqim_perception::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
     use duqim_perception::oracle::{Oracle, OracleConfig};
     use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
     use duqim_sim::scene::{Family, default_catalogue, generate};
@@ -68,6 +70,23 @@ fn grasp_detector(c: &mut Criterion) {
     c.bench_function(
         &format!("grasps, random pile ({} boxes)", boxes.len()),
         |b| b.iter(|| grasps(&view, &boxes, &cfg)),
+    );
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/grasp.onnx");
+    let mut net = GraspNet::load(&path, 1).unwrap_or_else(|e| panic!("{e}"));
+    c.bench_function("grasp network inference 320x240 (ort, 1 thread)", |b| {
+        b.iter(|| {
+            net.infer(&view).unwrap();
+        })
+    });
+    let maps = net.infer(&view).unwrap_or_else(|e| panic!("{e}")).to_vec();
+    let map = HeightMap::from_frame(&view, cfg.cell).unwrap_or_else(|| panic!("no depth"));
+    let mcfg = MapGraspConfig::default();
+    c.bench_function(
+        &format!(
+            "grasps from the network's maps, random pile ({} boxes)",
+            boxes.len()
+        ),
+        |b| b.iter(|| grasps_from_maps(&view, &map, &maps, &boxes, &cfg, &mcfg)),
     );
 }
 

@@ -12,12 +12,13 @@ use duqim_shared::MAX_OBJECTS;
 use duqim_shared::adjacency::Adjacency;
 use duqim_shared::msg::{BoundingBox, MAX_CLASSES};
 use ort::session::Session;
-use ort::session::builder::GraphOptimizationLevel;
 use ort::value::{TensorRef, ValueType};
 
 use crate::error::{PerceptionError, Result};
 use crate::runtime;
 
+/// The model's name in contract errors.
+const MODEL_NAME: &str = "Adj-Net";
 /// Input name.
 pub const INPUT: &str = "image";
 /// Output names, in order.
@@ -60,12 +61,14 @@ pub struct Detections {
     pub queries: Vec<usize>,
 }
 
-fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
+/// A tensor's declared shape, refusing anything but float32 tensors.
+pub(crate) fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
     match ty {
         ValueType::Tensor { ty, shape, .. } => {
             if *ty != ort::value::TensorElementType::Float32 {
                 return Err(PerceptionError::ModelContract {
                     path: path.to_path_buf(),
+                    model: MODEL_NAME,
                     detail: format!("{what} is {ty:?}, expected float32"),
                 });
             }
@@ -73,6 +76,7 @@ fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
         }
         other => Err(PerceptionError::ModelContract {
             path: path.to_path_buf(),
+            model: MODEL_NAME,
             detail: format!("{what} is {other:?}, expected a tensor"),
         }),
     }
@@ -82,6 +86,7 @@ fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
 fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
     let bad = |detail: String| PerceptionError::ModelContract {
         path: path.to_path_buf(),
+        model: MODEL_NAME,
         detail,
     };
     let inputs = session.inputs();
@@ -157,27 +162,7 @@ impl core::fmt::Debug for AdjNet {
 impl AdjNet {
     /// Loads `path` with `threads` intra-op threads and checks its contract.
     pub fn load(path: &Path, threads: usize) -> Result<Self> {
-        if !path.is_file() {
-            return Err(PerceptionError::Model {
-                path: path.to_path_buf(),
-                detail: "no such file".into(),
-            });
-        }
-        let env = runtime::environment()?;
-        let model_err = |e: &dyn core::fmt::Display| PerceptionError::Model {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
-        };
-        let session = Session::builder(env)
-            .map_err(|e| model_err(&e))?
-            .with_optimization_level(GraphOptimizationLevel::Level3)
-            .map_err(|e| model_err(&e))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| model_err(&e))?
-            .with_inter_threads(1)
-            .map_err(|e| model_err(&e))?
-            .commit_from_file(path)
-            .map_err(|e| model_err(&e))?;
+        let session = runtime::session(path, threads)?;
         let contract = contract_of(path, &session)?;
         Ok(Self {
             input: vec![0.0; 3 * contract.height * contract.width],

@@ -30,11 +30,13 @@ pub enum PerceptionError {
         /// ONNX Runtime's message.
         detail: String,
     },
-    /// The model's inputs or outputs are not Adj-Net's contract (see models/README.md).
-    #[error("model {path} does not match Adj-Net's I/O contract: {detail} (see models/README.md)")]
+    /// The model's inputs or outputs are not its contract (see models/README.md).
+    #[error("model {path} does not match {model}'s I/O contract: {detail} (see models/README.md)")]
     ModelContract {
         /// The model file.
         path: PathBuf,
+        /// Which network was expected (Adj-Net, the grasp network).
+        model: &'static str,
         /// What differs.
         detail: String,
     },

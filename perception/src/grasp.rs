@@ -1,7 +1,7 @@
 //! Analytic top-down grasps from depth, up to two candidates per detected object.
 //!
-//! Until a learned grasp map exists (issue 9), this fills the scene
-//! estimate's grasp list with the same contract. The frame's depth becomes a
+//! The alternative to the grasp network ([`crate::grasp_net`]), with the same
+//! contract; its hand-fit check ([`hand_fits`]) also vets the network's grasps. The frame's depth becomes a
 //! base-frame height map; for each box, the object is the connected region of
 //! the map above the fingertip height that contains the top of the box. For
 //! closing directions every 8° and along each narrowest side, and a few fingertip depths, the fingers
@@ -109,7 +109,7 @@ impl HeightMap {
         Some(map)
     }
 
-    fn index(&self, p: DVec2) -> Option<usize> {
+    pub(crate) fn index(&self, p: DVec2) -> Option<usize> {
         let c = (p - self.origin) / self.cell;
         if c.x < 0.0 || c.y < 0.0 {
             return None;
@@ -131,7 +131,7 @@ impl HeightMap {
     /// Highest reading inside the rectangle centred at `c` with half sizes
     /// `half_a` along `a` and `half_b` across it, and the fraction of its
     /// cells that saw anything.
-    fn max_in(&self, c: DVec2, a: DVec2, half_a: f64, half_b: f64) -> (f64, f64) {
+    pub(crate) fn max_in(&self, c: DVec2, a: DVec2, half_a: f64, half_b: f64) -> (f64, f64) {
         let b = a.perp();
         // Samples one cell apart in the rectangle's own axes.
         let (na, nb) = ((half_a / self.cell) as i64, (half_b / self.cell) as i64);
@@ -259,14 +259,19 @@ impl Window {
 
 /// One feasible finger placement.
 #[derive(Debug, Clone, Copy)]
-struct Placement {
-    centre: DVec2,
-    closing: DVec2,
-    tip_z: f64,
+pub(crate) struct Placement {
+    /// Grasp centre (base xy).
+    pub centre: DVec2,
+    /// Horizontal unit closing direction.
+    pub closing: DVec2,
+    /// Fingertip height (m).
+    pub tip_z: f64,
     /// Highest surface seen under the pads (m).
-    support: f64,
-    width: f64,
-    quality: f64,
+    pub support: f64,
+    /// Commanded width (m).
+    pub width: f64,
+    /// Quality in [0, 1].
+    pub quality: f64,
 }
 
 /// Top-down grasps on the object in `b` that fit the hand (at most two, at
@@ -355,7 +360,6 @@ fn placements(
         }
     }
     let window = Window::around(&seen_cells, map.nx);
-    let opening_extra = GRASP_OPENING_MARGIN;
     let mut out = Vec::new();
     // Deepest first (30, 24, 18, 13, 9, 7 mm by default): a support or
     // neighbour close below the top leaves room only for a shallower grasp.
@@ -407,64 +411,11 @@ fn placements(
                 continue;
             }
             let width = (size + cfg.width_margin).min(GRIPPER_MAX_WIDTH);
-            let opening = (width + opening_extra).min(GRIPPER_MAX_WIDTH);
             let (blo, bhi) = extent(across);
             let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
-            // The bin is part of the cell, known without seeing it: pads whose
-            // outer faces would cross a wall are not tried (a wall hidden
-            // behind the object reads as free in the height map).
-            let span = 0.5 * opening + FINGER_PAD_THICKNESS;
-            if [-1.0, 1.0].into_iter().any(|side| {
-                !workcell::BIN.contains_xy(
-                    (centre + a * side * span).extend(0.0),
-                    workcell::PAD_WALL_CLEARANCE,
-                )
-            }) {
+            let Some((floor, worst_known)) = hand_fits(map, centre, a, width, tip_z, cfg) else {
                 continue;
-            }
-            // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
-            let mut worst_known: f64 = 1.0;
-            let mut free = true;
-            let mut floor = f64::MIN;
-            for side in [-1.0, 1.0] {
-                let c = centre + a * side * (0.5 * opening + 0.5 * FINGER_PAD_THICKNESS);
-                let (z, known) = map.max_in(
-                    c,
-                    a,
-                    0.5 * FINGER_PAD_THICKNESS + 0.002,
-                    0.5 * FINGER_PAD_WIDTH + 0.002,
-                );
-                if known > 0.0 && z > tip_z - cfg.clearance {
-                    free = false;
-                }
-                floor = floor.max(z);
-                worst_known = worst_known.min(known);
-            }
-            if !free {
-                continue;
-            }
-            // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP;
-            // where it reaches over a wall it must clear the rim.
-            let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
-            let over_wall = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
-                .into_iter()
-                .any(|(u, v)| {
-                    let corner = centre
-                        + a * u * (HAND_BODY_HALF_LENGTH + 0.005)
-                        + across * v * (HAND_BODY_HALF_WIDTH + 0.005);
-                    !workcell::BIN.contains_xy(corner.extend(0.0), 0.0)
-                });
-            if over_wall && housing < workcell::BIN.rim_z() + cfg.clearance {
-                continue;
-            }
-            if !map.all_below(
-                centre,
-                a,
-                (HAND_BODY_HALF_LENGTH + 0.005, HAND_BODY_HALF_WIDTH + 0.005),
-                housing - cfg.clearance,
-            ) {
-                continue;
-            }
+            };
             // Only the last centimetres of the stroke cost quality (alignment
             // errors there put a pad on the object); pads fully on the object
             // hold better than on a narrow strip.
@@ -499,6 +450,74 @@ fn placements(
     out
 }
 
+/// Whether the Franka Hand fits a top-down grasp at `centre` (base xy)
+/// closing along `a` with `width`, fingertips at `tip_z`: both pads (opened
+/// [`GRASP_OPENING_MARGIN`] wider) inside the bin and free of anything above
+/// the tips, and the housing clear of everything under it (the rim where it
+/// reaches over a wall). Returns the highest surface seen under the pads
+/// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions.
+pub(crate) fn hand_fits(
+    map: &HeightMap,
+    centre: DVec2,
+    a: DVec2,
+    width: f64,
+    tip_z: f64,
+    cfg: &GraspConfig,
+) -> Option<(f64, f64)> {
+    let across = a.perp();
+    let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    // The bin is part of the cell, known without seeing it: pads whose
+    // outer faces would cross a wall are not tried (a wall hidden
+    // behind the object reads as free in the height map).
+    let span = 0.5 * opening + FINGER_PAD_THICKNESS;
+    if [-1.0, 1.0].into_iter().any(|side| {
+        !workcell::BIN.contains_xy(
+            (centre + a * side * span).extend(0.0),
+            workcell::PAD_WALL_CLEARANCE,
+        )
+    }) {
+        return None;
+    }
+    // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
+    let mut worst_known: f64 = 1.0;
+    let mut floor = f64::MIN;
+    for side in [-1.0, 1.0] {
+        let c = centre + a * side * (0.5 * opening + 0.5 * FINGER_PAD_THICKNESS);
+        let (z, known) = map.max_in(
+            c,
+            a,
+            0.5 * FINGER_PAD_THICKNESS + 0.002,
+            0.5 * FINGER_PAD_WIDTH + 0.002,
+        );
+        if known > 0.0 && z > tip_z - cfg.clearance {
+            return None;
+        }
+        floor = floor.max(z);
+        worst_known = worst_known.min(known);
+    }
+    // The hand's housing comes down to HAND_BODY_ABOVE_TCP over the TCP;
+    // where it reaches over a wall it must clear the rim.
+    let housing = tip_z + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
+    let over_wall = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+        .into_iter()
+        .any(|(u, v)| {
+            let corner = centre
+                + a * u * (HAND_BODY_HALF_LENGTH + 0.005)
+                + across * v * (HAND_BODY_HALF_WIDTH + 0.005);
+            !workcell::BIN.contains_xy(corner.extend(0.0), 0.0)
+        });
+    if over_wall && housing < workcell::BIN.rim_z() + cfg.clearance {
+        return None;
+    }
+    map.all_below(
+        centre,
+        a,
+        (HAND_BODY_HALF_LENGTH + 0.005, HAND_BODY_HALF_WIDTH + 0.005),
+        housing - cfg.clearance,
+    )
+    .then_some((floor, worst_known))
+}
+
 /// The convex hull of `pts` (Andrew's monotone chain), counter-clockwise.
 fn convex_hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
     if pts.len() < 3 {
@@ -529,7 +548,11 @@ fn convex_hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
 
 /// The message form of a placement: TCP pose (z down, y along the closing
 /// direction) and its pixel and image angle.
-fn candidate(frame: &FrameView<'_>, p: &Placement, object: i32) -> Option<GraspCandidate> {
+pub(crate) fn candidate(
+    frame: &FrameView<'_>,
+    p: &Placement,
+    object: i32,
+) -> Option<GraspCandidate> {
     let z = DVec3::NEG_Z;
     let y = DVec3::new(p.closing.x, p.closing.y, 0.0);
     let x = y.cross(z);

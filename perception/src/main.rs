@@ -1,4 +1,4 @@
-//! `duqim-perception run` serves scene estimates; `duqim-perception eval` scores a model.
+//! `duqim-perception run` serves scene estimates; `eval` scores Adj-Net, `eval-grasp` the grasp network.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,8 +8,10 @@ use clap::{Parser, Subcommand, ValueEnum};
 use duqim_perception::adjnet::AdjNet;
 use duqim_perception::eval::{self, EvalConfig};
 use duqim_perception::grasp::GraspConfig;
+use duqim_perception::grasp_eval::{self, GraspEvalConfig};
+use duqim_perception::grasp_net::{GraspNet, MapGraspConfig};
 use duqim_perception::oracle::{Oracle, OracleConfig};
-use duqim_perception::serve::{Backend, ServeConfig, serve};
+use duqim_perception::serve::{Backend, GraspSource, ServeConfig, serve};
 use duqim_perception::{PerceptionError, Result};
 
 #[derive(Parser)]
@@ -28,6 +30,14 @@ enum BackendKind {
     Adjnet,
     /// ORACLE: the simulator's ground truth plus noise (simulation only).
     Oracle,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum GraspKind {
+    /// The grasp network's maps (GR-ConvNet-style), vetted by the hand-fit check.
+    Network,
+    /// The analytic depth-based detector.
+    Analytic,
 }
 
 #[derive(Subcommand)]
@@ -49,6 +59,12 @@ enum Command {
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Where grasps come from.
+        #[arg(long, value_enum, default_value = "network")]
+        grasps: GraspKind,
+        /// The grasp network's ONNX model (`--grasps network`).
+        #[arg(long, default_value = "models/grasp.onnx")]
+        grasp_model: PathBuf,
         /// Service-name prefix.
         #[arg(long, default_value = "")]
         prefix: String,
@@ -98,6 +114,24 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The rectangle metric of the grasp network (and the analytic detector) on a data set.
+    EvalGrasp {
+        /// Data-set folder written by `duqim-sim dataset` (repeatable).
+        #[arg(long, required = true)]
+        data: Vec<PathBuf>,
+        /// Split (ImageSets/Main/<split>.txt).
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// The grasp network's ONNX model.
+        #[arg(long, default_value = "models/grasp.onnx")]
+        model: PathBuf,
+        /// ONNX Runtime intra-op threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Also write the figures as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -108,6 +142,8 @@ fn run(cli: Cli) -> Result<()> {
             threshold,
             nms,
             threads,
+            grasps,
+            grasp_model,
             prefix,
             max_frames,
             idle_timeout,
@@ -153,9 +189,17 @@ fn run(cli: Cli) -> Result<()> {
                 Some(s) => Some(Duration::from_secs_f64(s)),
                 None => None,
             };
+            let grasps = match grasps {
+                GraspKind::Network => GraspSource::Network {
+                    model: Box::new(GraspNet::load(&grasp_model, threads)?),
+                    maps: MapGraspConfig::default(),
+                },
+                GraspKind::Analytic => GraspSource::Analytic,
+            };
             let report = serve(ServeConfig {
                 prefix,
                 backend,
+                grasps,
                 grasp: GraspConfig::default(),
                 max_frames,
                 idle_timeout,
@@ -195,6 +239,26 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", eval::table(&r));
             if let Some(path) = json {
                 eval::write_json(&path, &eval::to_json(&cfg, &r))?;
+            }
+            Ok(())
+        }
+        Command::EvalGrasp {
+            data,
+            split,
+            model,
+            threads,
+            json,
+        } => {
+            let cfg = GraspEvalConfig {
+                data,
+                split,
+                model,
+                threads,
+            };
+            let r = grasp_eval::evaluate(&cfg)?;
+            print!("{}", grasp_eval::table(&r));
+            if let Some(path) = json {
+                eval::write_json(&path, &grasp_eval::to_json(&cfg, &r))?;
             }
             Ok(())
         }

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use ort::environment::Environment;
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
 
 use crate::error::{PerceptionError, Result};
 
@@ -99,4 +101,30 @@ pub fn environment() -> Result<&'static Environment> {
             detail: e.to_string(),
         })?;
     Ok(ENVIRONMENT.get_or_init(|| env))
+}
+
+/// A session for the model at `path` with `threads` intra-op threads and
+/// full graph optimisation; `Model` errors say what ONNX Runtime refused.
+pub fn session(path: &Path, threads: usize) -> Result<Session> {
+    if !path.is_file() {
+        return Err(PerceptionError::Model {
+            path: path.to_path_buf(),
+            detail: "no such file".into(),
+        });
+    }
+    let env = environment()?;
+    let model_err = |e: &dyn core::fmt::Display| PerceptionError::Model {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    };
+    Session::builder(env)
+        .map_err(|e| model_err(&e))?
+        .with_optimization_level(GraphOptimizationLevel::Level3)
+        .map_err(|e| model_err(&e))?
+        .with_intra_threads(threads.max(1))
+        .map_err(|e| model_err(&e))?
+        .with_inter_threads(1)
+        .map_err(|e| model_err(&e))?
+        .commit_from_file(path)
+        .map_err(|e| model_err(&e))
 }

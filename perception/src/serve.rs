@@ -2,17 +2,20 @@
 //!
 //! Each new frame is read in place from shared memory (only the newest is
 //! processed when several wait), turned into boxes + adjacency by the chosen
-//! backend and into grasps by the depth-based detector, and published with
-//! the frame's camera pose and intrinsics. SIGINT/SIGTERM end the loop.
+//! backend and into grasps by the grasp network (or the analytic depth-based
+//! detector), and published with the frame's camera pose and intrinsics; the
+//! network's maps go out zero-copy on their own service first, so a scene's
+//! maps are there when the scene arrives. SIGINT/SIGTERM end the loop.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use duqim_shared::MAX_OBJECTS;
 use duqim_shared::clock::monotonic_ns;
+use duqim_shared::grasp::MAP_PLANES;
 use duqim_shared::msg::{
-    BoundingBox, CameraFrameHeader, GroundTruth, MAX_CLASSES, MAX_GRASPS, PerceptionBackend,
-    SceneEstimate,
+    BoundingBox, CameraFrameHeader, GraspMapHeader, GroundTruth, MAX_CLASSES, MAX_GRASPS,
+    PerceptionBackend, SceneEstimate,
 };
 use duqim_shared::services::{self, Ipc};
 use hdrhistogram::Histogram;
@@ -21,7 +24,8 @@ use iceoryx2::port::publisher::Publisher;
 use crate::adjnet::{AdjNet, decode};
 use crate::error::{PerceptionError, Result, ipc};
 use crate::frame::FrameView;
-use crate::grasp::{GraspConfig, grasps, object_position};
+use crate::grasp::{GraspConfig, HeightMap, grasps, object_position};
+use crate::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
 use crate::oracle::Oracle;
 
 /// What turns a frame into boxes and a matrix.
@@ -40,6 +44,30 @@ pub enum Backend {
     Oracle(Box<Oracle>),
 }
 
+/// Where grasps come from.
+#[derive(Debug)]
+pub enum GraspSource {
+    /// The grasp network's maps, vetted by the hand-fit check.
+    Network {
+        /// The loaded network.
+        model: Box<GraspNet>,
+        /// How grasps are read off its maps.
+        maps: MapGraspConfig,
+    },
+    /// The analytic depth-based detector.
+    Analytic,
+}
+
+impl GraspSource {
+    /// The maps of the last frame, if the source is the network.
+    pub fn maps(&self) -> Option<&[f32]> {
+        match self {
+            Self::Network { model, .. } => Some(model.maps()),
+            Self::Analytic => None,
+        }
+    }
+}
+
 /// Options of [`serve`].
 #[derive(Debug)]
 pub struct ServeConfig {
@@ -47,7 +75,9 @@ pub struct ServeConfig {
     pub prefix: String,
     /// The backend.
     pub backend: Backend,
-    /// Grasp detector settings.
+    /// Grasp source.
+    pub grasps: GraspSource,
+    /// Grasp detector settings (depths, clearances; both sources).
     pub grasp: GraspConfig,
     /// Stop after this many estimates (`None`: until a signal).
     pub max_frames: Option<u64>,
@@ -73,6 +103,7 @@ pub struct ServeReport {
 /// Builds one estimate from a frame (and, for the oracle, its ground truth).
 pub fn estimate(
     backend: &mut Backend,
+    source: &mut GraspSource,
     frame: &FrameView<'_>,
     truth: Option<&GroundTruth>,
     grasp_cfg: &GraspConfig,
@@ -131,7 +162,15 @@ pub fn estimate(
             out.position_valid |= 1 << i;
         }
     }
-    let g = grasps(frame, &boxes[..n], grasp_cfg);
+    let g = match source {
+        GraspSource::Network { model, maps } => {
+            let m = model.infer(frame)?;
+            HeightMap::from_frame(frame, grasp_cfg.cell).map_or_else(Vec::new, |map| {
+                grasps_from_maps(frame, &map, m, &boxes[..n], grasp_cfg, maps)
+            })
+        }
+        GraspSource::Analytic => grasps(frame, &boxes[..n], grasp_cfg),
+    };
     let k = g.len().min(MAX_GRASPS);
     out.grasps[..k].copy_from_slice(&g[..k]);
     out.n_grasps = k as u32;
@@ -144,6 +183,37 @@ fn publish(p: &Publisher<Ipc, SceneEstimate, ()>, mut s: SceneEstimate, seq: u64
     s.stamp_ns = monotonic_ns();
     let sample = p.loan_uninit().map_err(ipc("loan scene"))?;
     sample.write_payload(s).send().map_err(ipc("send scene"))?;
+    Ok(())
+}
+
+/// Publishes the network's maps of the frame `h` zero-copy.
+fn publish_maps(
+    p: &Publisher<Ipc, [f32], GraspMapHeader>,
+    h: &CameraFrameHeader,
+    maps: &[f32],
+    seq: u64,
+) -> Result<()> {
+    let header = GraspMapHeader {
+        seq,
+        stamp_ns: monotonic_ns(),
+        source_frame_seq: h.seq,
+        source_stamp_ns: h.stamp_ns,
+        width: h.width,
+        height: h.height,
+        planes: MAP_PLANES as u32,
+        _pad: 0,
+        camera_pose: h.camera_pose,
+        intrinsics: h.intrinsics,
+    };
+    header.validate(maps.len())?;
+    let mut sample = p
+        .loan_slice_uninit(maps.len())
+        .map_err(ipc("loan grasp maps"))?;
+    *sample.user_header_mut() = header;
+    sample
+        .write_from_slice(maps)
+        .send()
+        .map_err(ipc("send grasp maps"))?;
     Ok(())
 }
 
@@ -168,6 +238,14 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         .publisher_builder()
         .create()
         .map_err(ipc("scene publisher"))?;
+    let maps_pub = if matches!(cfg.grasps, GraspSource::Network { .. }) {
+        Some(services::grasp_map_publisher(&services::open_grasp_maps(
+            &node,
+            &cfg.prefix,
+        )?)?)
+    } else {
+        None
+    };
     let mut report = ServeReport {
         estimates: 0,
         skipped: 0,
@@ -177,10 +255,14 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
             .map_err(|e| PerceptionError::Config(e.to_string()))?,
     };
     eprintln!(
-        "duqim-perception: ready ({})",
+        "duqim-perception: ready ({}, {} grasps)",
         match &cfg.backend {
             Backend::AdjNet { .. } => "Adj-Net",
             Backend::Oracle(_) => "ORACLE",
+        },
+        match &cfg.grasps {
+            GraspSource::Network { .. } => "grasp network",
+            GraspSource::Analytic => "analytic",
         }
     );
     // Truths that go with frames (frame_seq ≠ 0), newest last.
@@ -244,9 +326,18 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         } else {
             None
         };
-        match estimate(&mut cfg.backend, &view, truth.as_ref(), &cfg.grasp) {
+        match estimate(
+            &mut cfg.backend,
+            &mut cfg.grasps,
+            &view,
+            truth.as_ref(),
+            &cfg.grasp,
+        ) {
             Ok(s) => {
                 drop(sample);
+                if let (Some(p), Some(m)) = (&maps_pub, cfg.grasps.maps()) {
+                    publish_maps(p, &header, m, report.estimates + 1)?;
+                }
                 publish(&scene, s, report.estimates + 1)?;
                 report.estimates += 1;
                 report

@@ -310,10 +310,14 @@ const PUSH_NEAR_WALL: f64 = 0.08;
 const PUSH_DISTANCE: f64 = 0.07;
 /// Pushes per episode at most.
 const MAX_PUSHES: usize = 12;
+/// Detections whose top is lower than this above the bin floor (m) are the
+/// floor itself (Adj-Net's false detections in an emptied bin): nothing to push.
+const PUSH_MIN_HEIGHT: f64 = 0.008;
 
 /// The object to slide and the way to slide it: of the detected objects near
 /// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`].
-/// Objects already pushed twice from about here are left alone.
+/// Objects already pushed twice from about here, and detections no higher
+/// than the floor, are left alone.
 fn push_target(
     positions: &[Option<DVec3>],
     bin: &duqim_shared::workcell::Container,
@@ -321,7 +325,7 @@ fn push_target(
 ) -> Option<(DVec3, DVec3)> {
     let mut best: Option<(f64, DVec3, DVec3)> = None;
     for p in positions.iter().flatten() {
-        if !bin.contains_xy(*p, 0.0) {
+        if !bin.contains_xy(*p, 0.0) || p.z < bin.centre.z + PUSH_MIN_HEIGHT {
             continue;
         }
         let d = p.truncate() - bin.centre.truncate();
@@ -655,4 +659,37 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
     };
     let robot_s = robot.state()?.stamp_ns.saturating_sub(t0) as f64 * 1e-9;
     scorer.finish(&end, robot_s, wall.elapsed().as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::workcell::BIN;
+
+    #[test]
+    fn pushes_go_away_from_the_nearest_wall_and_never_at_the_bare_floor() {
+        let near = BIN.centre + DVec3::new(BIN.half_inner[0] - 0.03, 0.01, 0.03);
+        let (p, away) = push_target(&[Some(near)], &BIN, &[]).unwrap();
+        assert_eq!(p, near);
+        assert!((away - DVec3::NEG_X).length() < 1e-9, "{away}");
+        // Two walls near a corner: away from both.
+        let corner = BIN.centre + DVec3::new(0.14, -0.19, 0.03);
+        let (_, away) = push_target(&[Some(corner)], &BIN, &[]).unwrap();
+        assert!((away - DVec3::new(-1.0, 1.0, 0.0).normalize()).length() < 1e-9);
+        // The nearest of two.
+        let nearer = BIN.centre + DVec3::new(0.0, BIN.half_inner[1] - 0.01, 0.03);
+        assert_eq!(
+            push_target(&[Some(near), Some(nearer)], &BIN, &[])
+                .unwrap()
+                .0,
+            nearer
+        );
+        // A detection of the floor itself, the bin's middle, outside the bin: nothing.
+        let floor = DVec3::new(near.x, near.y, BIN.centre.z + 0.003);
+        assert!(push_target(&[Some(floor)], &BIN, &[]).is_none());
+        assert!(push_target(&[Some(BIN.centre + DVec3::Z * 0.03)], &BIN, &[]).is_none());
+        assert!(push_target(&[Some(DVec3::new(0.9, 0.0, 0.03)), None], &BIN, &[]).is_none());
+        // Pushed twice from about here already: left alone.
+        assert!(push_target(&[Some(near)], &BIN, &[near, near + DVec3::X * 0.005]).is_none());
+    }
 }

@@ -7,6 +7,7 @@
 //!   `#[repr(C)]` + [`ZeroCopySend`](iceoryx2::prelude::ZeroCopySend) types.
 //! - [`services`]: every iceoryx2 service, with its versioned name, payload and QoS.
 //! - [`adjacency`]: the paper's matrix algebra (eqs. 3, 4, 7, moments, relations).
+//! - [`grasp`]: top-down grasps between the image and the base frame (grasp maps).
 //! - [`panda`]: the Franka Emika Panda model (kinematics, dynamics, limits, IK).
 //! - [`workcell`]: the bin and the drop-off box.
 //!
@@ -18,6 +19,7 @@
 pub mod adjacency;
 pub mod clock;
 pub mod error;
+pub mod grasp;
 pub mod msg;
 pub mod panda;
 pub mod services;

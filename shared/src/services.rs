@@ -13,7 +13,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::error::{Error, Result};
-use crate::msg::{CameraFrameHeader, MAX_FRAME_BYTES};
+use crate::msg::{CameraFrameHeader, GraspMapHeader, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES};
 
 /// The shared-memory service type every process uses.
 pub type Ipc = ipc::Service;
@@ -53,6 +53,17 @@ const fn fixed(
         max_slice_len: 0,
     }
 }
+
+/// Perception → planner: the grasp network's quality, angle and width maps of each frame.
+pub const GRASP_MAPS: ServiceSpec = ServiceSpec {
+    name: "duqim/v1/perception/grasp_maps",
+    payload: "[f32] + duqim::v1::GraspMapHeader",
+    history: 1,
+    subscriber_buffer: 2,
+    max_subscribers: 4,
+    max_publishers: 1,
+    max_slice_len: MAX_GRASP_MAP_VALUES,
+};
 
 /// Joint and gripper state, every tick (1 kHz). Publisher: sim or robot link.
 pub const PANDA_STATE: ServiceSpec = fixed("duqim/v1/panda/state", "duqim::v1::JointState", 1, 4);
@@ -125,6 +136,7 @@ pub const ALL: &[ServiceSpec] = &[
     CAMERA_FRAME,
     CAMERA_REQUEST,
     SCENE,
+    GRASP_MAPS,
     GROUND_TRUTH,
     MOTION_REQUEST,
     MOTION_STATUS,
@@ -171,15 +183,19 @@ pub fn open<T: Debug + ZeroCopySend + 'static>(
         .map_err(|e| ipc_error(spec, e))
 }
 
-/// Opens (or creates) the camera frame service: `[u8]` slices with a [`CameraFrameHeader`].
-pub fn open_camera(
+/// Opens (or creates) a slice service: `[T]` slices with an `H` user header.
+fn open_slice<T, H>(
     node: &Node<Ipc>,
     prefix: &str,
-) -> Result<PortFactory<Ipc, [u8], CameraFrameHeader>> {
-    let spec = &CAMERA_FRAME;
+    spec: &ServiceSpec,
+) -> Result<PortFactory<Ipc, [T], H>>
+where
+    T: Debug + ZeroCopySend + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
     node.service_builder(&service_name(prefix, spec)?)
-        .publish_subscribe::<[u8]>()
-        .user_header::<CameraFrameHeader>()
+        .publish_subscribe::<[T]>()
+        .user_header::<H>()
         .history_size(spec.history)
         .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
         .max_subscribers(spec.max_subscribers)
@@ -188,17 +204,53 @@ pub fn open_camera(
         .map_err(|e| ipc_error(spec, e))
 }
 
+/// A slice publisher whose every slice is preallocated for the largest
+/// payload of `spec`, so publishing never allocates.
+fn slice_publisher<T, H>(
+    service: &PortFactory<Ipc, [T], H>,
+    spec: &ServiceSpec,
+) -> Result<Publisher<Ipc, [T], H>>
+where
+    T: Debug + ZeroCopySend + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
+    service
+        .publisher_builder()
+        .initial_max_slice_len(spec.max_slice_len)
+        .allocation_strategy(AllocationStrategy::Static)
+        .create()
+        .map_err(|e| ipc_error(spec, e))
+}
+
+/// Opens (or creates) the camera frame service: `[u8]` slices with a [`CameraFrameHeader`].
+pub fn open_camera(
+    node: &Node<Ipc>,
+    prefix: &str,
+) -> Result<PortFactory<Ipc, [u8], CameraFrameHeader>> {
+    open_slice(node, prefix, &CAMERA_FRAME)
+}
+
 /// A camera publisher whose every slice is preallocated for the largest frame,
 /// so publishing never allocates.
 pub fn camera_publisher(
     service: &PortFactory<Ipc, [u8], CameraFrameHeader>,
 ) -> Result<Publisher<Ipc, [u8], CameraFrameHeader>> {
-    service
-        .publisher_builder()
-        .initial_max_slice_len(CAMERA_FRAME.max_slice_len)
-        .allocation_strategy(AllocationStrategy::Static)
-        .create()
-        .map_err(|e| ipc_error(&CAMERA_FRAME, e))
+    slice_publisher(service, &CAMERA_FRAME)
+}
+
+/// Opens (or creates) the grasp map service: `[f32]` slices with a [`GraspMapHeader`].
+pub fn open_grasp_maps(
+    node: &Node<Ipc>,
+    prefix: &str,
+) -> Result<PortFactory<Ipc, [f32], GraspMapHeader>> {
+    open_slice(node, prefix, &GRASP_MAPS)
+}
+
+/// A grasp map publisher with slices preallocated for the largest maps.
+pub fn grasp_map_publisher(
+    service: &PortFactory<Ipc, [f32], GraspMapHeader>,
+) -> Result<Publisher<Ipc, [f32], GraspMapHeader>> {
+    slice_publisher(service, &GRASP_MAPS)
 }
 
 /// A node named `name` (e.g. `duqim-sim`), with iceoryx2's logging at
@@ -336,6 +388,39 @@ mod tests {
         let node = node("duqim-shared-wrong-type").unwrap();
         let err = open::<TorqueCommand>(&node, &prefix("wrong"), &PANDA_STATE).unwrap_err();
         assert!(err.to_string().contains("does not match"), "{err}");
+    }
+
+    #[test]
+    fn full_grasp_maps_cross_zero_copy() {
+        let node = node("duqim-shared-grasp-maps").unwrap();
+        let service = open_grasp_maps(&node, &prefix("grasp")).unwrap();
+        let subscriber = service.subscriber_builder().create().unwrap();
+        let publisher = grasp_map_publisher(&service).unwrap();
+        let (w, h) = (MAX_IMAGE_WIDTH, MAX_IMAGE_HEIGHT);
+        let header = GraspMapHeader {
+            seq: 4,
+            width: w,
+            height: h,
+            planes: crate::grasp::MAP_PLANES as u32,
+            camera_pose: Pose::IDENTITY,
+            intrinsics: Intrinsics::d435_like(w, h),
+            ..Default::default()
+        };
+        let mut sample = publisher.loan_slice_uninit(header.values()).unwrap();
+        *sample.user_header_mut() = header;
+        let sample = sample.write_from_fn(|i| (i % 1000) as f32 * 1e-3);
+        sample.send().unwrap();
+        let got = subscriber.receive().unwrap().expect("maps");
+        got.user_header().validate(got.payload().len()).unwrap();
+        assert_eq!(*got.user_header(), header);
+        let quality = header.plane(got.payload(), GraspPlane::Quality);
+        assert_eq!(quality.len(), (w * h) as usize);
+        assert!(
+            got.payload()
+                .iter()
+                .enumerate()
+                .all(|(i, &x)| x == (i % 1000) as f32 * 1e-3)
+        );
     }
 
     #[test]

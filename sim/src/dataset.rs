@@ -3,6 +3,7 @@
 //! ```text
 //! OUT/JPEGImages/<id>.png        RGB (PNG, despite the VMRD folder name)
 //! OUT/Depth/<id>.png             16-bit depth in millimetres (0 = no reading)
+//! OUT/Grasp/<id>.png             16-bit grasp labels, four planes stacked (see below)
 //! OUT/Annotations/<id>.xml       Pascal VOC + VMRD relations
 //! OUT/Sidecar/<id>.json          full adjacency, camera pose, intrinsics, visibility
 //! OUT/ImageSets/Main/{trainval,test}.txt
@@ -13,6 +14,11 @@
 //! `children` the objects resting directly on it (to be removed first).
 //! Only objects with at least `min_pixels` visible pixels are annotated.
 //! Views look at the bin from camera poses the arm can reach (checked by IK).
+//!
+//! Grasp labels ([`crate::grasp_labels`]) are one 16-bit grey PNG `width` ×
+//! `4·height`: rows of quality (·65535), then (cos 2θ + 1)/2, (sin 2θ + 1)/2
+//! (·65535) and the opening (units of 10 µm). The sidecar lists whole grasp
+//! rectangles (`grasps`: u, v, angle, length px, height px, opening m, object).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,8 +31,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::camera::{CameraConfig, Frame, look_at, render};
+use crate::camera::{CameraConfig, Frame, look_at, render_snapshot};
 use crate::error::{Result, SimError};
+use crate::grasp_labels::{GraspLabels, grasp_labels};
 use crate::scene::{BIN, Family, default_catalogue, generate};
 use crate::world::World;
 
@@ -187,6 +194,42 @@ fn write_depth_png(frame: &Frame, path: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The labels as one 16-bit PNG of four stacked planes (module docs).
+fn write_grasp_png(labels: &GraspLabels, path: &Path) -> std::io::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, labels.width, 4 * labels.height);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+    let unit = |x: f32| ((x.clamp(0.0, 1.0) * 65535.0).round() as u16).to_be_bytes();
+    let cos2 = labels
+        .angle
+        .iter()
+        .map(|a| unit(0.5 * ((2.0 * a).cos() + 1.0)));
+    let sin2 = labels
+        .angle
+        .iter()
+        .map(|a| unit(0.5 * ((2.0 * a).sin() + 1.0)));
+    let bytes: Vec<u8> = labels
+        .quality
+        .iter()
+        .map(|&q| unit(q))
+        .chain(cos2)
+        .chain(sin2)
+        .chain(
+            labels
+                .opening
+                .iter()
+                .map(|w| ((w * 1e5).round().clamp(0.0, 65535.0) as u16).to_be_bytes()),
+        )
+        .flatten()
+        .collect();
+    writer
+        .write_image_data(&bytes)
+        .map_err(std::io::Error::other)?;
+    Ok(())
+}
+
 fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |source| SimError::SceneIo {
         path: path.display().to_string(),
@@ -205,7 +248,7 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
     )?;
     let mut world = World::new(&scene)?;
     let truth = world.ground_truth();
-    let world = world;
+    let snapshot = world.snapshot();
     let n = scene.objects.len().min(MAX_OBJECTS);
     let support: Vec<Vec<u8>> = (0..n).map(|i| truth.support[i][..n].to_vec()).collect();
     let names: Vec<String> = scene
@@ -219,7 +262,7 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
         let pose = view_pose(&mut rng).ok_or_else(|| {
             SimError::ImpossibleScene("no reachable camera view into the bin".into())
         })?;
-        let frame = render(&world, &pose, &cfg.camera, seed * 1000 + v as u64);
+        let frame = render_snapshot(&snapshot, &pose, &cfg.camera, seed * 1000 + v as u64);
         let id = format!("{}_{seed:06}_{v:02}", cfg.family.name());
         let view = ViewAnnotation {
             id: id.clone(),
@@ -230,6 +273,9 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
         crate::camera::write_png(&frame, &img).map_err(io(&img))?;
         let dp = cfg.out.join("Depth").join(format!("{id}.png"));
         write_depth_png(&frame, &dp).map_err(io(&dp))?;
+        let labels = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n);
+        let gp = cfg.out.join("Grasp").join(format!("{id}.png"));
+        write_grasp_png(&labels, &gp).map_err(io(&gp))?;
         let xp = cfg.out.join("Annotations").join(format!("{id}.xml"));
         std::fs::write(&xp, xml(&view, &names, &frame)).map_err(io(&xp))?;
         let q = glam::DQuat::from_mat3(&pose.matrix3);
@@ -249,6 +295,10 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
             "boxes": view.objects.iter().map(|o| o.1).collect::<Vec<_>>(),
             "visible_fraction": frame.visible_fraction,
             "adjacency": support,
+            "grasp_map": format!("Grasp/{id}.png"),
+            "grasps": labels.rectangles.iter().map(|g| serde_json::json!([
+                g.rect.u, g.rect.v, g.rect.angle, g.rect.length, g.rect.height, g.width, g.object
+            ])).collect::<Vec<_>>(),
         });
         let sp = cfg.out.join("Sidecar").join(format!("{id}.json"));
         std::fs::write(&sp, sidecar.to_string()).map_err(io(&sp))?;
@@ -273,6 +323,7 @@ pub fn generate_dataset(cfg: &DatasetConfig) -> Result<Vec<ViewAnnotation>> {
     for sub in [
         "JPEGImages",
         "Depth",
+        "Grasp",
         "Annotations",
         "Sidecar",
         "ImageSets/Main",
@@ -349,6 +400,7 @@ mod tests {
         assert_eq!(test.lines().count(), 2, "one scene's views");
         assert_eq!(trainval.lines().count(), 4);
         let mut relations = 0;
+        let mut labelled = 0;
         for v in &views {
             assert!(
                 out.join("JPEGImages")
@@ -356,6 +408,18 @@ mod tests {
                     .exists()
             );
             assert!(out.join("Depth").join(format!("{}.png", v.id)).exists());
+            let file =
+                std::fs::File::open(out.join("Grasp").join(format!("{}.png", v.id))).unwrap();
+            let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+                .read_info()
+                .unwrap();
+            let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+            let info = reader.next_frame(&mut buf).unwrap();
+            assert_eq!((info.width, info.height), (160, 4 * 120));
+            labelled += buf[..2 * 160 * 120]
+                .chunks_exact(2)
+                .filter(|q| q[0] != 0 || q[1] != 0)
+                .count();
             let xml =
                 std::fs::read_to_string(out.join("Annotations").join(format!("{}.xml", v.id)))
                     .unwrap();
@@ -380,6 +444,7 @@ mod tests {
             );
         }
         assert!(relations > 0, "orderly scenes show stacking relations");
+        assert!(labelled > 50, "orderly scenes have grasps ({labelled} px)");
         // Deterministic: the same config gives the same annotations.
         let again = generate_dataset(&cfg).unwrap();
         assert_eq!(again, views);

@@ -4,6 +4,7 @@
 //! - [`scene`]: object catalogue, the TOML scene format and the seeded
 //!   generators of the two experiment families (orderly stacks, random piles).
 //! - [`camera`]: the eye-in-hand RGB-D camera (ray casting, shading, noise).
+//! - [`grasp_labels`]: per-pixel grasp labels from ground truth (data sets only).
 //! - [`world`]: the physics world (table, bin, drop-off box, objects) and its
 //!   ground truth (direct-support graph from contacts, events).
 //!
@@ -13,6 +14,7 @@
 pub mod camera;
 pub mod dataset;
 pub mod error;
+pub mod grasp_labels;
 pub mod scene;
 pub mod server;
 pub mod world;

@@ -13,6 +13,7 @@
 
 mod camera;
 mod geometry;
+mod grasp_map;
 mod motion;
 mod robot;
 mod scene;
@@ -20,6 +21,7 @@ mod truth;
 
 pub use camera::*;
 pub use geometry::*;
+pub use grasp_map::*;
 pub use motion::*;
 pub use robot::*;
 pub use scene::*;

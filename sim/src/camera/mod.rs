@@ -15,7 +15,7 @@ use crate::scene::Texture;
 use crate::world::World;
 use crate::world::environment::Tag;
 
-mod trace;
+pub(crate) mod trace;
 pub use trace::Snapshot;
 
 /// Camera parameters.

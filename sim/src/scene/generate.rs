@@ -21,6 +21,8 @@ pub enum Family {
     Orderly,
     /// 8–15 objects dropped one by one into the bin and settled.
     Random,
+    /// One object of any kind at rest, anywhere in the bin: the grasp checks' scenes.
+    Isolated,
 }
 
 impl Family {
@@ -29,6 +31,7 @@ impl Family {
         match self {
             Family::Orderly => (3, 6),
             Family::Random => (8, 15),
+            Family::Isolated => (1, 1),
         }
     }
 
@@ -37,6 +40,7 @@ impl Family {
         match self {
             Family::Orderly => "orderly",
             Family::Random => "random",
+            Family::Isolated => "isolated",
         }
     }
 }
@@ -47,8 +51,9 @@ impl std::str::FromStr for Family {
         match s {
             "orderly" => Ok(Family::Orderly),
             "random" => Ok(Family::Random),
+            "isolated" => Ok(Family::Isolated),
             other => Err(SimError::ImpossibleScene(format!(
-                "unknown family \"{other}\"; expected orderly or random"
+                "unknown family \"{other}\"; expected orderly, random or isolated"
             ))),
         }
     }
@@ -154,6 +159,7 @@ pub fn generate(
         let attempt = match family {
             Family::Orderly => orderly(&mut rng, n, &supports, &tops),
             Family::Random => random_pile(&mut rng, n, &supports, &tops),
+            Family::Isolated => isolated(&mut rng, catalogue),
         };
         if let Some(objects) = attempt {
             return Ok(Scene {
@@ -307,6 +313,30 @@ fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<PlacedObje
     Some(out)
 }
 
+/// One object of any family at rest in its placement orientation, with a
+/// random yaw, anywhere its footprint fits inside the bin.
+fn isolated(rng: &mut ChaCha8Rng, catalogue: &[ObjectFamily]) -> Option<Vec<PlacedObject>> {
+    let all: Vec<&ObjectFamily> = catalogue.iter().collect();
+    let spec = draw(rng, &all)?;
+    let r = footprint(&spec).length();
+    let (hx, hy) = (BIN.half_inner[0] - r - 0.005, BIN.half_inner[1] - r - 0.005);
+    if hx <= 0.0 || hy <= 0.0 {
+        return None;
+    }
+    let xy = Vec2::new(rng.random_range(-hx..=hx), rng.random_range(-hy..=hy));
+    let yaw =
+        Quat::from_rotation_z(rng.random_range(-core::f32::consts::PI..core::f32::consts::PI));
+    Some(vec![PlacedObject {
+        rotation: yaw * rest_rotation(&spec),
+        position: Vec3::new(
+            BIN.centre.x + xy.x,
+            BIN.centre.y + xy.y,
+            BIN.centre.z + vertical_half(&spec) + GAP,
+        ),
+        spec,
+    }])
+}
+
 fn random_pile(
     rng: &mut ChaCha8Rng,
     n: usize,
@@ -349,6 +379,28 @@ fn random_pile(
 mod tests {
     use super::*;
     use crate::scene::default_catalogue;
+
+    #[test]
+    fn isolated_scenes_hold_one_resting_object_inside_the_bin() {
+        let cat = default_catalogue();
+        let mut kinds = std::collections::BTreeSet::new();
+        for seed in 0..40 {
+            let s = generate(
+                Family::Isolated,
+                seed,
+                &cat,
+                Family::Isolated.default_counts(),
+            )
+            .unwrap();
+            assert_eq!(s.objects.len(), 1);
+            let o = &s.objects[0];
+            assert!(BIN.contains_xy(o.position, footprint(&o.spec).length()));
+            assert!((o.position.z - BIN.centre.z - vertical_half(&o.spec)).abs() < 0.001);
+            assert!(!s.settle);
+            kinds.insert(o.spec.family.clone());
+        }
+        assert!(kinds.len() >= 5, "{kinds:?}");
+    }
 
     #[test]
     fn same_seed_same_scene_and_counts_in_range() {

@@ -1,0 +1,414 @@
+//! `duqim-perception eval-grasp`: the rectangle metric on held-out views.
+//!
+//! The Cornell protocol GR-ConvNet reports: a predicted grasp is right if
+//! its rectangle overlaps a ground-truth one by IoU > 25 % with angles within
+//! 30°. Ground truth is the sidecar's `grasps` list (`duqim-sim dataset`,
+//! from the true geometry). Reported per view (the image's top-1 grasp, as
+//! the Cornell figures) and per object (the best grasp inside each annotated
+//! object's box that has ground truth, what the planner uses), for the
+//! network and, on the same boxes, for the analytic detector.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use duqim_shared::grasp::{ImageGrasp, image_rectangle};
+use duqim_shared::msg::{
+    BoundingBox, CameraFrameHeader, FrameLayout, GraspCandidate, Intrinsics, PixelEncoding, Pose,
+};
+use duqim_shared::panda::limits::FINGER_PAD_WIDTH;
+use glam::{DQuat, DVec3};
+use hdrhistogram::Histogram;
+use serde_json::{Value, json};
+
+use crate::dataset;
+use crate::error::{PerceptionError, Result};
+use crate::frame::FrameView;
+use crate::grasp::{GraspConfig, HeightMap, candidates_in_box};
+use crate::grasp_net::{GraspNet, MapGraspConfig, angle_and_width, grasps_from_maps, peaks};
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct GraspEvalConfig {
+    /// Data-set folders written by `duqim-sim dataset`.
+    pub data: Vec<PathBuf>,
+    /// Split to read.
+    pub split: String,
+    /// The grasp network.
+    pub model: PathBuf,
+    /// Intra-op threads.
+    pub threads: usize,
+}
+
+/// Hits over trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Rate {
+    /// Right grasps.
+    pub hits: u64,
+    /// Grasps scored.
+    pub trials: u64,
+}
+
+impl Rate {
+    fn add(&mut self, hit: bool) {
+        self.trials += 1;
+        self.hits += u64::from(hit);
+    }
+
+    /// Per cent right (0 with no trials).
+    pub fn percent(&self) -> f64 {
+        if self.trials == 0 {
+            0.0
+        } else {
+            100.0 * self.hits as f64 / self.trials as f64
+        }
+    }
+}
+
+/// The figures of one evaluation.
+#[derive(Debug, Clone)]
+pub struct GraspEvalResult {
+    /// Views read.
+    pub views: u64,
+    /// The network's top-1 grasp per view (views with any ground truth).
+    pub network_view: Rate,
+    /// The network's best raw map peak per object with ground truth.
+    pub network_object: Rate,
+    /// The network's best grasp per object after the hand-fit check (objects
+    /// without a fitting grasp count as misses).
+    pub network_object_fitted: Rate,
+    /// The analytic detector's best grasp per object (misses likewise).
+    pub analytic_object: Rate,
+    /// Network inference (µs), model run only.
+    pub latency_us: Histogram<u64>,
+}
+
+fn data_err(path: &Path, detail: impl Into<String>) -> PerceptionError {
+    PerceptionError::Data {
+        path: path.to_path_buf(),
+        detail: detail.into(),
+    }
+}
+
+/// One view read back: its frame bytes and header, boxes and ground truth.
+struct View {
+    header: CameraFrameHeader,
+    bytes: Vec<u8>,
+    /// Annotated objects: (scene index, box).
+    objects: Vec<(usize, BoundingBox)>,
+    /// Ground-truth rectangles: (scene index, rectangle).
+    truth: Vec<(usize, ImageGrasp)>,
+}
+
+fn num(v: &Value, path: &Path, what: &str) -> Result<f64> {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| data_err(path, format!("{what} is not a finite number")))
+}
+
+fn read_depth_mm(path: &Path, width: usize, height: usize) -> Result<Vec<f32>> {
+    let file = std::fs::File::open(path).map_err(|e| data_err(path, e.to_string()))?;
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .map_err(|e| data_err(path, e.to_string()))?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| data_err(path, "image too large"))?;
+    let mut buf = vec![0; size];
+    let info = reader
+        .next_frame(&mut buf)
+        .map_err(|e| data_err(path, e.to_string()))?;
+    if info.color_type != png::ColorType::Grayscale
+        || info.bit_depth != png::BitDepth::Sixteen
+        || (info.width as usize, info.height as usize) != (width, height)
+    {
+        return Err(data_err(
+            path,
+            format!("expected a {width}×{height} 16-bit grey depth PNG"),
+        ));
+    }
+    Ok(buf[..2 * width * height]
+        .chunks_exact(2)
+        .map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) / 1000.0)
+        .collect())
+}
+
+fn read_view(root: &Path, id: &str) -> Result<View> {
+    let side_path = root.join("Sidecar").join(format!("{id}.json"));
+    let text =
+        std::fs::read_to_string(&side_path).map_err(|e| data_err(&side_path, e.to_string()))?;
+    let side: Value =
+        serde_json::from_str(&text).map_err(|e| data_err(&side_path, e.to_string()))?;
+    let p = &side_path;
+    let (w, h) = (
+        num(&side["width"], p, "width")? as usize,
+        num(&side["height"], p, "height")? as usize,
+    );
+    let k = &side["intrinsics"];
+    let intrinsics = Intrinsics {
+        fx: num(&k["fx"], p, "fx")?,
+        fy: num(&k["fy"], p, "fy")?,
+        cx: num(&k["cx"], p, "cx")?,
+        cy: num(&k["cy"], p, "cy")?,
+    };
+    let pos = &side["camera_pose"]["position"];
+    let q = &side["camera_pose"]["orientation_xyzw"];
+    let t = DVec3::new(
+        num(&pos[0], p, "position")?,
+        num(&pos[1], p, "position")?,
+        num(&pos[2], p, "position")?,
+    );
+    let r = DQuat::from_xyzw(
+        num(&q[0], p, "orientation")?,
+        num(&q[1], p, "orientation")?,
+        num(&q[2], p, "orientation")?,
+        num(&q[3], p, "orientation")?,
+    );
+    let camera_pose = Pose::from_affine(&glam::DAffine3::from_rotation_translation(r, t));
+    let header = CameraFrameHeader {
+        seq: 1,
+        width: w as u32,
+        height: h as u32,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        intrinsics,
+        camera_pose,
+        depth_min: 0.1,
+        depth_max: 3.0,
+        ..Default::default()
+    };
+    let image = root.join("JPEGImages").join(format!("{id}.png"));
+    let (iw, ih, rgb) = dataset::read_rgb(&image)?;
+    if (iw, ih) != (w, h) {
+        return Err(data_err(
+            &image,
+            format!("is {iw}×{ih}, the sidecar says {w}×{h}"),
+        ));
+    }
+    let depth = read_depth_mm(&root.join("Depth").join(format!("{id}.png")), w, h)?;
+    let layout = FrameLayout::rgbd(w, h);
+    let mut bytes = vec![0u8; layout.len()];
+    bytes[layout.rgb.clone()].copy_from_slice(&rgb);
+    for (d, z) in bytes[layout.depth.clone()].chunks_exact_mut(4).zip(&depth) {
+        d.copy_from_slice(&z.to_le_bytes());
+    }
+    let annotated = side["annotated"].as_array().cloned().unwrap_or_default();
+    let boxes = side["boxes"].as_array().cloned().unwrap_or_default();
+    let mut objects = Vec::new();
+    for (i, b) in annotated.iter().zip(&boxes) {
+        let bb = BoundingBox {
+            x_min: num(&b[0], p, "box")? as f32,
+            y_min: num(&b[1], p, "box")? as f32,
+            x_max: num(&b[2], p, "box")? as f32 + 1.0,
+            y_max: num(&b[3], p, "box")? as f32 + 1.0,
+            score: 1.0,
+        };
+        objects.push((num(i, p, "annotated index")? as usize, bb));
+    }
+    let grasps = side["grasps"].as_array().ok_or_else(|| {
+        data_err(
+            p,
+            "no \"grasps\" list: regenerate the data set with this duqim-sim (it writes grasp labels)",
+        )
+    })?;
+    let mut truth = Vec::new();
+    for g in grasps {
+        let f = |k: usize| num(&g[k], p, "grasp");
+        truth.push((
+            f(6)? as usize,
+            ImageGrasp {
+                u: f(0)?,
+                v: f(1)?,
+                angle: f(2)?,
+                length: f(3)?,
+                height: f(4)?,
+            },
+        ));
+    }
+    Ok(View {
+        header,
+        bytes,
+        objects,
+        truth,
+    })
+}
+
+/// The rectangle of a grasp at pixel (`u`, `v`) with image angle and opening.
+fn rectangle(
+    frame: &FrameView<'_>,
+    (u, v): (usize, usize),
+    angle: f64,
+    width: f64,
+) -> Option<ImageGrasp> {
+    let p = frame.point(u, v)?;
+    let h = &frame.header;
+    let pose = h.camera_pose.to_affine();
+    let d = duqim_shared::grasp::closing_direction(
+        &pose,
+        &h.intrinsics,
+        (u as f64 + 0.5, v as f64 + 0.5),
+        p.z,
+        angle,
+    )?;
+    image_rectangle(&pose, &h.intrinsics, p, d, width, FINGER_PAD_WIDTH)
+}
+
+/// The rectangle of a published candidate: its centre on the surface seen
+/// there (the TCP itself is below the top) and its closing axis.
+fn candidate_rectangle(
+    frame: &FrameView<'_>,
+    map: &HeightMap,
+    g: &GraspCandidate,
+) -> Option<ImageGrasp> {
+    let pose = g.pose.to_affine();
+    let closing = pose.matrix3.y_axis.truncate();
+    let centre = pose.translation.truncate();
+    let (top, known) = map.max_in(centre, closing, 0.004, 0.004);
+    if known == 0.0 {
+        return None;
+    }
+    let h = &frame.header;
+    image_rectangle(
+        &h.camera_pose.to_affine(),
+        &h.intrinsics,
+        centre.extend(top),
+        closing,
+        f64::from(g.width),
+        FINGER_PAD_WIDTH,
+    )
+}
+
+fn hit(pred: Option<ImageGrasp>, truth: &[(usize, ImageGrasp)], object: Option<usize>) -> bool {
+    pred.is_some_and(|p| {
+        truth
+            .iter()
+            .filter(|(i, _)| object.is_none_or(|o| o == *i))
+            .any(|(_, t)| p.matches(t))
+    })
+}
+
+/// Runs the network and the analytic detector over every view of the split(s).
+pub fn evaluate(cfg: &GraspEvalConfig) -> Result<GraspEvalResult> {
+    let mut model = GraspNet::load(&cfg.model, cfg.threads)?;
+    let gcfg = GraspConfig::default();
+    let mcfg = MapGraspConfig::default();
+    let mut r = GraspEvalResult {
+        views: 0,
+        network_view: Rate::default(),
+        network_object: Rate::default(),
+        network_object_fitted: Rate::default(),
+        analytic_object: Rate::default(),
+        latency_us: Histogram::new_with_bounds(1, 60_000_000, 3)
+            .map_err(|e| PerceptionError::Config(e.to_string()))?,
+    };
+    for root in &cfg.data {
+        for e in dataset::split(root, &cfg.split)? {
+            let view = read_view(root, &e.id)?;
+            let frame = FrameView::new(view.header, &view.bytes)?;
+            let t = Instant::now();
+            let maps = model.infer(&frame)?.to_vec();
+            r.latency_us
+                .saturating_record(t.elapsed().as_micros() as u64);
+            r.views += 1;
+            let (w, h) = (frame.width(), frame.height());
+            let n = w * h;
+            let whole = BoundingBox {
+                x_min: 0.0,
+                y_min: 0.0,
+                x_max: w as f32,
+                y_max: h as f32,
+                score: 1.0,
+            };
+            if !view.truth.is_empty() {
+                let top = peaks(&maps[..n], w, h, &whole, 0.0, 1).first().copied();
+                let pred = top.and_then(|(u, v, _)| {
+                    let (a, width) = angle_and_width(&maps, n, v * w + u);
+                    rectangle(&frame, (u, v), a, width)
+                });
+                r.network_view.add(hit(pred, &view.truth, None));
+            }
+            let map = HeightMap::from_frame(&frame, gcfg.cell);
+            for &(i, b) in &view.objects {
+                if !view.truth.iter().any(|(o, _)| *o == i) {
+                    continue;
+                }
+                let raw = peaks(&maps[..n], w, h, &b, 0.0, 1)
+                    .first()
+                    .and_then(|&(u, v, _)| {
+                        let (a, width) = angle_and_width(&maps, n, v * w + u);
+                        rectangle(&frame, (u, v), a, width)
+                    });
+                r.network_object.add(hit(raw, &view.truth, Some(i)));
+                let (fitted, analytic) = match &map {
+                    Some(map) => (
+                        grasps_from_maps(&frame, map, &maps, &[b], &gcfg, &mcfg)
+                            .first()
+                            .and_then(|g| candidate_rectangle(&frame, map, g)),
+                        candidates_in_box(&frame, map, &b, 0, &gcfg)
+                            .first()
+                            .and_then(|g| candidate_rectangle(&frame, map, g)),
+                    ),
+                    None => (None, None),
+                };
+                r.network_object_fitted
+                    .add(hit(fitted, &view.truth, Some(i)));
+                r.analytic_object.add(hit(analytic, &view.truth, Some(i)));
+            }
+        }
+    }
+    if r.views == 0 {
+        return Err(PerceptionError::Config(format!(
+            "no views in split {:?} of {:?}",
+            cfg.split, cfg.data
+        )));
+    }
+    Ok(r)
+}
+
+/// The result as JSON.
+pub fn to_json(cfg: &GraspEvalConfig, r: &GraspEvalResult) -> Value {
+    let rate = |x: &Rate| json!({"percent": x.percent(), "hits": x.hits, "trials": x.trials});
+    let l = &r.latency_us;
+    json!({
+        "model": cfg.model.display().to_string(),
+        "data": cfg.data.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+        "split": cfg.split,
+        "threads": cfg.threads,
+        "views": r.views,
+        "metric": "IoU > 0.25 and angle within 30 degrees of a ground-truth rectangle",
+        "network_top1_per_view": rate(&r.network_view),
+        "network_top1_per_object": rate(&r.network_object),
+        "network_top1_per_object_hand_fit": rate(&r.network_object_fitted),
+        "analytic_top1_per_object": rate(&r.analytic_object),
+        "latency_ms": {"median": l.value_at_quantile(0.5) as f64 / 1e3, "p99": l.value_at_quantile(0.99) as f64 / 1e3,
+                        "max": l.max() as f64 / 1e3, "samples": l.len()},
+    })
+}
+
+/// A plain-text table of the result.
+pub fn table(r: &GraspEvalResult) -> String {
+    let row = |name: &str, x: &Rate| {
+        format!(
+            "{name:<38} {:>6.1} % ({}/{})\n",
+            x.percent(),
+            x.hits,
+            x.trials
+        )
+    };
+    let l = &r.latency_us;
+    let mut s = format!(
+        "{} views; rectangle metric (IoU > 25 %, angle within 30°)\n",
+        r.views
+    );
+    s.push_str(&row("network, top-1 per view", &r.network_view));
+    s.push_str(&row("network, top-1 per object", &r.network_object));
+    s.push_str(&row(
+        "network, top-1 per object, hand fits",
+        &r.network_object_fitted,
+    ));
+    s.push_str(&row("analytic, top-1 per object", &r.analytic_object));
+    s.push_str(&format!(
+        "inference median {:.2} ms, p99 {:.2} ms\n",
+        l.value_at_quantile(0.5) as f64 / 1e3,
+        l.value_at_quantile(0.99) as f64 / 1e3
+    ));
+    s
+}

@@ -1,0 +1,171 @@
+//! Labels on hand-built scenes whose right answers are known.
+
+use super::*;
+use crate::camera::{look_at, render};
+use crate::scene::SceneFile;
+use crate::world::World;
+
+fn labelled(scene: &str, eye: DVec3) -> (GraspLabels, Frame, DAffine3) {
+    let world = World::new(&SceneFile::parse(scene, "labels").unwrap().build().unwrap()).unwrap();
+    let cfg = CameraConfig::d435_like(320, 240);
+    let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
+    let frame = render(&world, &pose, &cfg, 1);
+    let n = world.objects().len();
+    (
+        grasp_labels(&world.snapshot(), &pose, &cfg, &frame, n),
+        frame,
+        pose,
+    )
+}
+
+const EYES: [DVec3; 2] = [DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.32, -0.18, 0.45)];
+
+/// Base-frame point of a labelled pixel.
+fn point(frame: &Frame, pose: &DAffine3, px: usize) -> DVec3 {
+    let k = CameraConfig::d435_like(320, 240).intrinsics;
+    let (u, v) = (px % frame.width as usize, px / frame.width as usize);
+    pose.transform_point3(k.unproject(u as f64 + 0.5, v as f64 + 0.5, f64::from(frame.depth[px])))
+}
+
+const BAR: &str = r#"
+[[objects]]
+name = "bar"
+shape = "box"
+half_extents = [0.03, 0.02, 0.02]
+position = [0.5, 0.0, 0.031]
+rpy = [0.0, 0.0, 0.5]
+"#;
+
+#[test]
+fn a_lone_box_is_grasped_across_its_narrow_side_on_its_centre_line() {
+    for eye in EYES {
+        let (l, frame, pose) = labelled(BAR, eye);
+        let k = CameraConfig::d435_like(320, 240).intrinsics;
+        // Across the 40 mm side (opening 52 mm) or, nearer the ends, across
+        // the 60 mm length (72 mm, still inside the stroke).
+        let narrow = DVec2::from_angle(0.5).perp();
+        let long = DVec2::from_angle(0.5);
+        let on: Vec<usize> = (0..l.quality.len())
+            .filter(|&i| l.quality[i] > 0.0)
+            .collect();
+        assert!(on.len() > 20, "{} labelled pixels from {eye}", on.len());
+        let mut best = (0.0f32, 0usize);
+        let mut across_narrow = 0;
+        for &i in &on {
+            assert_eq!(frame.labels[i], 1, "labels only on the object");
+            let p = point(&frame, &pose, i);
+            let off = (p - DVec3::new(0.5, 0.0, 0.0)).truncate();
+            let opening = f64::from(l.opening[i]);
+            let (axis, width) = if (opening - 0.052).abs() < 1e-4 {
+                across_narrow += 1;
+                (narrow, 0.052)
+            } else {
+                assert!((opening - 0.072).abs() < 1e-4, "opening {opening}");
+                (long, 0.072)
+            };
+            let want = image_angle(&pose, &k, p, axis).unwrap();
+            let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - want).abs();
+            assert!(diff < 1e-3, "angle {} vs {want} from {eye}", l.angle[i]);
+            // Within the middle third of the opening along the closing direction.
+            assert!(off.dot(axis).abs() <= width / 6.0 + 0.002, "{off}");
+            if l.quality[i] > best.0 {
+                best = (l.quality[i], i);
+            }
+        }
+        assert!(
+            across_narrow * 2 > on.len(),
+            "mostly across the narrow side"
+        );
+        assert!(
+            (f64::from(l.opening[best.1]) - 0.052).abs() < 1e-4,
+            "the best closes across it"
+        );
+        let peak = point(&frame, &pose, best.1);
+        assert!(
+            peak.truncate().distance(DVec2::new(0.5, 0.0)) < 0.006,
+            "peak at {peak}"
+        );
+        assert!(best.0 > 0.9);
+        // Rectangles: along the centre line, on the object, the right angle.
+        assert!(!l.rectangles.is_empty());
+        for r in &l.rectangles {
+            let px = r.rect.v as usize * 320 + r.rect.u as usize;
+            assert_eq!(frame.labels[px], 1);
+            assert!((r.width - 0.052).abs() < 1e-4 || (r.width - 0.072).abs() < 1e-4);
+        }
+    }
+}
+
+#[test]
+fn objects_wider_than_the_stroke_or_boxed_in_get_no_grasp() {
+    // 100 mm square: no pair of faces fits 80 mm.
+    let wide = r#"
+[[objects]]
+name = "slab"
+shape = "box"
+half_extents = [0.05, 0.05, 0.02]
+position = [0.5, 0.0, 0.031]
+"#;
+    let (l, _, _) = labelled(wide, EYES[0]);
+    assert!(l.quality.iter().all(|&q| q == 0.0));
+    assert!(l.rectangles.is_empty());
+    // A 40 mm cube with blocks 2 mm from two opposite faces, higher than
+    // the fingertips go but lower than the housing: closing along x is
+    // blocked; along y it still fits.
+    let boxed = r#"
+[[objects]]
+name = "cube"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.5, 0.0, 0.031]
+[[objects]]
+name = "left"
+shape = "box"
+half_extents = [0.01, 0.04, 0.025]
+position = [0.468, 0.0, 0.036]
+[[objects]]
+name = "right"
+shape = "box"
+half_extents = [0.01, 0.04, 0.025]
+position = [0.532, 0.0, 0.036]
+"#;
+    let (l, frame, pose) = labelled(boxed, EYES[0]);
+    let k = CameraConfig::d435_like(320, 240).intrinsics;
+    let mut cube = 0;
+    for i in 0..l.quality.len() {
+        if l.quality[i] > 0.0 && frame.labels[i] == 1 {
+            cube += 1;
+            let p = point(&frame, &pose, i);
+            let along_y = image_angle(&pose, &k, p, DVec2::Y).unwrap();
+            let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - along_y).abs();
+            assert!(diff < 1e-3, "the cube closes along y only");
+        }
+    }
+    assert!(cube > 10, "the free direction is labelled ({cube} px)");
+}
+
+#[test]
+fn an_upright_can_is_grasped_near_its_axis_in_the_image_horizontal() {
+    let can = r#"
+[[objects]]
+name = "can"
+shape = "cylinder"
+half_extents = [0.025, 0.025, 0.04]
+position = [0.5, 0.0, 0.051]
+"#;
+    for eye in EYES {
+        let (l, frame, pose) = labelled(can, eye);
+        let on: Vec<usize> = (0..l.quality.len())
+            .filter(|&i| l.quality[i] > 0.0)
+            .collect();
+        assert!(on.len() > 5, "{eye}");
+        for &i in &on {
+            assert!(l.angle[i].abs() < 1e-3, "image horizontal");
+            assert!((f64::from(l.opening[i]) - 0.062).abs() < 1e-6);
+            let p = point(&frame, &pose, i);
+            assert!(p.truncate().distance(DVec2::new(0.5, 0.0)) < 0.05 / 6.0 + 0.002);
+        }
+        // Six directions through the axis, where visible.
+        assert!(l.rectangles.len() == 6, "{:?}", l.rectangles.len());
+    }
+}
