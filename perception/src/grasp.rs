@@ -49,7 +49,7 @@ impl Default for GraspConfig {
             top_band: 0.006,
             width_margin: 0.012,
             stride: 2,
-            max_depth: 0.03,
+            max_depth: 0.04,
             min_depth: 0.007,
             clearance: 0.003,
             cell: 0.003,
@@ -361,7 +361,7 @@ fn placements(
     }
     let window = Window::around(&seen_cells, map.nx);
     let mut out = Vec::new();
-    // Deepest first (30, 24, 18, 13, 9, 7 mm by default): a support or
+    // Deepest first (40, 32, 24, 17, 12, 7 mm by default): a support or
     // neighbour close below the top leaves room only for a shallower grasp.
     let depths = [1.0, 0.8, 0.6, 0.43, 0.3]
         .map(|f| cfg.max_depth * f)

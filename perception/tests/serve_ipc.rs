@@ -5,7 +5,7 @@ use std::process::{Child, Command};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{PerceptionBackend, SceneEstimate};
+use duqim_shared::msg::{GraspPlane, PerceptionBackend, SceneEstimate};
 use duqim_shared::panda::{READY, camera_pose};
 use duqim_shared::services;
 
@@ -104,10 +104,47 @@ fn collect(prefix: &str, n: usize) -> Vec<SceneEstimate> {
 fn the_oracle_serves_labelled_estimates_with_the_frames_camera_pose() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("test-perc-oracle-{}/", std::process::id());
-    let _perception = start_perception(&prefix, &["--backend", "oracle"]);
+    let grasp_model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/grasp.onnx");
+    let _perception = start_perception(
+        &prefix,
+        &[
+            "--backend",
+            "oracle",
+            "--grasps",
+            "network",
+            "--grasp-model",
+            grasp_model.to_str().unwrap(),
+        ],
+    );
+    let node = services::node("test-grasp-maps").unwrap();
+    let maps = services::open_grasp_maps(&node, &prefix)
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let _sim = start_sim(&prefix);
     let got = collect(&prefix, 3);
+    // The network's maps went out zero-copy for the frames the estimates came from.
+    let mut map_frames = Vec::new();
+    while let Some(m) = maps.receive().unwrap() {
+        let h = *m.user_header();
+        h.validate(m.payload().len()).unwrap();
+        let q = h.plane(m.payload(), GraspPlane::Quality);
+        assert!(q.iter().all(|v| (0.0..=1.0).contains(v)));
+        assert!(
+            q.iter().any(|&v| v > 0.1),
+            "some grasp quality on the scene"
+        );
+        map_frames.push(h.source_frame_seq);
+    }
+    assert!(!map_frames.is_empty(), "no grasp maps");
+    assert!(
+        map_frames
+            .iter()
+            .any(|f| got.iter().any(|s| s.source_frame_seq == *f)),
+        "maps {map_frames:?} match no estimate's frame"
+    );
     assert!(got.len() >= 3, "only {} estimates", got.len());
     let want = camera_pose(&READY);
     for s in &got {
@@ -163,6 +200,8 @@ fn adjnet_serves_estimates_from_sim_frames() {
             "0.0",
             "--nms",
             "1.0",
+            "--grasps",
+            "analytic",
         ],
     );
     std::thread::sleep(Duration::from_millis(500));

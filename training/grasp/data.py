@@ -115,5 +115,5 @@ def loss(pred: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, dict]:
         for c in (1, 2)
     )
     lw = (torch.nn.functional.smooth_l1_loss(pred[:, 3], target[:, 3], reduction="none") * pos).sum() / n
-    total = lq + 0.2 * lq_pos + la + lw
+    total = lq + lq_pos + la + lw
     return total, {"q": float(lq), "q_pos": float(lq_pos), "angle": float(la), "width": float(lw)}
