@@ -248,3 +248,85 @@ colour = [40, 150, 70]
         assert!(c.width < 0.06, "width {}", c.width);
     }
 }
+
+/// The network's path with perfect maps: the simulator's own labels,
+/// encoded as the network's output, must give grasps on each object's
+/// centre line across its narrow side once turned into poses and vetted.
+#[test]
+fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
+    use duqim_perception::grasp::HeightMap;
+    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
+    use duqim_shared::grasp::WIDTH_SCALE;
+    use duqim_sim::grasp_labels::grasp_labels;
+
+    for eye in [DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.3, -0.15, 0.5)] {
+        let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
+        let mut world =
+            World::new(&SceneFile::parse(SCENE, "grasp").unwrap().build().unwrap()).unwrap();
+        let cam = CameraConfig::d435_like(320, 240);
+        let f = render(&world, &pose, &cam, 3);
+        let labels = grasp_labels(&world.snapshot(), &pose, &cam, &f, world.objects().len());
+        let n = 320 * 240;
+        let mut maps = vec![0.0f32; 4 * n];
+        for i in 0..n {
+            maps[i] = labels.quality[i];
+            maps[n + i] = (2.0 * labels.angle[i]).cos();
+            maps[2 * n + i] = (2.0 * labels.angle[i]).sin();
+            maps[3 * n + i] = labels.opening[i] / WIDTH_SCALE as f32;
+        }
+        let bytes = f.rgbd_bytes();
+        let header = frame_header(&cam, 1, 0, 0, &pose);
+        let mut truth = world.ground_truth();
+        truth.frame_seq = 1;
+        for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
+            o.visible_fraction = v;
+        }
+        let view = FrameView::new(header, &bytes).unwrap();
+        let seen = Oracle::new(OracleConfig::default())
+            .unwrap()
+            .estimate(&truth, &header)
+            .unwrap();
+        let cfg = GraspConfig::default();
+        let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+        let all = grasps_from_maps(
+            &view,
+            &map,
+            &maps,
+            &seen.boxes,
+            &cfg,
+            &MapGraspConfig::default(),
+        );
+        for (k, &ti) in seen.truth_index.iter().enumerate() {
+            let g = all
+                .iter()
+                .find(|g| g.object == k as i32)
+                .unwrap_or_else(|| panic!("no grasp on object {k} from {eye}"));
+            let object = truth.objects[ti];
+            let p = g.pose.to_affine();
+            let centre = DVec3::from_array(object.pose.position);
+            let off = ((p.translation.x - centre.x).powi(2) + (p.translation.y - centre.y).powi(2))
+                .sqrt();
+            assert!(off < 0.01, "object {k}: {off:.4} m off centre from {eye}");
+            assert!(p.matrix3.z_axis.dot(DVec3::NEG_Z) > 0.999);
+            let m = object.pose.to_affine().matrix3;
+            let along = p.matrix3.y_axis;
+            let square = object.half_extents[0] == object.half_extents[1];
+            assert!(
+                along.dot(m.y_axis).abs() > 0.99 || (square && along.dot(m.x_axis).abs() > 0.99),
+                "object {k}: closing {along:?}"
+            );
+            let want = 2.0 * object.half_extents[1] + 0.012;
+            assert!(
+                (f64::from(g.width) - want).abs() < 0.002,
+                "width {} vs {want}",
+                g.width
+            );
+            // Below the top, above the floor: the hand-fit check chose the depth.
+            assert!(
+                p.translation.z < 0.05 && p.translation.z > 0.02,
+                "TCP z {}",
+                p.translation.z
+            );
+        }
+    }
+}
