@@ -158,11 +158,9 @@ impl Run<'_> {
 /// A joint target `offset` away from `from`, kept inside both the Panda's and
 /// the FR3's joint limits (the FR3's are tighter on joints 2, 4 and 6).
 fn target(from: &Joints, offset: &Joints) -> Joints {
-    const FR3_MIN: Joints = [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159];
-    const FR3_MAX: Joints = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
     core::array::from_fn(|i| {
-        let lo = limits::Q_MIN[i].max(FR3_MIN[i]) + 0.1;
-        let hi = limits::Q_MAX[i].min(FR3_MAX[i]) - 0.1;
+        let lo = limits::Q_MIN[i].max(limits::FR3_Q_MIN[i]) + 0.1;
+        let hi = limits::Q_MAX[i].min(limits::FR3_Q_MAX[i]) - 0.1;
         (from[i] + offset[i]).clamp(lo, hi)
     })
 }

@@ -10,6 +10,11 @@ pub const Q_MIN: Joints = [
 ];
 /// Upper joint position limits (rad).
 pub const Q_MAX: Joints = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
+/// Lower joint position limits of the FR3 (rad): the Panda's successor,
+/// which the hardware-in-the-loop rehearsal's franka-sim models.
+pub const FR3_Q_MIN: Joints = [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159];
+/// Upper joint position limits of the FR3 (rad).
+pub const FR3_Q_MAX: Joints = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
 /// Joint velocity limits (rad/s).
 pub const DQ_MAX: Joints = [2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100];
 /// Joint acceleration limits (rad/s²).
@@ -91,6 +96,9 @@ mod tests {
         assert!(check_position(&READY).is_ok());
         for i in 0..JOINTS {
             assert!(Q_MIN[i] < Q_MAX[i]);
+            assert!(FR3_Q_MIN[i] < FR3_Q_MAX[i]);
+            // Both robots share a range around ready.
+            assert!(READY[i] > Q_MIN[i].max(FR3_Q_MIN[i]) && READY[i] < Q_MAX[i].min(FR3_Q_MAX[i]));
         }
         let mut q = READY;
         q[3] = 0.0;
