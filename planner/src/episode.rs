@@ -109,27 +109,27 @@ const DROP_SLOTS: [(f64, f64); 5] = [
     (0.0, 0.0),
 ];
 
-/// Height between the waypoints of a vertical TCP path (m).
+/// Distance between the waypoints of a straight TCP path (m).
 const STRAIGHT_STEP: f64 = 0.02;
 
-/// Joint targets along the vertical line at `at` from `from_z` to `to_z`, one
-/// every [`STRAIGHT_STEP`], each seeded by the previous. A single joint-space
-/// move between poses 12 cm apart bows sideways by over a centimetre: enough
-/// for a pad to land on the object's edge on the way down, or to drag a
-/// grasped object along its neighbours on the way up.
-fn vertical_path(
-    at: DVec3,
+/// Joint targets along the straight line from `from` to `to` with the hand
+/// pointing down and closing along `closing`, one at most `step` apart, each
+/// seeded by the previous. A single joint-space move between poses 12 cm
+/// apart bows sideways by over a centimetre: enough for a pad to land on the
+/// object's edge on the way down, to drag a grasped object along its
+/// neighbours on the way up, or to lose the object being pushed.
+fn straight_path(
+    from: DVec3,
+    to: DVec3,
     closing: DVec3,
-    from_z: f64,
-    to_z: f64,
+    step: f64,
     seed: &Joints,
 ) -> Result<Vec<Joints>> {
-    let n = ((to_z - from_z).abs() / STRAIGHT_STEP).ceil().max(1.0) as usize;
+    let n = (from.distance(to) / step).ceil().max(1.0) as usize;
     let mut q = *seed;
     let mut path = Vec::with_capacity(n);
     for k in 1..=n {
-        let z = from_z + (to_z - from_z) * k as f64 / n as f64;
-        q = solve_tcp(&top_down(DVec3::new(at.x, at.y, z), closing), &q)?;
+        q = solve_tcp(&top_down(from.lerp(to, k as f64 / n as f64), closing), &q)?;
         path.push(q);
     }
     Ok(path)
@@ -163,8 +163,15 @@ pub fn execute_grasp(
     let seed = robot.state()?.q;
     let plan = (|| -> Result<_> {
         let q_pre = solve_tcp(&top_down(DVec3::new(at.x, at.y, pre_z), closing), &seed)?;
-        let down = vertical_path(at, closing, pre_z, grasp_z, &q_pre)?;
-        let up = vertical_path(at, closing, grasp_z, lift_z, &down[down.len() - 1])?;
+        let above = |z: f64| DVec3::new(at.x, at.y, z);
+        let down = straight_path(above(pre_z), above(grasp_z), closing, STRAIGHT_STEP, &q_pre)?;
+        let up = straight_path(
+            above(grasp_z),
+            above(lift_z),
+            closing,
+            STRAIGHT_STEP,
+            &down[down.len() - 1],
+        )?;
         Ok((q_pre, down, up))
     })();
     let (q_pre, down, up) = match plan {
@@ -384,16 +391,28 @@ fn execute_push(
             &top_down(DVec3::new(start.x, start.y, high), closing),
             &seed,
         )?;
-        let down = vertical_path(start, closing, high, tcp_z, &q_pre)?;
-        let mut q = down[down.len() - 1];
-        let steps = (PUSH_DISTANCE / 0.01).ceil() as usize;
-        let mut drag = Vec::with_capacity(steps);
-        for k in 1..=steps {
-            let at = start + away * (PUSH_DISTANCE * k as f64 / steps as f64);
-            q = solve_tcp(&top_down(DVec3::new(at.x, at.y, tcp_z), closing), &q)?;
-            drag.push(q);
-        }
-        let up = vertical_path(end, closing, tcp_z, high, &q)?;
+        let at = |p: DVec3, z: f64| DVec3::new(p.x, p.y, z);
+        let down = straight_path(
+            at(start, high),
+            at(start, tcp_z),
+            closing,
+            STRAIGHT_STEP,
+            &q_pre,
+        )?;
+        let drag = straight_path(
+            at(start, tcp_z),
+            at(end, tcp_z),
+            closing,
+            0.01,
+            &down[down.len() - 1],
+        )?;
+        let up = straight_path(
+            at(end, tcp_z),
+            at(end, high),
+            closing,
+            STRAIGHT_STEP,
+            &drag[drag.len() - 1],
+        )?;
         Ok((q_pre, down, drag, up))
     })();
     let (q_pre, down, drag, up) = match plan {
