@@ -10,8 +10,8 @@
 //! Quality is 1 on the object's centre line and falls off towards the band's
 //! edges (the middle third of the opening, the pads mostly on the object), as
 //! in the Cornell and Jacquard labels GR-ConvNet trains on; it is lower near
-//! the end of the stroke. Also listed: a few whole grasp rectangles per object
-//! face pair, the ground truth of the rectangle metric.
+//! the end of the stroke. Also listed: whole grasp rectangles along each
+//! object's centre lines, the ground truth of the rectangle metric.
 //!
 //! Ground truth: written beside the data set, never sent to a running process.
 
@@ -335,8 +335,9 @@ pub fn grasp_labels(
     labels
 }
 
-/// Whole grasps per object: three along each face pair's centre line, or six
-/// directions through an upright cylinder's axis; each where it is visible and fits.
+/// Whole grasps per object: half a jaw apart along each face pair's centre
+/// line, or six directions through an upright cylinder's axis; each where it
+/// is visible and fits.
 fn rectangles(
     snap: &Snapshot,
     camera_pose: &DAffine3,
@@ -362,10 +363,20 @@ fn rectangles(
                     })
                     .collect()
             } else {
+                // Along the whole centre line, half a jaw apart (Cornell's
+                // annotators cover an object's graspable length likewise).
                 let tol_e = (0.5 * a.length - 0.25 * FINGER_PAD_WIDTH).max(0.0);
-                [-0.7, 0.0, 0.7]
-                    .map(|f| (a.closing.perp() * f * tol_e, a.closing))
-                    .to_vec()
+                let n = (2.0 * tol_e / (0.5 * FINGER_PAD_WIDTH)).ceil() as usize;
+                (0..=n)
+                    .map(|k| {
+                        let f = if n == 0 {
+                            0.0
+                        } else {
+                            2.0 * k as f64 / n as f64 - 1.0
+                        };
+                        (a.closing.perp() * f * tol_e, a.closing)
+                    })
+                    .collect()
             };
             for (shift, d) in tries {
                 let c = o.centre.truncate() + shift;
