@@ -1,9 +1,7 @@
 //! Loop instrumentation: histograms that record without allocating.
 
+use duqim_shared::report;
 use hdrhistogram::Histogram;
-
-/// Percentiles reported everywhere: p50, p90, p99, p99.9 and the maximum.
-pub const PERCENTILES: [f64; 4] = [50.0, 90.0, 99.0, 99.9];
 
 /// Tick compute time, state→command latency and tick-interval jitter (ns).
 pub struct LoopStats {
@@ -38,31 +36,13 @@ impl LoopStats {
 
     /// `[p50, p90, p99, p99.9, max]` of `h` in ns.
     pub fn summary(h: &Histogram<u64>) -> [u64; 5] {
-        let mut out = [0; 5];
-        for (o, p) in out.iter_mut().zip(PERCENTILES) {
-            *o = h.value_at_quantile(p / 100.0);
-        }
-        out[4] = h.max();
-        out
+        report::summary(h)
     }
 
     /// A percentile table in microseconds.
     pub fn table(&self) -> String {
-        let row = |name: &str, h: &Histogram<u64>| {
-            let s = Self::summary(h);
-            format!(
-                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
-                h.len(),
-                s[0] as f64 / 1e3,
-                s[1] as f64 / 1e3,
-                s[2] as f64 / 1e3,
-                s[3] as f64 / 1e3,
-                s[4] as f64 / 1e3
-            )
-        };
-        let mut t = String::from(
-            "| µs | samples | p50 | p90 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n",
-        );
+        let row = |name: &str, h: &Histogram<u64>| report::row(name, h, 1e3, 1);
+        let mut t = report::header("µs", "samples");
         t += &row("tick compute", &self.compute);
         t += &row("state → command", &self.latency);
         t += &row("tick jitter", &self.jitter);

@@ -6,15 +6,13 @@
 
 use duqim_shared::adjacency::Posterior;
 use duqim_shared::clock::monotonic_ns;
+use duqim_shared::report;
 use hdrhistogram::Histogram;
 
 use crate::decision::{Decision, DecisionConfig, Policy, decide};
 use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
 use crate::views::{Viewpoint, best_view};
-
-/// Percentiles reported: p50, p90, p99, p99.9 (then the maximum).
-pub const PERCENTILES: [f64; 4] = [50.0, 90.0, 99.0, 99.9];
 
 /// The stages of one frame's path, in ns.
 #[derive(Debug)]
@@ -45,25 +43,14 @@ impl Default for LatencyReport {
 impl LatencyReport {
     /// The Markdown percentile table, in milliseconds.
     pub fn table(&self) -> String {
-        let mut out = String::from(
-            "| ms | frames | p50 | p90 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n",
-        );
+        let mut out = report::header("ms", "frames");
         for (name, h) in [
             ("frame captured → estimate published", &self.perception),
             ("estimate published → planner has it", &self.delivery),
             ("planner has it → decision", &self.decision),
             ("**frame captured → decision**", &self.total),
         ] {
-            let q: Vec<String> = PERCENTILES
-                .iter()
-                .map(|p| format!("{:.3}", h.value_at_quantile(p / 100.0) as f64 / 1e6))
-                .collect();
-            out += &format!(
-                "| {name} | {} | {} | {:.3} |\n",
-                h.len(),
-                q.join(" | "),
-                h.max() as f64 / 1e6
-            );
+            out += &report::row(name, h, 1e6, 3);
         }
         out
     }

@@ -10,6 +10,7 @@
 //! - [`grasp`]: top-down grasps between the image and the base frame (grasp maps).
 //! - [`panda`]: the Franka Emika Panda model (kinematics, dynamics, limits, IK).
 //! - [`workcell`]: the bin and the drop-off box.
+//! - [`report`]: the percentiles and table rows every latency figure is reported with.
 //!
 //! Conventions, everywhere: SI units and radians; the base frame is `panda_link0`
 //! with z up; poses are "child expressed in parent" (`base_T_child`); quaternions
@@ -22,6 +23,7 @@ pub mod error;
 pub mod grasp;
 pub mod msg;
 pub mod panda;
+pub mod report;
 pub mod services;
 pub mod validate;
 pub mod workcell;
