@@ -30,11 +30,13 @@ case "$perception" in adjnet) kinds=(adjnet) ;; oracle) kinds=(oracle) ;; both) 
 cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
 total=$(( ${#kinds[@]} * 2 * 2 * scenes * runs ))
 n=0
-for kind in "${kinds[@]}"; do
-  for family in orderly random; do
-    for policy in duqim baseline; do
-      for ((s = 0; s < scenes; s++)); do
-        for ((r = 0; r < runs; r++)); do
+# Run-major: an interrupted experiment has every cell at (almost) the same
+# number of runs, and the same command resumes it.
+for ((r = 0; r < runs; r++)); do
+  for kind in "${kinds[@]}"; do
+    for family in orderly random; do
+      for policy in duqim baseline; do
+        for ((s = 0; s < scenes; s++)); do
           n=$((n + 1))
           dir="$out/$kind/$family/$policy/scene$((seed + s))-run$r"
           if [[ -f "$dir/done" ]]; then continue; fi
