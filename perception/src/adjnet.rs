@@ -62,13 +62,18 @@ pub struct Detections {
 }
 
 /// A tensor's declared shape, refusing anything but float32 tensors.
-pub(crate) fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
+pub(crate) fn dims(
+    path: &Path,
+    model: &'static str,
+    what: &str,
+    ty: &ValueType,
+) -> Result<Vec<i64>> {
     match ty {
         ValueType::Tensor { ty, shape, .. } => {
             if *ty != ort::value::TensorElementType::Float32 {
                 return Err(PerceptionError::ModelContract {
                     path: path.to_path_buf(),
-                    model: MODEL_NAME,
+                    model,
                     detail: format!("{what} is {ty:?}, expected float32"),
                 });
             }
@@ -76,7 +81,7 @@ pub(crate) fn dims(path: &Path, what: &str, ty: &ValueType) -> Result<Vec<i64>> 
         }
         other => Err(PerceptionError::ModelContract {
             path: path.to_path_buf(),
-            model: MODEL_NAME,
+            model,
             detail: format!("{what} is {other:?}, expected a tensor"),
         }),
     }
@@ -96,7 +101,7 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
             inputs.iter().map(|i| i.name()).collect::<Vec<_>>()
         )));
     }
-    let shape = dims(path, "input image", inputs[0].dtype())?;
+    let shape = dims(path, MODEL_NAME, "input image", inputs[0].dtype())?;
     if shape.len() != 4 || shape[1] != 3 || shape[2] < 16 || shape[3] < 16 {
         return Err(bad(format!(
             "input shape is {shape:?}, expected [batch, 3, H, W]"
@@ -108,9 +113,9 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
     if names != OUTPUTS {
         return Err(bad(format!("outputs are {names:?}, expected {OUTPUTS:?}")));
     }
-    let logits = dims(path, "class_logits", outputs[0].dtype())?;
-    let boxes = dims(path, "boxes", outputs[1].dtype())?;
-    let adj = dims(path, "adjacency", outputs[2].dtype())?;
+    let logits = dims(path, MODEL_NAME, "class_logits", outputs[0].dtype())?;
+    let boxes = dims(path, MODEL_NAME, "boxes", outputs[1].dtype())?;
+    let adj = dims(path, MODEL_NAME, "adjacency", outputs[2].dtype())?;
     if logits.len() != 3 || boxes.len() != 3 || adj.len() != 3 {
         return Err(bad(format!(
             "output ranks are {}, {}, {}; expected 3 each",

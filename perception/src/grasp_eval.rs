@@ -192,6 +192,21 @@ fn read_view(root: &Path, id: &str) -> Result<View> {
     }
     let annotated = side["annotated"].as_array().cloned().unwrap_or_default();
     let boxes = side["boxes"].as_array().cloned().unwrap_or_default();
+    if annotated.len() != boxes.len() {
+        return Err(data_err(
+            p,
+            format!(
+                "{} annotated objects but {} boxes",
+                annotated.len(),
+                boxes.len()
+            ),
+        ));
+    }
+    let index = |v: &Value, what: &str| -> Result<usize> {
+        v.as_u64()
+            .map(|i| i as usize)
+            .ok_or_else(|| data_err(p, format!("{what} is not a non-negative integer")))
+    };
     let mut objects = Vec::new();
     for (i, b) in annotated.iter().zip(&boxes) {
         let bb = BoundingBox {
@@ -201,7 +216,7 @@ fn read_view(root: &Path, id: &str) -> Result<View> {
             y_max: num(&b[3], p, "box")? as f32 + 1.0,
             score: 1.0,
         };
-        objects.push((num(i, p, "annotated index")? as usize, bb));
+        objects.push((index(i, "annotated index")?, bb));
     }
     let grasps = side["grasps"].as_array().ok_or_else(|| {
         data_err(
@@ -213,7 +228,7 @@ fn read_view(root: &Path, id: &str) -> Result<View> {
     for g in grasps {
         let f = |k: usize| num(&g[k], p, "grasp");
         truth.push((
-            f(6)? as usize,
+            index(&g[6], "grasp object index")?,
             ImageGrasp {
                 u: f(0)?,
                 v: f(1)?,

@@ -77,14 +77,14 @@ impl GraspNet {
                 outputs.iter().map(|o| o.name()).collect::<Vec<_>>()
             )));
         }
-        let shape = dims(path, "input rgbd", inputs[0].dtype())?;
+        let shape = dims(path, MODEL_NAME, "input rgbd", inputs[0].dtype())?;
         if shape.len() != 4 || shape[1] != 4 || shape[2] < 16 || shape[3] < 16 {
             return Err(bad(format!(
                 "input shape is {shape:?}, expected [batch, 4, H, W]"
             )));
         }
         let (height, width) = (shape[2] as usize, shape[3] as usize);
-        let out = dims(path, "output maps", outputs[0].dtype())?;
+        let out = dims(path, MODEL_NAME, "output maps", outputs[0].dtype())?;
         if out.len() != 4 || out[1] != MAP_PLANES as i64 || out[2..] != shape[2..] {
             return Err(bad(format!(
                 "output shape is {out:?}, expected [batch, {MAP_PLANES}, {height}, {width}]"

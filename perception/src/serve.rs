@@ -344,7 +344,9 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
                     .processing_us
                     .saturating_record(t0.elapsed().as_micros() as u64);
             }
-            Err(e @ PerceptionError::Frame(_)) => {
+            // A frame the models cannot take, or one they answered with
+            // non-finite values: refused and counted, the next one may do.
+            Err(e @ (PerceptionError::Frame(_) | PerceptionError::Inference(_))) => {
                 report.refused += 1;
                 report.last_refusal = Some(e.to_string());
             }

@@ -97,6 +97,10 @@ def main(argv=None) -> int:
     step, epoch, pos = 0, 0, 0
     if ck_path.is_file():
         ck = torch.load(ck_path, weights_only=False)
+        if ck.get("total", total) != total:
+            print(f"error: {ck_path} was written for {ck['total']} steps, these options give {total}; "
+                  f"resume with the original --epochs/--max-steps/--batch or use a new --out", file=sys.stderr)
+            return 2
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
         sched.load_state_dict(ck["sched"])
@@ -109,7 +113,7 @@ def main(argv=None) -> int:
 
     def checkpoint():
         save(ck_path, {"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
-                       "step": step, "epoch": epoch, "pos": pos, "config": model.config})
+                       "step": step, "epoch": epoch, "pos": pos, "config": model.config, "total": total})
 
     model.train()
     while step < total:
@@ -128,7 +132,6 @@ def main(argv=None) -> int:
             step += 1
             pos += len(idx)
             if step % args.log_every == 0:
-                rate = step and (time.time() - start)
                 rec = {"step": step, "epoch": epoch, "loss": float(total_loss), **terms,
                        "lr": sched.get_last_lr()[0], "elapsed_s": round(time.time() - start, 1)}
                 log.write(json.dumps(rec) + "\n")

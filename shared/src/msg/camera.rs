@@ -110,17 +110,18 @@ impl CameraFrameHeader {
     /// Checks the header and that a slice of `slice_len` bytes matches it.
     pub fn validate(&self, slice_len: usize) -> Result<FrameLayout> {
         PixelEncoding::try_from(self.encoding)?;
-        if self.width == 0
-            || self.height == 0
-            || self.width > MAX_IMAGE_WIDTH
-            || self.height > MAX_IMAGE_HEIGHT
-        {
-            return Err(Error::OutOfRange {
-                what: "camera frame width×height (each side)",
-                value: f64::from(self.width.max(self.height)),
-                min: 1.0,
-                max: f64::from(MAX_IMAGE_WIDTH),
-            });
+        for (what, side, max) in [
+            ("camera frame width", self.width, MAX_IMAGE_WIDTH),
+            ("camera frame height", self.height, MAX_IMAGE_HEIGHT),
+        ] {
+            if side == 0 || side > max {
+                return Err(Error::OutOfRange {
+                    what,
+                    value: f64::from(side),
+                    min: 1.0,
+                    max: f64::from(max),
+                });
+            }
         }
         self.intrinsics.validate()?;
         self.camera_pose.validate()?;
@@ -185,6 +186,11 @@ mod tests {
         assert!(e.contains("expected 537600"), "{e}");
         assert!(header(0, 240).validate(0).is_err());
         assert!(header(1280, 720).validate(1280 * 720 * 7).is_err());
+        let e = header(320, 600)
+            .validate(320 * 600 * 7)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("height") && e.contains("600"), "{e}");
         let mut bad = header(320, 240);
         bad.intrinsics.fx = f64::NAN;
         assert!(bad.validate(320 * 240 * 7).is_err());

@@ -64,17 +64,18 @@ impl GraspMapHeader {
 
     /// Checks the header and that a slice of `len` values matches it.
     pub fn validate(&self, len: usize) -> Result<()> {
-        if self.width == 0
-            || self.height == 0
-            || self.width > MAX_IMAGE_WIDTH
-            || self.height > MAX_IMAGE_HEIGHT
-        {
-            return Err(Error::OutOfRange {
-                what: "grasp map width×height (each side)",
-                value: f64::from(self.width.max(self.height)),
-                min: 1.0,
-                max: f64::from(MAX_IMAGE_WIDTH),
-            });
+        for (what, side, max) in [
+            ("grasp map width", self.width, MAX_IMAGE_WIDTH),
+            ("grasp map height", self.height, MAX_IMAGE_HEIGHT),
+        ] {
+            if side == 0 || side > max {
+                return Err(Error::OutOfRange {
+                    what,
+                    value: f64::from(side),
+                    min: 1.0,
+                    max: f64::from(max),
+                });
+            }
         }
         if self.planes as usize != MAP_PLANES {
             return Err(Error::Dimension {
@@ -122,6 +123,11 @@ mod tests {
         assert!(e.contains("expected 32"), "{e}");
         assert!(GraspMapHeader { planes: 3, ..h }.validate(24).is_err());
         assert!(GraspMapHeader { width: 0, ..h }.validate(0).is_err());
+        let e = GraspMapHeader { height: 481, ..h }
+            .validate(4 * 4 * 481)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("height") && e.contains("481"), "{e}");
         let mut bad = h;
         bad.intrinsics.fy = f64::INFINITY;
         assert!(bad.validate(32).is_err());
