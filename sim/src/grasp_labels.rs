@@ -20,6 +20,7 @@ use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
     GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
+use duqim_shared::workcell;
 use glam::{DAffine3, DVec2, DVec3, Vec3A};
 
 use crate::camera::trace::Shape;
@@ -38,27 +39,37 @@ const MAX_CONTACT: f64 = 0.02;
 const MIN_CONTACT: f64 = 0.007;
 /// Free height kept under the fingertips and the housing (m).
 const CLEARANCE: f64 = 0.003;
-/// Pixels this far below the object's top are its sides, not a grasp centre (m).
-const TOP_BAND: f64 = 0.01;
+/// A pixel is on the object's top when nothing of it lies this much higher
+/// straight above the point seen (m); otherwise it is a side face.
+const TOP_SLACK: f64 = 0.004;
+/// Offsets are measured this far below the surface, where the pads hold (m).
+const CONTACT_DEPTH: f64 = 0.01;
+/// Spacing of the rays that sample the housing's footprint (m).
+const HOUSING_STEP: f64 = 0.01;
 
 /// One way to close on an object.
 #[derive(Debug, Clone, Copy)]
 struct Axis {
-    /// Horizontal unit closing direction (base frame); for symmetric objects, unused.
+    /// Unit direction the offset from the centre is measured along: the
+    /// contact faces' normal (boxes), the horizontal normal to the axis
+    /// (lying round bodies), along the axis (a lying cylinder's flat ends),
+    /// or the body's axis itself (upright round bodies, `symmetric`).
+    normal: DVec3,
+    /// Horizontal unit closing direction (base frame); unused when symmetric.
     closing: DVec2,
     /// The object's extent along it (m).
     size: f64,
     /// Its extent across it, where the pads sit (m).
     length: f64,
-    /// Any closing direction works (an upright cylinder).
+    /// Any closing direction works (an upright round body).
     symmetric: bool,
 }
 
 /// What the labels need of one object.
 #[derive(Debug, Clone)]
 struct Object {
+    /// A point on the body's mid-planes (boxes) or axis (round bodies).
     centre: DVec3,
-    top: f64,
     axes: Vec<Axis>,
 }
 
@@ -96,7 +107,7 @@ fn dvec(v: Vec3A) -> DVec3 {
 
 /// The scene objects' grasp geometry, from the snapshot's primitives.
 fn objects(snap: &Snapshot, n: usize) -> Vec<Option<Object>> {
-    let (sin_tilt, cos_tilt) = MAX_FACE_TILT_DEG.to_radians().sin_cos();
+    let sin_tilt = MAX_FACE_TILT_DEG.to_radians().sin();
     let mut out = vec![None; n];
     for p in &snap.primitives {
         let Tag::Object(i) = p.tag else { continue };
@@ -112,7 +123,7 @@ fn objects(snap: &Snapshot, n: usize) -> Vec<Option<Object>> {
         let extent =
             |h: [f64; 3], dir: DVec3| 2.0 * (0..3).map(|k| h[k] * r[k].dot(dir).abs()).sum::<f64>();
         let mut axes = Vec::new();
-        let (centre, top) = match p.shape {
+        let centre = match p.shape {
             Shape::Cuboid(h) => {
                 let h = [f64::from(h.x), f64::from(h.y), f64::from(h.z)];
                 for n in r {
@@ -123,88 +134,114 @@ fn objects(snap: &Snapshot, n: usize) -> Vec<Option<Object>> {
                         continue;
                     };
                     axes.push(Axis {
+                        normal: n,
                         closing: d,
                         size: extent(h, d.extend(0.0)),
                         length: extent(h, d.perp().extend(0.0)),
                         symmetric: false,
                     });
                 }
-                (origin, origin.z + 0.5 * extent(h, DVec3::Z))
+                origin
             }
             Shape::Cylinder {
                 radius,
                 half_height,
             } => {
                 let (rad, hh) = (f64::from(radius), f64::from(half_height));
-                round_axes(&mut axes, r[1], rad, 2.0 * hh, sin_tilt, cos_tilt);
-                let top =
-                    origin.z + hh * r[1].z.abs() + rad * (1.0 - r[1].z.powi(2)).max(0.0).sqrt();
-                (origin, top)
+                round_axes(&mut axes, r[1], rad, 2.0 * hh, true, sin_tilt);
+                origin
             }
             Shape::Capsule { a, b, radius } => {
                 let (pa, pb) = (
                     dvec(p.to_world.transform_point3a(a)),
                     dvec(p.to_world.transform_point3a(b)),
                 );
-                let rad = f64::from(radius);
                 let Some(axis) = (pb - pa).try_normalize() else {
                     continue;
                 };
+                // Rounded ends: no grasp along the axis.
                 round_axes(
                     &mut axes,
                     axis,
-                    rad,
-                    pa.distance(pb) + 2.0 * rad,
+                    f64::from(radius),
+                    pa.distance(pb),
+                    false,
                     sin_tilt,
-                    cos_tilt,
                 );
-                (0.5 * (pa + pb), pa.z.max(pb.z) + rad)
+                0.5 * (pa + pb)
             }
         };
         axes.retain(|a| a.size + 2.0 * STROKE_SPARE <= GRIPPER_MAX_WIDTH);
-        out[i] = Some(Object { centre, top, axes });
+        out[i] = Some(Object { centre, axes });
     }
     out
 }
 
-/// Closing options on a round body along `axis`: any direction when it
-/// stands, across the axis when it lies.
+/// Closing options on a round body of `radius` whose straight part runs
+/// `length` along `axis`: any direction when it stands; across the axis when
+/// it lies, and along it too if its ends are `flat` (a cylinder, not a capsule).
 fn round_axes(
     axes: &mut Vec<Axis>,
     axis: DVec3,
     radius: f64,
-    full_length: f64,
+    length: f64,
+    flat: bool,
     sin_tilt: f64,
-    cos_tilt: f64,
 ) {
-    if axis.z.abs() >= cos_tilt {
+    let axis = if axis.z < 0.0 { -axis } else { axis };
+    let (horizontal, vertical) = (axis.truncate().length(), axis.z);
+    if horizontal <= sin_tilt {
         axes.push(Axis {
+            normal: axis,
             closing: DVec2::X,
             size: 2.0 * radius,
             length: 2.0 * radius,
             symmetric: true,
         });
-    } else if axis.z.abs() <= sin_tilt
+    } else if vertical <= sin_tilt
         && let Some(along) = axis.truncate().try_normalize()
     {
+        // Horizontal extent along the axis: tilted flat ends add r·|a_z| a
+        // side, rounded ends r.
+        let span = length * horizontal + 2.0 * radius * if flat { vertical } else { 1.0 };
         axes.push(Axis {
+            normal: along.perp().extend(0.0),
             closing: along.perp(),
             size: 2.0 * radius,
-            length: full_length * axis.truncate().length() + 2.0 * radius * axis.z.abs(),
+            length: span,
             symmetric: false,
         });
+        if flat {
+            axes.push(Axis {
+                normal: along.extend(0.0),
+                closing: along,
+                size: span,
+                length: 2.0 * radius,
+                symmetric: false,
+            });
+        }
     }
 }
 
-/// Height of the first surface a vertical ray meets at `xy` (m), −∞ for none.
-fn surface(snap: &Snapshot, xy: DVec2) -> f64 {
+/// The first surface a vertical ray meets at `xy`: its height (m) and what it is.
+fn surface_hit(snap: &Snapshot, xy: DVec2) -> Option<(f64, Tag)> {
     const FROM: f32 = 2.0;
     snap.nearest(
         Vec3A::new(xy.x as f32, xy.y as f32, FROM),
         Vec3A::NEG_Z,
         10.0,
     )
-    .map_or(f64::NEG_INFINITY, |h| f64::from(FROM - h.t))
+    .map(|h| (f64::from(FROM - h.t), snap.primitives[h.index].tag))
+}
+
+/// Height of the first surface a vertical ray meets at `xy` (m), −∞ for none.
+fn surface(snap: &Snapshot, xy: DVec2) -> f64 {
+    surface_hit(snap, xy).map_or(f64::NEG_INFINITY, |h| h.0)
+}
+
+/// The top of object `i` straight above `xy`, if that is what is seen from above there.
+fn top_of(snap: &Snapshot, xy: DVec2, i: usize) -> Option<f64> {
+    surface_hit(snap, xy).and_then(|(z, tag)| (tag == Tag::Object(i)).then_some(z))
 }
 
 /// Commanded opening for an object `size` wide.
@@ -213,15 +250,25 @@ fn commanded(size: f64) -> f64 {
 }
 
 /// Whether the hand fits a grasp centred at `c` (base xy) closing along
-/// `d` on an object whose top is at `top`: the pads reach a contact of at
-/// least [`MIN_CONTACT`] above whatever is under them, and the housing clears
-/// everything in its footprint.
+/// `d` on an object whose top there is `top`: the pads stay inside the bin
+/// and reach a contact of at least [`MIN_CONTACT`] above whatever is under
+/// them, and the housing clears everything in its footprint (sampled every
+/// [`HOUSING_STEP`]) and, where it reaches over a wall, the rim.
 fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let span = 0.5 * opening + FINGER_PAD_THICKNESS;
+    if [-1.0, 1.0].into_iter().any(|side| {
+        !workcell::BIN.contains_xy(
+            (c + d * side * span).extend(0.0),
+            workcell::PAD_WALL_CLEARANCE,
+        )
+    }) {
+        return false;
+    }
     let mut under: f64 = f64::NEG_INFINITY;
     for side in [-1.0, 1.0] {
-        for along in [0.0, 1.0] {
+        for along in [0.0, 0.5, 1.0] {
             for across in [-0.5, 0.0, 0.5] {
                 let p = c
                     + d * side * (0.5 * opening + along * FINGER_PAD_THICKNESS)
@@ -234,13 +281,26 @@ fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     if top - tip < MIN_CONTACT {
         return false;
     }
-    let housing = tip + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP - CLEARANCE;
-    (-3..=3).all(|i| {
-        (-1..=1).all(|j| {
+    let housing = tip + FINGERTIP_BELOW_TCP + HAND_BODY_ABOVE_TCP;
+    let (half_l, half_w) = (HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH);
+    let over_wall = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+        .into_iter()
+        .any(|(u, v)| {
+            !workcell::BIN.contains_xy((c + d * u * half_l + e * v * half_w).extend(0.0), 0.0)
+        });
+    if over_wall && housing < workcell::BIN.rim_z() + CLEARANCE {
+        return false;
+    }
+    let (nl, nw) = (
+        (half_l / HOUSING_STEP).ceil() as i32,
+        (half_w / HOUSING_STEP).ceil() as i32,
+    );
+    (-nl..=nl).all(|i| {
+        (-nw..=nw).all(|j| {
             let p = c
-                + d * (f64::from(i) / 3.0 * HAND_BODY_HALF_LENGTH)
-                + e * (f64::from(j) * HAND_BODY_HALF_WIDTH);
-            surface(snap, p) <= housing
+                + d * (f64::from(i) / f64::from(nl) * half_l)
+                + e * (f64::from(j) / f64::from(nw) * half_w);
+            surface(snap, p) <= housing - CLEARANCE
         })
     })
 }
@@ -249,6 +309,31 @@ fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
 fn stroke_fit(size: f64) -> f64 {
     1.0 - (size / GRIPPER_MAX_WIDTH).powi(8)
 }
+
+/// How well centred a grasp at `p` (a point on the object's top) is for
+/// closing along `a`: in (0, 1] inside the band, `None` outside. Offsets are
+/// measured [`CONTACT_DEPTH`] below the surface, where the pads hold, so a
+/// tilted object is centred on its body, not on its top.
+fn centred(o: &Object, a: &Axis, p: DVec3) -> Option<f64> {
+    let width = commanded(a.size);
+    let q = p - DVec3::Z * CONTACT_DEPTH - o.centre;
+    if a.symmetric {
+        let tol = (width / 6.0).max(0.003);
+        let off = (q - a.normal * q.dot(a.normal)).length();
+        return (off <= tol).then(|| 1.0 - 0.5 * (off / tol).powi(2));
+    }
+    let (tol_d, tol_e) = (
+        (width / 6.0).max(0.003),
+        (0.5 * a.length - 0.25 * FINGER_PAD_WIDTH).max(0.002),
+    );
+    let (sd, se) = (q.dot(a.normal), q.truncate().dot(a.closing.perp()));
+    (sd.abs() <= tol_d && se.abs() <= tol_e)
+        .then(|| (1.0 - 0.5 * (sd / tol_d).powi(2)) * (1.0 - 0.5 * (se / tol_e).powi(2)))
+}
+
+/// Image angles tried, in order, for an object that closes in any direction:
+/// the image's horizontal first, so the label is a function of the image.
+const SYMMETRIC_ANGLES_DEG: [f64; 6] = [0.0, 30.0, -30.0, 60.0, -60.0, 90.0];
 
 /// The labels of `frame`, rendered from `camera_pose` with `cfg`, of the
 /// scene in `snap` with `n` objects.
@@ -282,43 +367,30 @@ pub fn grasp_labels(
             };
             let pixel = (u as f64 + 0.5, v as f64 + 0.5);
             let p = camera_pose.transform_point3(k.unproject(pixel.0, pixel.1, z));
-            if p.z < o.top - TOP_BAND {
+            // On the top: the object itself is what lies straight above the point.
+            let Some(top) = top_of(snap, p.truncate(), l - 1) else {
+                continue;
+            };
+            if p.z < top - TOP_SLACK {
                 continue;
             }
-            let off = (p - o.centre).truncate();
             let mut best: Option<(f64, DVec2, f64)> = None;
             for a in &o.axes {
-                let width = commanded(a.size);
-                let (d, centred) = if a.symmetric {
-                    // Any direction: the image's horizontal, so the label is a
-                    // function of the image.
-                    let Some(d) = closing_direction(camera_pose, &k, pixel, p.z, 0.0) else {
-                        continue;
-                    };
-                    let tol = (a.size / 6.0).max(0.003);
-                    if off.length() > tol {
-                        continue;
-                    }
-                    (d, 1.0 - 0.5 * (off.length() / tol).powi(2))
-                } else {
-                    let (tol_d, tol_e) = (
-                        (width / 6.0).max(0.003),
-                        (0.5 * a.length - 0.25 * FINGER_PAD_WIDTH).max(0.002),
-                    );
-                    let (sd, se) = (off.dot(a.closing), off.dot(a.closing.perp()));
-                    if sd.abs() > tol_d || se.abs() > tol_e {
-                        continue;
-                    }
-                    (
-                        a.closing,
-                        (1.0 - 0.5 * (sd / tol_d).powi(2)) * (1.0 - 0.5 * (se / tol_e).powi(2)),
-                    )
-                };
-                let q = stroke_fit(a.size) * centred;
-                if q <= 0.0 || best.is_some_and(|b| b.0 >= q) {
+                let Some(c) = centred(o, a, p) else { continue };
+                let q = stroke_fit(a.size) * c;
+                if best.is_some_and(|b| b.0 >= q) {
                     continue;
                 }
-                if fits(snap, p.truncate(), d, width, o.top) {
+                let width = commanded(a.size);
+                let found = if a.symmetric {
+                    SYMMETRIC_ANGLES_DEG.iter().find_map(|deg| {
+                        let d = closing_direction(camera_pose, &k, pixel, p.z, deg.to_radians())?;
+                        fits(snap, p.truncate(), d, width, top).then_some(d)
+                    })
+                } else {
+                    fits(snap, p.truncate(), a.closing, width, top).then_some(a.closing)
+                };
+                if let Some(d) = found {
                     best = Some((q, d, width));
                 }
             }
@@ -335,9 +407,28 @@ pub fn grasp_labels(
     labels
 }
 
-/// Whole grasps per object: half a jaw apart along each face pair's centre
-/// line, or six directions through an upright cylinder's axis; each where it
-/// is visible and fits.
+/// The point of object `o`'s top near `xy` that is centred for `a` (a
+/// tilted object's centre line on its top is off its centre's xy): one
+/// correction along the closing direction, `None` where the object is not
+/// what is seen from above.
+fn on_centre_line(snap: &Snapshot, o: &Object, i: usize, a: &Axis, xy: DVec2) -> Option<DVec3> {
+    let z = top_of(snap, xy, i)?;
+    let p = xy.extend(z);
+    if a.symmetric {
+        return Some(p);
+    }
+    let q = p - DVec3::Z * CONTACT_DEPTH - o.centre;
+    let along = a.normal.truncate().length();
+    if along < 1e-6 {
+        return Some(p);
+    }
+    let xy = xy - a.closing * (q.dot(a.normal) / along);
+    top_of(snap, xy, i).map(|z| xy.extend(z))
+}
+
+/// Whole grasps per object: half a jaw apart along each centre line, or six
+/// directions through an upright round body's axis; each where it is
+/// visible from the camera, seen from above and fits.
 fn rectangles(
     snap: &Snapshot,
     camera_pose: &DAffine3,
@@ -354,13 +445,16 @@ fn rectangles(
         for a in &o.axes {
             let width = commanded(a.size);
             let tries: Vec<(DVec2, DVec2)> = if a.symmetric {
+                // The axis where it leaves the top.
+                let t = if a.normal.z.abs() > 1e-6 {
+                    let top = top_of(snap, o.centre.truncate(), i).unwrap_or(o.centre.z);
+                    (top - o.centre.z) / a.normal.z
+                } else {
+                    0.0
+                };
+                let at = (o.centre + a.normal * t).truncate();
                 (0..6)
-                    .map(|s| {
-                        (
-                            DVec2::ZERO,
-                            DVec2::from_angle(f64::from(s) * 30f64.to_radians()),
-                        )
-                    })
+                    .map(|s| (at, DVec2::from_angle(f64::from(s) * 30f64.to_radians())))
                     .collect()
             } else {
                 // Along the whole centre line, half a jaw apart (Cornell's
@@ -374,14 +468,18 @@ fn rectangles(
                         } else {
                             2.0 * k as f64 / n as f64 - 1.0
                         };
-                        (a.closing.perp() * f * tol_e, a.closing)
+                        (
+                            o.centre.truncate() + a.closing.perp() * f * tol_e,
+                            a.closing,
+                        )
                     })
                     .collect()
             };
-            for (shift, d) in tries {
-                let c = o.centre.truncate() + shift;
-                let point = c.extend(o.top);
-                // Visible: the pixel there shows this object near its top.
+            for (xy, d) in tries {
+                let Some(point) = on_centre_line(snap, o, i, a, xy) else {
+                    continue;
+                };
+                // Visible: the pixel there shows this object.
                 let Some((u, v)) = k.project(inv.transform_point3(point)) else {
                     continue;
                 };
@@ -389,11 +487,10 @@ fn rectangles(
                 if pu < 0.0 || pv < 0.0 || pu as u32 >= frame.width || pv as u32 >= frame.height {
                     continue;
                 }
-                let px = pv as usize * w + pu as usize;
-                if usize::from(frame.labels[px]) != i + 1 {
+                if usize::from(frame.labels[pv as usize * w + pu as usize]) != i + 1 {
                     continue;
                 }
-                if !fits(snap, c, d, width, o.top) {
+                if !fits(snap, point.truncate(), d, width, point.z) {
                     continue;
                 }
                 if let Some(rect) =

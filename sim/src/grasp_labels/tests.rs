@@ -169,3 +169,53 @@ position = [0.5, 0.0, 0.051]
         assert!(l.rectangles.len() == 6, "{:?}", l.rectangles.len());
     }
 }
+
+#[test]
+fn a_low_box_by_a_wall_is_grasped_along_the_wall_where_the_housing_clears_the_rim() {
+    // 20 mm tall, 50 mm from the +y wall: closing along y puts the housing
+    // over the wall below its rim; along x it stays inside the bin.
+    let low = r#"
+[[objects]]
+name = "low"
+shape = "box"
+half_extents = [0.02, 0.02, 0.01]
+position = [0.5, 0.17, 0.021]
+"#;
+    let (l, frame, pose) = labelled(low, DVec3::new(0.5, 0.1, 0.5));
+    let k = CameraConfig::d435_like(320, 240).intrinsics;
+    let mut on = 0;
+    for i in 0..l.quality.len() {
+        if l.quality[i] > 0.0 {
+            on += 1;
+            let p = point(&frame, &pose, i);
+            let along_x = image_angle(&pose, &k, p, DVec2::X).unwrap();
+            let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - along_x).abs();
+            assert!(diff < 1e-3, "closes along the wall (x) only");
+        }
+    }
+    assert!(on > 10, "{on} px");
+}
+
+#[test]
+fn a_short_lying_can_closes_across_its_axis_or_between_its_flat_ends() {
+    // r = 25 mm, 60 mm long, lying along x: across it 50 mm, end to end 60 mm.
+    let can = r#"
+[[objects]]
+name = "can"
+shape = "cylinder"
+half_extents = [0.025, 0.025, 0.03]
+position = [0.5, 0.0, 0.036]
+rpy = [0.0, 1.5708, 0.0]
+"#;
+    let (l, _, _) = labelled(can, EYES[0]);
+    let mut widths: Vec<i64> = l
+        .opening
+        .iter()
+        .zip(&l.quality)
+        .filter(|(_, q)| **q > 0.0)
+        .map(|(w, _)| (f64::from(*w) * 1000.0).round() as i64)
+        .collect();
+    widths.sort_unstable();
+    widths.dedup();
+    assert_eq!(widths, vec![62, 72], "openings (mm)");
+}
