@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the grasp network card's figures (models/README.md, "grasp.onnx"):
 #  1. the rectangle metric on the held-out test views (the Adj-Net test split,
-#     regenerated with grasp labels if missing): `duqim-perception eval-grasp`;
+#     written again with this checkout's grasp labels): `duqim-perception eval-grasp`;
 #  2. the planner-level check: isolated objects (`--family isolated`), each
 #     cleared by the baseline policy (grasp quality only) in lockstep; the
 #     first grasp must lift the object and carry it to the drop-off box.
@@ -28,12 +28,11 @@ cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-percept
 # shellcheck source=scripts/ort_env.sh
 source scripts/ort_env.sh
 ort_env "$root"
+# The test split is written again every time (seconds), so its ground truth is this checkout's labels.
 for family in orderly random; do
   seed=900000; [[ $family == random ]] && seed=950000
-  if [[ ! -f "data/test-$family/Grasp/${family}_${seed}_00.png" ]]; then
-    ./target/release/duqim-sim dataset --family "$family" --scenes "$scenes" --views 4 --seed "$seed" \
-      --test-fraction 1 --out "data/test-$family" >&2
-  fi
+  ./target/release/duqim-sim dataset --family "$family" --scenes "$scenes" --views 4 --seed "$seed" \
+    --test-fraction 1 --out "data/test-$family" >&2
 done
 mkdir -p results
 ./target/release/duqim-perception eval-grasp --data data/test-orderly --data data/test-random \
