@@ -238,8 +238,8 @@ pub fn angle_and_width(maps: &[f32], n: usize, i: usize) -> (f64, f64) {
     (angle, width)
 }
 
-/// Local maxima of `quality` (`width`×`height`) at least `min` inside
-/// `b`, best first, each at least `radius` px from a better one kept.
+/// Local maxima of `quality` (`width`×`height`) among the pixels of `b`, at
+/// least `min`, best first, each at least `radius` px from a better one kept.
 pub fn peaks(
     quality: &[f32],
     width: usize,
@@ -262,12 +262,14 @@ pub fn peaks(
             let mut top = true;
             'window: for dv in -r..=r {
                 for du in -r..=r {
+                    // Only the box's own pixels compete: a better value just
+                    // outside it (a neighbour's grasp) must not hide this one.
                     let (x, y) = (u as isize + du, v as isize + dv);
                     if (du, dv) == (0, 0)
-                        || x < 0
-                        || y < 0
-                        || x as usize >= width
-                        || y as usize >= height
+                        || x < u0 as isize
+                        || y < v0 as isize
+                        || x as usize >= u1
+                        || y as usize >= v1
                     {
                         continue;
                     }
@@ -414,6 +416,11 @@ mod tests {
         let flat = vec![0.5f32; w * h];
         assert_eq!(peaks(&flat, w, h, &b, 0.1, 3).len(), 1);
         assert!(peaks(&q, w, h, &b, 0.95, 3).is_empty());
+        // A better value just outside the box does not hide the box's own maximum.
+        let mut edge = vec![0.0f32; w * h];
+        edge[5 * w + 15] = 0.6;
+        edge[5 * w + 16] = 0.9;
+        assert_eq!(peaks(&edge, w, h, &b, 0.1, 3), vec![(15, 5, 0.6)]);
     }
 
     #[test]

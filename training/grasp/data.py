@@ -19,6 +19,8 @@ from PIL import Image
 
 from .model import INPUT_H, INPUT_W, WIDTH_SCALE
 
+SELF_RANGE = 0.2  # m; duqim_perception::frame::SELF_RANGE
+
 
 @dataclass
 class View:
@@ -48,6 +50,8 @@ def load_rgbd(v: View) -> np.ndarray:
     """[4, H, W] float32: RGB 0–255, depth in metres (the ONNX input contract)."""
     rgb = np.asarray(Image.open(v.root / "JPEGImages" / f"{v.id}.png").convert("RGB"), dtype=np.float32)
     depth = _u16(v.root / "Depth" / f"{v.id}.png") / 1000.0
+    # As duqim-perception: nearer readings are the robot's own fingers (frame::SELF_RANGE).
+    depth[depth < SELF_RANGE] = 0.0
     if rgb.shape[:2] != (INPUT_H, INPUT_W) or depth.shape != (INPUT_H, INPUT_W):
         raise ValueError(f"{v.id}: views must be {INPUT_W}×{INPUT_H}, got {rgb.shape[1]}×{rgb.shape[0]}")
     return np.concatenate([rgb.transpose(2, 0, 1), depth[None]], 0)
