@@ -330,3 +330,52 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
         }
     }
 }
+
+/// A detection of the bin itself (its wall, its bare floor) has no object
+/// position, so nothing is pushed or associated there; a real object keeps its own.
+#[test]
+fn detections_of_the_bin_itself_have_no_object_position() {
+    use duqim_perception::grasp::object_position;
+    use duqim_shared::msg::BoundingBox;
+
+    let pose = look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0));
+    let r = rendered(SCENE, pose);
+    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let k = r.header.intrinsics;
+    let inv = pose.inverse();
+    // The image box of a base-frame block.
+    let box_of = |lo: DVec3, hi: DVec3| {
+        let (mut b0, mut b1) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
+        for x in [lo.x, hi.x] {
+            for y in [lo.y, hi.y] {
+                for z in [lo.z, hi.z] {
+                    let (u, v) = k
+                        .project(inv.transform_point3(DVec3::new(x, y, z)))
+                        .unwrap();
+                    b0 = (b0.0.min(u), b0.1.min(v));
+                    b1 = (b1.0.max(u), b1.1.max(v));
+                }
+            }
+        }
+        BoundingBox {
+            x_min: b0.0 as f32,
+            y_min: b0.1 as f32,
+            x_max: b1.0 as f32,
+            y_max: b1.1 as f32,
+            score: 1.0,
+        }
+    };
+    // The +y wall (inner face at y = 0.22) and the bare floor beside the cube.
+    let wall = box_of(DVec3::new(0.40, 0.20, 0.01), DVec3::new(0.46, 0.24, 0.07));
+    let floor = box_of(DVec3::new(0.60, 0.10, 0.01), DVec3::new(0.64, 0.14, 0.012));
+    assert_eq!(object_position(&view, &wall), None);
+    assert_eq!(object_position(&view, &floor), None);
+    // The cube at (0.45, 0.08), top at 0.051.
+    let cube = box_of(DVec3::new(0.43, 0.06, 0.011), DVec3::new(0.47, 0.10, 0.051));
+    let p = object_position(&view, &cube).expect("the cube has a position");
+    assert!(
+        (p.x - 0.45).abs() < 0.01 && (p.y - 0.08).abs() < 0.01,
+        "{p}"
+    );
+    assert!((p.z - 0.051).abs() < 0.006, "{p}");
+}
