@@ -12,7 +12,7 @@ use duqim_shared::MAX_OBJECTS;
 use duqim_shared::adjacency::Adjacency;
 use duqim_shared::msg::{BoundingBox, MAX_CLASSES};
 use ort::session::Session;
-use ort::value::{TensorRef, ValueType};
+use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
 use crate::runtime;
@@ -61,32 +61,6 @@ pub struct Detections {
     pub queries: Vec<usize>,
 }
 
-/// A tensor's declared shape, refusing anything but float32 tensors.
-pub(crate) fn dims(
-    path: &Path,
-    model: &'static str,
-    what: &str,
-    ty: &ValueType,
-) -> Result<Vec<i64>> {
-    match ty {
-        ValueType::Tensor { ty, shape, .. } => {
-            if *ty != ort::value::TensorElementType::Float32 {
-                return Err(PerceptionError::ModelContract {
-                    path: path.to_path_buf(),
-                    model,
-                    detail: format!("{what} is {ty:?}, expected float32"),
-                });
-            }
-            Ok(shape.iter().copied().collect())
-        }
-        other => Err(PerceptionError::ModelContract {
-            path: path.to_path_buf(),
-            model,
-            detail: format!("{what} is {other:?}, expected a tensor"),
-        }),
-    }
-}
-
 /// Checks a model's declared inputs and outputs against the contract.
 fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
     let bad = |detail: String| PerceptionError::ModelContract {
@@ -94,28 +68,15 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
         model: MODEL_NAME,
         detail,
     };
-    let inputs = session.inputs();
-    if inputs.len() != 1 || inputs[0].name() != INPUT {
-        return Err(bad(format!(
-            "inputs are {:?}, expected one named {INPUT:?}",
-            inputs.iter().map(|i| i.name()).collect::<Vec<_>>()
-        )));
-    }
-    let shape = dims(path, MODEL_NAME, "input image", inputs[0].dtype())?;
+    let io = runtime::check_io(path, MODEL_NAME, session, &[INPUT], &OUTPUTS)?;
+    let shape = &io.inputs[0];
     if shape.len() != 4 || shape[1] != 3 || shape[2] < 16 || shape[3] < 16 {
         return Err(bad(format!(
             "input shape is {shape:?}, expected [batch, 3, H, W]"
         )));
     }
     let (height, width) = (shape[2] as usize, shape[3] as usize);
-    let outputs = session.outputs();
-    let names: Vec<&str> = outputs.iter().map(|o| o.name()).collect();
-    if names != OUTPUTS {
-        return Err(bad(format!("outputs are {names:?}, expected {OUTPUTS:?}")));
-    }
-    let logits = dims(path, MODEL_NAME, "class_logits", outputs[0].dtype())?;
-    let boxes = dims(path, MODEL_NAME, "boxes", outputs[1].dtype())?;
-    let adj = dims(path, MODEL_NAME, "adjacency", outputs[2].dtype())?;
+    let (logits, boxes, adj) = (&io.outputs[0], &io.outputs[1], &io.outputs[2]);
     if logits.len() != 3 || boxes.len() != 3 || adj.len() != 3 {
         return Err(bad(format!(
             "output ranks are {}, {}, {}; expected 3 each",

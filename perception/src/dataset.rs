@@ -2,6 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
+use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncoding, Pose};
+use glam::{DAffine3, DQuat, DVec3};
+use serde_json::Value;
+
 use crate::error::{PerceptionError, Result};
 use crate::metrics::TruthImage;
 
@@ -53,11 +57,14 @@ pub fn split(root: &Path, split: &str) -> Result<Vec<Entry>> {
         .collect()
 }
 
-/// An RGB8 image: (width, height, bytes).
-pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
+/// A decoded PNG: its header and pixel bytes, after `transformations`.
+fn decode_png(
+    path: &Path,
+    transformations: png::Transformations,
+) -> Result<(png::OutputInfo, Vec<u8>)> {
     let file = std::fs::File::open(path).map_err(|e| data_err(path, e.to_string()))?;
     let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-    decoder.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    decoder.set_transformations(transformations);
     let mut reader = decoder
         .read_info()
         .map_err(|e| data_err(path, e.to_string()))?;
@@ -69,6 +76,15 @@ pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
         .next_frame(&mut buf)
         .map_err(|e| data_err(path, e.to_string()))?;
     buf.truncate(info.buffer_size());
+    Ok((info, buf))
+}
+
+/// An RGB8 image: (width, height, bytes).
+pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
+    let (info, buf) = decode_png(
+        path,
+        png::Transformations::EXPAND | png::Transformations::STRIP_16,
+    )?;
     let (w, h) = (info.width as usize, info.height as usize);
     let rgb = match info.color_type {
         png::ColorType::Rgb => buf,
@@ -85,6 +101,113 @@ pub fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
         }
     };
     Ok((w, h, rgb))
+}
+
+/// A 16-bit grey depth image in millimetres (the data set's `Depth/`), in
+/// metres; it must be `width`×`height`.
+pub fn read_depth(path: &Path, width: usize, height: usize) -> Result<Vec<f32>> {
+    let (info, buf) = decode_png(path, png::Transformations::IDENTITY)?;
+    if info.color_type != png::ColorType::Grayscale
+        || info.bit_depth != png::BitDepth::Sixteen
+        || (info.width as usize, info.height as usize) != (width, height)
+    {
+        return Err(data_err(
+            path,
+            format!("expected a {width}×{height} 16-bit grey depth PNG"),
+        ));
+    }
+    Ok(buf
+        .chunks_exact(2)
+        .map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) / 1000.0)
+        .collect())
+}
+
+/// A finite number of a sidecar, or an error naming `what`.
+pub fn number(v: &Value, path: &Path, what: &str) -> Result<f64> {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| data_err(path, format!("{what} is not a finite number")))
+}
+
+/// One view read back as the camera sent it.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// The frame's header (size, intrinsics and camera pose from the sidecar).
+    pub header: CameraFrameHeader,
+    /// The frame slice: RGB8 then little-endian f32 depth (m).
+    pub bytes: Vec<u8>,
+    /// The view's sidecar (`Sidecar/<id>.json`).
+    pub sidecar: Value,
+    /// Where the sidecar was read from (for error messages).
+    pub sidecar_path: PathBuf,
+}
+
+/// View `id` under `root`: its RGB and depth PNGs packed into the camera's
+/// frame layout, with the header its sidecar describes.
+pub fn read_frame(root: &Path, id: &str) -> Result<Frame> {
+    let side_path = root.join("Sidecar").join(format!("{id}.json"));
+    let text =
+        std::fs::read_to_string(&side_path).map_err(|e| data_err(&side_path, e.to_string()))?;
+    let side: Value =
+        serde_json::from_str(&text).map_err(|e| data_err(&side_path, e.to_string()))?;
+    let p = &side_path;
+    let (w, h) = (
+        number(&side["width"], p, "width")? as usize,
+        number(&side["height"], p, "height")? as usize,
+    );
+    let k = &side["intrinsics"];
+    let intrinsics = Intrinsics {
+        fx: number(&k["fx"], p, "fx")?,
+        fy: number(&k["fy"], p, "fy")?,
+        cx: number(&k["cx"], p, "cx")?,
+        cy: number(&k["cy"], p, "cy")?,
+    };
+    let pos = &side["camera_pose"]["position"];
+    let q = &side["camera_pose"]["orientation_xyzw"];
+    let t = DVec3::new(
+        number(&pos[0], p, "position")?,
+        number(&pos[1], p, "position")?,
+        number(&pos[2], p, "position")?,
+    );
+    let r = DQuat::from_xyzw(
+        number(&q[0], p, "orientation")?,
+        number(&q[1], p, "orientation")?,
+        number(&q[2], p, "orientation")?,
+        number(&q[3], p, "orientation")?,
+    );
+    let camera_pose = Pose::from_affine(&DAffine3::from_rotation_translation(r, t));
+    let header = CameraFrameHeader {
+        seq: 1,
+        width: w as u32,
+        height: h as u32,
+        encoding: PixelEncoding::Rgb8Depth32.code(),
+        intrinsics,
+        camera_pose,
+        depth_min: 0.1,
+        depth_max: 3.0,
+        ..Default::default()
+    };
+    let image = root.join("JPEGImages").join(format!("{id}.png"));
+    let (iw, ih, rgb) = read_rgb(&image)?;
+    if (iw, ih) != (w, h) {
+        return Err(data_err(
+            &image,
+            format!("is {iw}×{ih}, the sidecar says {w}×{h}"),
+        ));
+    }
+    let depth = read_depth(&root.join("Depth").join(format!("{id}.png")), w, h)?;
+    let layout = FrameLayout::rgbd(w, h);
+    let mut bytes = vec![0u8; layout.len()];
+    bytes[layout.rgb.clone()].copy_from_slice(&rgb);
+    for (d, z) in bytes[layout.depth.clone()].chunks_exact_mut(4).zip(&depth) {
+        d.copy_from_slice(&z.to_le_bytes());
+    }
+    Ok(Frame {
+        header,
+        bytes,
+        sidecar: side,
+        sidecar_path: side_path,
+    })
 }
 
 fn child_text<'a>(node: roxmltree::Node<'a, 'a>, name: &str) -> Option<&'a str> {

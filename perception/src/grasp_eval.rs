@@ -12,11 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use duqim_shared::grasp::{ImageGrasp, image_rectangle};
-use duqim_shared::msg::{
-    BoundingBox, CameraFrameHeader, FrameLayout, GraspCandidate, Intrinsics, PixelEncoding, Pose,
-};
+use duqim_shared::msg::{BoundingBox, CameraFrameHeader, GraspCandidate};
 use duqim_shared::panda::limits::FINGER_PAD_WIDTH;
-use glam::{DQuat, DVec3};
 use hdrhistogram::Histogram;
 use serde_json::{Value, json};
 
@@ -99,97 +96,15 @@ struct View {
     truth: Vec<(usize, ImageGrasp)>,
 }
 
-fn num(v: &Value, path: &Path, what: &str) -> Result<f64> {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .ok_or_else(|| data_err(path, format!("{what} is not a finite number")))
-}
-
-fn read_depth_mm(path: &Path, width: usize, height: usize) -> Result<Vec<f32>> {
-    let file = std::fs::File::open(path).map_err(|e| data_err(path, e.to_string()))?;
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .map_err(|e| data_err(path, e.to_string()))?;
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| data_err(path, "image too large"))?;
-    let mut buf = vec![0; size];
-    let info = reader
-        .next_frame(&mut buf)
-        .map_err(|e| data_err(path, e.to_string()))?;
-    if info.color_type != png::ColorType::Grayscale
-        || info.bit_depth != png::BitDepth::Sixteen
-        || (info.width as usize, info.height as usize) != (width, height)
-    {
-        return Err(data_err(
-            path,
-            format!("expected a {width}×{height} 16-bit grey depth PNG"),
-        ));
-    }
-    Ok(buf[..2 * width * height]
-        .chunks_exact(2)
-        .map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) / 1000.0)
-        .collect())
-}
-
 fn read_view(root: &Path, id: &str) -> Result<View> {
-    let side_path = root.join("Sidecar").join(format!("{id}.json"));
-    let text =
-        std::fs::read_to_string(&side_path).map_err(|e| data_err(&side_path, e.to_string()))?;
-    let side: Value =
-        serde_json::from_str(&text).map_err(|e| data_err(&side_path, e.to_string()))?;
-    let p = &side_path;
-    let (w, h) = (
-        num(&side["width"], p, "width")? as usize,
-        num(&side["height"], p, "height")? as usize,
-    );
-    let k = &side["intrinsics"];
-    let intrinsics = Intrinsics {
-        fx: num(&k["fx"], p, "fx")?,
-        fy: num(&k["fy"], p, "fy")?,
-        cx: num(&k["cx"], p, "cx")?,
-        cy: num(&k["cy"], p, "cy")?,
-    };
-    let pos = &side["camera_pose"]["position"];
-    let q = &side["camera_pose"]["orientation_xyzw"];
-    let t = DVec3::new(
-        num(&pos[0], p, "position")?,
-        num(&pos[1], p, "position")?,
-        num(&pos[2], p, "position")?,
-    );
-    let r = DQuat::from_xyzw(
-        num(&q[0], p, "orientation")?,
-        num(&q[1], p, "orientation")?,
-        num(&q[2], p, "orientation")?,
-        num(&q[3], p, "orientation")?,
-    );
-    let camera_pose = Pose::from_affine(&glam::DAffine3::from_rotation_translation(r, t));
-    let header = CameraFrameHeader {
-        seq: 1,
-        width: w as u32,
-        height: h as u32,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics,
-        camera_pose,
-        depth_min: 0.1,
-        depth_max: 3.0,
-        ..Default::default()
-    };
-    let image = root.join("JPEGImages").join(format!("{id}.png"));
-    let (iw, ih, rgb) = dataset::read_rgb(&image)?;
-    if (iw, ih) != (w, h) {
-        return Err(data_err(
-            &image,
-            format!("is {iw}×{ih}, the sidecar says {w}×{h}"),
-        ));
-    }
-    let depth = read_depth_mm(&root.join("Depth").join(format!("{id}.png")), w, h)?;
-    let layout = FrameLayout::rgbd(w, h);
-    let mut bytes = vec![0u8; layout.len()];
-    bytes[layout.rgb.clone()].copy_from_slice(&rgb);
-    for (d, z) in bytes[layout.depth.clone()].chunks_exact_mut(4).zip(&depth) {
-        d.copy_from_slice(&z.to_le_bytes());
-    }
+    let dataset::Frame {
+        header,
+        bytes,
+        sidecar: side,
+        sidecar_path,
+    } = dataset::read_frame(root, id)?;
+    let p = &sidecar_path;
+    let num = dataset::number;
     let annotated = side["annotated"].as_array().cloned().unwrap_or_default();
     let boxes = side["boxes"].as_array().cloned().unwrap_or_default();
     if annotated.len() != boxes.len() {
@@ -319,7 +234,7 @@ pub fn evaluate(cfg: &GraspEvalConfig) -> Result<GraspEvalResult> {
             let view = read_view(root, &e.id)?;
             let frame = FrameView::new(view.header, &view.bytes)?;
             let t = Instant::now();
-            let maps = model.infer(&frame)?.to_vec();
+            let maps = model.infer(&frame)?;
             r.latency_us
                 .saturating_record(t.elapsed().as_micros() as u64);
             r.views += 1;

@@ -22,7 +22,6 @@ use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use crate::adjnet::dims;
 use crate::error::{PerceptionError, Result};
 use crate::frame::{FrameView, SELF_RANGE};
 use crate::grasp::{GraspConfig, HeightMap, Placement, candidate, hand_fits};
@@ -63,28 +62,15 @@ impl GraspNet {
             model: MODEL_NAME,
             detail,
         };
-        let inputs = session.inputs();
-        if inputs.len() != 1 || inputs[0].name() != INPUT {
-            return Err(bad(format!(
-                "inputs are {:?}, expected one named {INPUT:?}",
-                inputs.iter().map(|i| i.name()).collect::<Vec<_>>()
-            )));
-        }
-        let outputs = session.outputs();
-        if outputs.len() != 1 || outputs[0].name() != OUTPUT {
-            return Err(bad(format!(
-                "outputs are {:?}, expected one named {OUTPUT:?}",
-                outputs.iter().map(|o| o.name()).collect::<Vec<_>>()
-            )));
-        }
-        let shape = dims(path, MODEL_NAME, "input rgbd", inputs[0].dtype())?;
+        let io = runtime::check_io(path, MODEL_NAME, &session, &[INPUT], &[OUTPUT])?;
+        let shape = &io.inputs[0];
         if shape.len() != 4 || shape[1] != 4 || shape[2] < 16 || shape[3] < 16 {
             return Err(bad(format!(
                 "input shape is {shape:?}, expected [batch, 4, H, W]"
             )));
         }
         let (height, width) = (shape[2] as usize, shape[3] as usize);
-        let out = dims(path, MODEL_NAME, "output maps", outputs[0].dtype())?;
+        let out = &io.outputs[0];
         if out.len() != 4 || out[1] != MAP_PLANES as i64 || out[2..] != shape[2..] {
             return Err(bad(format!(
                 "output shape is {out:?}, expected [batch, {MAP_PLANES}, {height}, {width}]"

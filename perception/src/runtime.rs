@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 use ort::environment::Environment;
 use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
+use ort::value::{TensorElementType, ValueType};
 
 use crate::error::{PerceptionError, Result};
 
@@ -127,4 +128,70 @@ pub fn session(path: &Path, threads: usize) -> Result<Session> {
         .map_err(|e| model_err(&e))?
         .commit_from_file(path)
         .map_err(|e| model_err(&e))
+}
+
+/// The declared shapes of a model's float32 inputs and outputs, in contract order.
+#[derive(Debug)]
+pub struct ModelIo {
+    /// One shape per input (`-1` for a dynamic axis).
+    pub inputs: Vec<Vec<i64>>,
+    /// One shape per output.
+    pub outputs: Vec<Vec<i64>>,
+}
+
+/// A tensor's declared shape, refusing anything but float32 tensors.
+fn dims(path: &Path, model: &'static str, what: &str, ty: &ValueType) -> Result<Vec<i64>> {
+    let bad = |detail: String| PerceptionError::ModelContract {
+        path: path.to_path_buf(),
+        model,
+        detail,
+    };
+    match ty {
+        ValueType::Tensor { ty, shape, .. } if *ty == TensorElementType::Float32 => {
+            Ok(shape.iter().copied().collect())
+        }
+        ValueType::Tensor { ty, .. } => Err(bad(format!("{what} is {ty:?}, expected float32"))),
+        other => Err(bad(format!("{what} is {other:?}, expected a tensor"))),
+    }
+}
+
+/// Checks that `session` has exactly the named inputs and outputs, in order,
+/// all float32 tensors, and returns their declared shapes for the caller's
+/// own shape checks. Errors are `ModelContract` naming `model`.
+pub fn check_io(
+    path: &Path,
+    model: &'static str,
+    session: &Session,
+    inputs: &[&str],
+    outputs: &[&str],
+) -> Result<ModelIo> {
+    let bad = |detail: String| PerceptionError::ModelContract {
+        path: path.to_path_buf(),
+        model,
+        detail,
+    };
+    let input_names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
+    if input_names != inputs {
+        return Err(bad(format!(
+            "inputs are {input_names:?}, expected {inputs:?}"
+        )));
+    }
+    let output_names: Vec<&str> = session.outputs().iter().map(|o| o.name()).collect();
+    if output_names != outputs {
+        return Err(bad(format!(
+            "outputs are {output_names:?}, expected {outputs:?}"
+        )));
+    }
+    Ok(ModelIo {
+        inputs: session
+            .inputs()
+            .iter()
+            .map(|i| dims(path, model, &format!("input {}", i.name()), i.dtype()))
+            .collect::<Result<_>>()?,
+        outputs: session
+            .outputs()
+            .iter()
+            .map(|o| dims(path, model, &format!("output {}", o.name()), o.dtype()))
+            .collect::<Result<_>>()?,
+    })
 }

@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use duqim_perception::PerceptionError;
+use duqim_perception::dataset::read_frame;
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp_net::{GraspNet, fill_input};
 use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncoding, Pose};
@@ -33,41 +34,6 @@ fn read_f32(path: &Path) -> Vec<f32> {
         .collect()
 }
 
-/// A frame built from the data set's PNGs, as the camera would send it.
-fn frame_bytes(data: &Path, id: &str) -> (CameraFrameHeader, Vec<u8>) {
-    let (w, h, rgb) =
-        duqim_perception::dataset::read_rgb(&data.join("JPEGImages").join(format!("{id}.png")))
-            .unwrap();
-    let file = std::fs::File::open(data.join("Depth").join(format!("{id}.png"))).unwrap();
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .unwrap();
-    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
-    reader.next_frame(&mut buf).unwrap();
-    let layout = FrameLayout::rgbd(w, h);
-    let mut bytes = vec![0u8; layout.len()];
-    bytes[layout.rgb.clone()].copy_from_slice(&rgb);
-    for (d, b) in bytes[layout.depth.clone()]
-        .chunks_exact_mut(4)
-        .zip(buf.chunks_exact(2))
-    {
-        let z = f32::from(u16::from_be_bytes([b[0], b[1]])) / 1000.0;
-        d.copy_from_slice(&z.to_le_bytes());
-    }
-    let header = CameraFrameHeader {
-        seq: 1,
-        width: w as u32,
-        height: h as u32,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics: Intrinsics::d435_like(w as u32, h as u32),
-        camera_pose: Pose::IDENTITY,
-        depth_min: 0.1,
-        depth_max: 3.0,
-        ..Default::default()
-    };
-    (header, bytes)
-}
-
 #[test]
 fn ort_maps_equal_pytorch_and_the_frame_input_equals_the_training_input() {
     let dir = grasp_dir();
@@ -84,11 +50,12 @@ fn ort_maps_equal_pytorch_and_the_frame_input_equals_the_training_input() {
         let want = read_f32(&dir.join(v["maps"].as_str().unwrap()));
         // What duqim-perception builds from a camera frame is what training saw
         // (depth below the self range is dropped: none in these views).
-        let (header, bytes) = frame_bytes(
+        let view = read_frame(
             Path::new(v["data"].as_str().unwrap()),
             v["id"].as_str().unwrap(),
-        );
-        let frame = FrameView::new(header, &bytes).unwrap();
+        )
+        .unwrap();
+        let frame = FrameView::new(view.header, &view.bytes).unwrap();
         let mut mine = vec![0.0f32; 4 * w * h];
         fill_input(&mut mine, &frame, w, h).unwrap();
         let input_diff = mine

@@ -1,6 +1,7 @@
 //! Boundary checks: NaN/Inf and range rejection, shared by every process.
 
 use crate::error::{Error, Result};
+use crate::msg::{MAX_IMAGE_HEIGHT, MAX_IMAGE_WIDTH};
 
 /// Rejects NaN and infinities.
 pub fn finite(what: &'static str, value: f64) -> Result<f64> {
@@ -47,6 +48,25 @@ pub fn probability(what: &'static str, value: f32) -> Result<f32> {
     } else {
         Err(Error::NotAProbability { what, value: v })
     }
+}
+
+/// Rejects an image size with a side of zero or above the shared maximum;
+/// `what` names the width and the height for the error.
+pub fn image_size(what: [&'static str; 2], width: u32, height: u32) -> Result<()> {
+    for (what, side, max) in [
+        (what[0], width, MAX_IMAGE_WIDTH),
+        (what[1], height, MAX_IMAGE_HEIGHT),
+    ] {
+        if side == 0 || side > max {
+            return Err(Error::OutOfRange {
+                what,
+                value: f64::from(side),
+                min: 1.0,
+                max: f64::from(max),
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -110,19 +110,11 @@ impl CameraFrameHeader {
     /// Checks the header and that a slice of `slice_len` bytes matches it.
     pub fn validate(&self, slice_len: usize) -> Result<FrameLayout> {
         PixelEncoding::try_from(self.encoding)?;
-        for (what, side, max) in [
-            ("camera frame width", self.width, MAX_IMAGE_WIDTH),
-            ("camera frame height", self.height, MAX_IMAGE_HEIGHT),
-        ] {
-            if side == 0 || side > max {
-                return Err(Error::OutOfRange {
-                    what,
-                    value: f64::from(side),
-                    min: 1.0,
-                    max: f64::from(max),
-                });
-            }
-        }
+        validate::image_size(
+            ["camera frame width", "camera frame height"],
+            self.width,
+            self.height,
+        )?;
         self.intrinsics.validate()?;
         self.camera_pose.validate()?;
         validate::finite("camera.depth_min", f64::from(self.depth_min))?;

@@ -10,6 +10,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use super::{Intrinsics, MAX_IMAGE_HEIGHT, MAX_IMAGE_WIDTH, Pose, assert_layout};
 use crate::error::{Error, Result};
 use crate::grasp::MAP_PLANES;
+use crate::validate;
 
 /// The largest slice (f32 values) the grasp map service carries.
 pub const MAX_GRASP_MAP_VALUES: usize =
@@ -64,19 +65,11 @@ impl GraspMapHeader {
 
     /// Checks the header and that a slice of `len` values matches it.
     pub fn validate(&self, len: usize) -> Result<()> {
-        for (what, side, max) in [
-            ("grasp map width", self.width, MAX_IMAGE_WIDTH),
-            ("grasp map height", self.height, MAX_IMAGE_HEIGHT),
-        ] {
-            if side == 0 || side > max {
-                return Err(Error::OutOfRange {
-                    what,
-                    value: f64::from(side),
-                    min: 1.0,
-                    max: f64::from(max),
-                });
-            }
-        }
+        validate::image_size(
+            ["grasp map width", "grasp map height"],
+            self.width,
+            self.height,
+        )?;
         if self.planes as usize != MAP_PLANES {
             return Err(Error::Dimension {
                 what: "grasp map planes",
