@@ -5,12 +5,12 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
+
+import onnx_export
 
 from .model import INPUT_H, INPUT_W, GraspNet
 
@@ -27,6 +27,7 @@ def load_model(path: Path) -> GraspNet:
 
 
 def example(batch: int, seed: int) -> torch.Tensor:
+    """Random RGB (0–255) and depth (0.3–0.6 m), with a band of missing depth."""
     g = torch.Generator().manual_seed(seed)
     rgb = torch.rand(batch, 3, INPUT_H, INPUT_W, generator=g) * 255
     depth = 0.3 + 0.3 * torch.rand(batch, 1, INPUT_H, INPUT_W, generator=g)
@@ -34,41 +35,8 @@ def example(batch: int, seed: int) -> torch.Tensor:
     return torch.cat([rgb, depth], 1)
 
 
-def export(model: GraspNet, out: Path) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    torch.onnx.export(
-        model, (example(2, 0),), str(out), input_names=INPUTS, output_names=OUTPUTS,
-        dynamic_axes={"rgbd": {0: "batch"}, "maps": {0: "batch"}}, opset_version=17, dynamo=False,
-    )
-
-
-def verify(model: GraspNet, out: Path) -> float:
-    import onnxruntime as ort
-
-    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-    x = example(3, 7)
-    with torch.no_grad():
-        ref = model(x).numpy()
-    got = sess.run(OUTPUTS, {"rgbd": x.numpy()})[0]
-    return float(np.abs(ref - got).max())
-
-
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", type=Path, required=True)
-    p.add_argument("--out", type=Path, required=True)
-    args = p.parse_args(argv)
-    if not args.checkpoint.is_file():
-        print(f"error: {args.checkpoint} not found (train first: python -m grasp.train)", file=sys.stderr)
-        return 2
-    model = load_model(args.checkpoint)
-    export(model, args.out)
-    err = verify(model, args.out)
-    print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB); onnxruntime vs PyTorch max |diff| {err:.2e}")
-    if err > 1e-4:
-        print("error: the exported graph disagrees with PyTorch by more than 1e-4", file=sys.stderr)
-        return 1
-    return 0
+    return onnx_export.main(argv, __doc__, load_model, example, INPUTS, OUTPUTS, "python -m grasp.train")
 
 
 if __name__ == "__main__":
