@@ -5,7 +5,6 @@ use duqim_perception::grasp::{GraspConfig, grasp_in_box};
 use duqim_perception::oracle::{Oracle, OracleConfig};
 use duqim_shared::msg::{CameraFrameHeader, GroundTruth};
 use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
-use duqim_sim::scene::SceneFile;
 use duqim_sim::world::World;
 use glam::{DAffine3, DVec3};
 
@@ -40,8 +39,7 @@ position = [0.5, 0.0, 0.021]
 "#;
 
 fn rendered(scene: &str, pose: DAffine3) -> Rendered {
-    let mut world =
-        World::new(&SceneFile::parse(scene, "grasp").unwrap().build().unwrap()).unwrap();
+    let mut world = World::from_toml(scene, "grasp").unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
     let f = render(&world, &pose, &cfg, 3);
     let bytes = f.rgbd_bytes();
@@ -261,8 +259,7 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
 
     for eye in [DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.3, -0.15, 0.5)] {
         let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
-        let mut world =
-            World::new(&SceneFile::parse(SCENE, "grasp").unwrap().build().unwrap()).unwrap();
+        let mut world = World::from_toml(SCENE, "grasp").unwrap();
         let cam = CameraConfig::d435_like(320, 240);
         let f = render(&world, &pose, &cam, 3);
         let labels = grasp_labels(&world.snapshot(), &pose, &cam, &f, world.objects().len());

@@ -1,6 +1,5 @@
 //! Test fixtures shared by the simulator's tests.
 
-use crate::scene::SceneFile;
 use crate::world::World;
 
 /// Board on the bin floor, a box on the board, a can on the box; a lone box beside.
@@ -36,5 +35,5 @@ colour = [230, 190, 40]
 
 /// The settled [`STACK`] world.
 pub(crate) fn stack_world() -> World {
-    World::new(&SceneFile::parse(STACK, "stack").unwrap().build().unwrap()).unwrap()
+    World::from_toml(STACK, "stack").unwrap()
 }

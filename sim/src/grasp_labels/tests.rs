@@ -2,11 +2,10 @@
 
 use super::*;
 use crate::camera::{look_at, render};
-use crate::scene::SceneFile;
 use crate::world::World;
 
 fn labelled(scene: &str, eye: DVec3) -> (GraspLabels, Frame, DAffine3) {
-    let world = World::new(&SceneFile::parse(scene, "labels").unwrap().build().unwrap()).unwrap();
+    let world = World::from_toml(scene, "labels").unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
     let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
     let frame = render(&world, &pose, &cfg, 1);

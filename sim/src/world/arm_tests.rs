@@ -155,11 +155,7 @@ shape = "box"
 half_extents = [0.025, 0.02, 0.02]
 position = [0.5, 0.0, 0.0305]
 "#;
-    let scene = crate::scene::SceneFile::parse(text, "box")
-        .unwrap()
-        .build()
-        .unwrap();
-    let mut w = World::new(&scene).unwrap();
+    let mut w = World::from_toml(text, "box").unwrap();
     let model = PandaModel::default();
     let cfg = panda::IkConfig::default();
     let z0 = w.object_position(0).unwrap().z as f64;

@@ -67,6 +67,12 @@ pub struct World {
 }
 
 impl World {
+    /// The world of a scene in the TOML scene format (`origin` names it in
+    /// errors), settled.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
+        Self::new(&crate::scene::SceneFile::parse(text, origin)?.build()?)
+    }
+
     /// The environment with the scene's objects; random piles are dropped one
     /// by one and settled, so the returned world is at rest.
     pub fn new(scene: &Scene) -> Result<Self> {

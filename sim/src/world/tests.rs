@@ -1,5 +1,5 @@
 use super::*;
-use crate::scene::{Family, SceneFile, default_catalogue, generate};
+use crate::scene::{Family, default_catalogue, generate};
 
 use crate::testing::stack_world;
 
@@ -86,8 +86,7 @@ half_extents = [0.025, 0.025, 0.06]
 position = [0.5, 0.0, 0.071]
 fragile = true
 "#;
-    let scene = SceneFile::parse(text, "bottle").unwrap().build().unwrap();
-    let mut world = World::new(&scene).unwrap();
+    let mut world = World::from_toml(text, "bottle").unwrap();
     assert_eq!(world.ground_truth().broken_events, 0);
     let body = world.objects[0].body;
     let rb = &mut world.physics.bodies[body];
@@ -156,4 +155,13 @@ fn the_largest_flat_object_usually_supports_another() {
         supporting * 2 >= scenes,
         "{supporting}/{scenes} widest objects support another"
     );
+}
+
+#[test]
+fn a_scene_text_that_is_not_a_scene_is_refused_with_its_name() {
+    let Err(e) = World::from_toml("objects = 3", "typo.toml") else {
+        panic!("a scene of no objects was accepted");
+    };
+    assert!(matches!(e, SimError::SceneFormat { .. }), "{e}");
+    assert!(e.to_string().contains("typo.toml"), "{e}");
 }
