@@ -97,21 +97,23 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<()> {
-    {
-        let table = duqim_planner::table::markdown(&duqim_planner::table::collect(runs)?);
-        print!("{table}");
-        if let Some(path) = markdown {
-            let doc = format!(
-                "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{table}",
-                runs.display()
-            );
-            std::fs::write(path, doc).map_err(|e| PlannerError::Write {
-                path: path.display().to_string(),
-                source: e,
-            })?;
-        }
-        Ok(())
+    use duqim_planner::table;
+    let cells = table::collect(runs)?;
+    let h_th = f64::from(duqim_planner::decision::DecisionConfig::default().h_th);
+    let results = table::markdown(&cells);
+    let decisions = table::decisions_markdown(&cells, h_th);
+    print!("{results}\n{decisions}");
+    if let Some(path) = markdown {
+        let doc = format!(
+            "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}",
+            runs.display()
+        );
+        std::fs::write(path, doc).map_err(|e| PlannerError::Write {
+            path: path.display().to_string(),
+            source: e,
+        })?;
     }
+    Ok(())
 }
 
 fn latency(prefix: &str, frames: usize, policy: Policy, timeout: f64) -> Result<()> {

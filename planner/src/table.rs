@@ -27,6 +27,10 @@ pub struct Cell {
     pub spilled: f64,
     /// Objects broken.
     pub broken: f64,
+    /// H_max (nats) at every decision that computed it (views and grasps).
+    pub h_max: Vec<f64>,
+    /// Grasps taken because the view budget was spent, not because H_max ≤ H_th.
+    pub forced: f64,
 }
 
 impl Cell {
@@ -51,6 +55,17 @@ impl Cell {
     /// Object order error (%), over attempts.
     pub fn order_error(&self) -> f64 {
         Self::pct(self.order_errors, self.attempts)
+    }
+    /// The median H_max over decisions (`None` without any).
+    pub fn median_h_max(&self) -> Option<f64> {
+        let mut h = self.h_max.clone();
+        h.sort_by(f64::total_cmp);
+        h.get(h.len() / 2).copied()
+    }
+    /// Share of decisions (%) whose H_max is at most `h_th`.
+    pub fn certain_share(&self, h_th: f64) -> f64 {
+        let certain = self.h_max.iter().filter(|&&h| h <= h_th).count();
+        Self::pct(certain as f64, self.h_max.len() as f64)
     }
 }
 
@@ -118,8 +133,42 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
         c.order_errors += num("order_errors");
         c.spilled += num("spilled");
         c.broken += num("broken");
+        for a in v["actions"].as_array().into_iter().flatten() {
+            if let Some(h) = a["h_max"].as_f64() {
+                c.h_max.push(h);
+            }
+            c.forced += f64::from(u8::from(a["forced"].as_bool().unwrap_or(false)));
+        }
     }
     Ok(cells)
+}
+
+/// The decisions behind DUQIM-Net's rows: how often Alg. 1 found the
+/// hierarchy certain enough (H_max ≤ `h_th`) and how many grasps the view
+/// budget forced.
+pub fn decisions_markdown(cells: &BTreeMap<(String, String, String), Cell>, h_th: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| perception | scenario | decisions | median H_max (nats) | H_max ≤ {h_th:.2} % | grasps | forced by the view budget % |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for ((perception, family, policy), c) in cells {
+        if policy != "duqim" {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "| {perception} | {family} | {} | {} | {:.1} | {} | {:.1} |",
+            c.h_max.len(),
+            c.median_h_max()
+                .map_or_else(|| "–".to_owned(), |h| format!("{h:.3}")),
+            c.certain_share(h_th),
+            c.attempts,
+            Cell::pct(c.forced, c.attempts)
+        );
+    }
+    s
 }
 
 /// The paper's Table III rows: (family, policy) → (attempts, successes, views, success %, efficiency %, OOE %).
@@ -188,8 +237,19 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(dir.join("a")).unwrap();
         let ep = |attempts: u32, successes: u32, views: u32, errors: u32, completed: bool| {
+            let actions = if completed {
+                serde_json::json!([
+                    {"kind": "view", "h_max": 0.6, "forced": false},
+                    {"kind": "grasp", "h_max": 0.5, "forced": true},
+                    {"kind": "grasp", "h_max": 0.1, "forced": false},
+                    {"kind": "push", "h_max": null, "forced": false},
+                ])
+            } else {
+                serde_json::json!([{"kind": "grasp", "h_max": 0.4, "forced": false}])
+            };
             serde_json::json!({
                 "policy": "duqim", "labels": ["family=orderly", "seed=1", "perception=oracle"],
+                "actions": actions,
                 "grasp_attempts": attempts, "grasp_successes": successes, "views_added": views,
                 "pushes": if completed { 2 } else { 0 },
                 "order_errors": errors, "completed": completed, "spilled": 0, "broken": 0,
@@ -208,6 +268,13 @@ mod tests {
         let md = markdown(&cells);
         assert!(md.contains("| oracle | orderly | DUQIM-Net (ours) | 2 | 5.00 | 3.50 | 1.00 | 1.00 | 70.0 | 50.0 | 30.0 | 50 |"), "{md}");
         assert!(md.contains("paper: GR-ConvNet"));
+        // H_max 0.1, 0.4, 0.5, 0.6: median (upper) 0.5, half at most 0.45; one of ten grasps forced.
+        assert_eq!(c.median_h_max(), Some(0.5));
+        let d = decisions_markdown(&cells, 0.45);
+        assert!(
+            d.contains("| oracle | orderly | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
+            "{d}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
         assert!(collect(&dir).is_err());
     }
