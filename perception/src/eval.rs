@@ -9,7 +9,9 @@ use serde_json::json;
 use crate::adjnet::{AdjNet, decode};
 use crate::dataset;
 use crate::error::{PerceptionError, Result};
-use crate::metrics::{DetectedImage, RelationTotals, Report, score_image};
+use crate::metrics::{
+    DetectedImage, EntropyTotals, RelationTotals, Report, image_entropy, match_greedy, score_image,
+};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -26,6 +28,8 @@ pub struct EvalConfig {
     pub nms_iou: f32,
     /// Intra-op threads.
     pub threads: usize,
+    /// Algorithm 1's entropy threshold H_th (nats), for the certainty figures.
+    pub h_th: f32,
 }
 
 /// The figures of one evaluation.
@@ -35,6 +39,8 @@ pub struct EvalResult {
     pub report: Report,
     /// Inference latency (µs), model run only.
     pub latency_us: Histogram<u64>,
+    /// H_max per view against H_th, by family.
+    pub entropy: std::collections::BTreeMap<String, EntropyTotals>,
 }
 
 /// Runs the model over every image of the split(s).
@@ -55,6 +61,7 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalResult> {
         )));
     }
     let mut pairs = Vec::new();
+    let mut entropy = std::collections::BTreeMap::<String, EntropyTotals>::new();
     for e in &entries {
         let (w, h, rgb) = dataset::read_rgb(&e.image)?;
         let truth = dataset::read_truth(&e.annotation)?;
@@ -85,10 +92,20 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalResult> {
         pairs.clear();
         let s = score_image(&det, &truth, &mut pairs);
         report.add(&e.family, &s, &pairs);
+        let h = image_entropy(&det, &match_greedy(&det, &truth, 0.5));
+        entropy
+            .entry(e.family.clone())
+            .or_default()
+            .add(&h, cfg.h_th);
+        entropy
+            .entry("overall".into())
+            .or_default()
+            .add(&h, cfg.h_th);
     }
     Ok(EvalResult {
         report,
         latency_us: latency,
+        entropy,
     })
 }
 
@@ -114,6 +131,11 @@ pub fn to_json(cfg: &EvalConfig, r: &EvalResult) -> serde_json::Value {
         "ia_by_objects": r.report.by_count.iter().map(|(k, t)| (k.to_string(), json!({"images": t.images, "IA": t.ia()}))).collect::<serde_json::Map<_, _>>(),
         "by_family": r.report.by_family.iter().map(|(k, t)| (k.clone(), totals_json(t))).collect::<serde_json::Map<_, _>>(),
         "calibration": {"ece": r.report.calibration.ece(), "pairs": r.report.calibration.samples(), "bins": 10},
+        "entropy": {"h_th": cfg.h_th, "by_family": r.entropy.iter().map(|(k, t)| (k.clone(), json!({
+            "images": t.images, "mean_h_max": t.mean_h_max(),
+            "certain_pct": t.percent(t.certain),
+            "certain_without_false_pct": t.percent(t.certain_matched),
+        }))).collect::<serde_json::Map<_, _>>()},
         "latency_ms": {"median": l.value_at_quantile(0.5) as f64 / 1e3, "p99": l.value_at_quantile(0.99) as f64 / 1e3,
                         "max": l.max() as f64 / 1e3, "samples": l.len()},
     })
@@ -140,6 +162,15 @@ pub fn table(r: &EvalResult) -> String {
     }
     for (k, t) in &r.report.by_count {
         s.push_str(&row(&format!("IA-{k}"), t));
+    }
+    s.push_str("set        H_max mean  ≤ H_th %  ≤ H_th without false detections %\n");
+    for (k, t) in &r.entropy {
+        s.push_str(&format!(
+            "{k:<10} {:>10.3} {:>9.1} {:>36.1}\n",
+            t.mean_h_max(),
+            t.percent(t.certain),
+            t.percent(t.certain_matched)
+        ));
     }
     let l = &r.latency_us;
     s.push_str(&format!(

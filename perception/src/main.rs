@@ -113,6 +113,9 @@ enum Command {
         /// Also write the figures as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Algorithm 1's entropy threshold H_th (nats), for the share of views it finds certain.
+        #[arg(long, default_value_t = 0.45)]
+        h_th: f32,
     },
     /// The rectangle metric of the grasp network (and the analytic detector) on a data set.
     EvalGrasp {
@@ -226,7 +229,13 @@ fn run(cli: Cli) -> Result<()> {
             nms,
             threads,
             json,
+            h_th,
         } => {
+            if !(h_th.is_finite() && h_th >= 0.0) {
+                return Err(PerceptionError::Config(format!(
+                    "--h-th {h_th} must be a finite entropy ≥ 0 (nats)"
+                )));
+            }
             let cfg = EvalConfig {
                 data,
                 split,
@@ -234,6 +243,7 @@ fn run(cli: Cli) -> Result<()> {
                 threshold,
                 nms_iou: nms,
                 threads,
+                h_th,
             };
             let r = eval::evaluate(&cfg)?;
             print!("{}", eval::table(&r));

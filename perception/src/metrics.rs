@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 
-use duqim_shared::adjacency::{Relation, relation};
+use duqim_shared::adjacency::{Relation, max_entropy_from_log, relation};
 use serde::Serialize;
 
 /// One image's ground truth.
@@ -297,6 +297,85 @@ impl Calibration {
     }
 }
 
+/// What one view leaves Algorithm 1 with: eq. (7) over every detection, and
+/// over the detections that match a real object only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageEntropy {
+    /// H_max over every detection (nats; 0 without detections).
+    pub h_max: f32,
+    /// H_max over the matched detections only (the false ones removed).
+    pub h_max_matched: f32,
+}
+
+/// H_max (eq. 3 and 7) over the detections that `keep` selects: P(¬ε_i) is
+/// the product of 1 − A_ji over the kept j ≠ i.
+fn h_max_over(det: &DetectedImage, keep: &[bool]) -> Option<(usize, f32)> {
+    let log_safe: Vec<f32> = (0..det.adj.len())
+        .map(|i| {
+            if !keep[i] {
+                return 0.0; // certain: never the arg max unless nothing is kept
+            }
+            (0..det.adj.len())
+                .filter(|&j| j != i && keep[j])
+                .map(|j| (1.0 - det.adj[j][i]).max(f32::MIN_POSITIVE).ln())
+                .sum()
+        })
+        .collect();
+    max_entropy_from_log(&log_safe).filter(|&(i, _)| keep[i])
+}
+
+/// The entropy figures of one image whose detections matched as `matches`
+/// (see [`match_greedy`]).
+pub fn image_entropy(det: &DetectedImage, matches: &[Option<usize>]) -> ImageEntropy {
+    let all = vec![true; det.adj.len()];
+    let matched: Vec<bool> = matches.iter().map(Option::is_some).collect();
+    ImageEntropy {
+        h_max: h_max_over(det, &all).map_or(0.0, |(_, h)| h),
+        h_max_matched: h_max_over(det, &matched).map_or(0.0, |(_, h)| h),
+    }
+}
+
+/// [`ImageEntropy`] over a set of images, against Algorithm 1's threshold.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EntropyTotals {
+    /// Images.
+    pub images: u64,
+    /// Images with H_max ≤ H_th: Alg. 1 would grasp on this view alone.
+    pub certain: u64,
+    /// Images with H_max ≤ H_th once the false detections are removed.
+    pub certain_matched: u64,
+    /// Sum of H_max (for the mean).
+    pub sum_h_max: f64,
+}
+
+impl EntropyTotals {
+    /// Adds one image against threshold `h_th` (nats).
+    pub fn add(&mut self, e: &ImageEntropy, h_th: f32) {
+        self.images += 1;
+        self.certain += u64::from(e.h_max <= h_th);
+        self.certain_matched += u64::from(e.h_max_matched <= h_th);
+        self.sum_h_max += f64::from(e.h_max);
+    }
+
+    /// Per cent of images (0 without images).
+    pub fn percent(&self, count: u64) -> f64 {
+        if self.images == 0 {
+            0.0
+        } else {
+            100.0 * count as f64 / self.images as f64
+        }
+    }
+
+    /// Mean H_max (nats).
+    pub fn mean_h_max(&self) -> f64 {
+        if self.images == 0 {
+            0.0
+        } else {
+            self.sum_h_max / self.images as f64
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,5 +505,42 @@ mod tests {
         perfect.add(1.0, true);
         perfect.add(0.0, false);
         assert!(perfect.ece() < 1e-12);
+    }
+
+    #[test]
+    fn entropy_of_a_view_names_a_false_detection_and_drops_it() {
+        // 0 rests on 1 (certain); 2 is a false detection half believed to rest on 1.
+        let det = DetectedImage {
+            boxes: vec![[0.0; 4]; 3],
+            classes: vec![0; 3],
+            adj: vec![
+                vec![0.0, 0.99, 0.0],
+                vec![0.0, 0.0, 0.0],
+                vec![0.0, 0.5, 0.0],
+            ],
+        };
+        let e = image_entropy(&det, &[Some(0), Some(1), None]);
+        // Object 1 supports 0 (0.99) and maybe 2 (0.5): P(¬ε_1) = 0.01 · 0.5.
+        let p = 0.01f64 * 0.5;
+        let h1 = -(p * p.ln() + (1.0 - p) * (1.0 - p).ln()) as f32;
+        assert!((e.h_max - h1).abs() < 1e-4, "{e:?}");
+        // Without detection 2: P(¬ε_1) = 0.01.
+        let q = 0.01f64;
+        let h = -(q * q.ln() + (1.0 - q) * (1.0 - q).ln()) as f32;
+        assert!((e.h_max_matched - h).abs() < 1e-4, "{e:?}");
+
+        // A false detection half believed to rest on a real object makes that
+        // object's P(¬ε) 0.5; without it the view is certain.
+        let det = DetectedImage {
+            boxes: vec![[0.0; 4]; 2],
+            classes: vec![0; 2],
+            adj: vec![vec![0.0, 0.0], vec![0.5, 0.0]],
+        };
+        let e = image_entropy(&det, &[Some(0), None]);
+        assert!((e.h_max - std::f32::consts::LN_2).abs() < 1e-4, "{e:?}");
+        assert_eq!(e.h_max_matched, 0.0);
+        let mut t = EntropyTotals::default();
+        t.add(&e, 0.45);
+        assert_eq!((t.images, t.certain, t.certain_matched), (1, 0, 1));
     }
 }
