@@ -10,6 +10,8 @@
 # millimetre differences (`--run r`, as a person rebuilding it would) and
 # gives the oracle its own noise seed. The table is written from whatever
 # episodes finished; finished episodes are skipped when it is run again.
+# Each episode's JSON is also kept, compacted, in results/bin_clearing/
+# (`duqim-planner table --runs results/bin_clearing` rebuilds the table).
 set -uo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -49,5 +51,24 @@ for ((r = 0; r < runs; r++)); do
     done
   done
 done
-./target/release/duqim-planner table --runs "$out" --markdown results/bin_clearing.md
-echo "experiment: results/bin_clearing.md (raw JSON under $out)" >&2
+python3 - "$out" results/bin_clearing <<'PY' || exit 2
+import json, pathlib, shutil, sys
+src, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+shutil.rmtree(dst, ignore_errors=True)
+dst.mkdir(parents=True)
+for f in sorted(src.glob("*/*/*/*/episode-*.json")):
+    kind, family, policy, run = f.relative_to(src).parts[:4]
+    episode = json.loads(f.read_text())
+    (dst / f"episode-{kind}-{family}-{policy}-{run}.json").write_text(json.dumps(episode, separators=(",", ":")) + "\n")
+PY
+# Episodes whose launcher failed (a crashed process, an unreachable pose) leave no JSON: name them.
+failed=0
+for d in "$out"/*/*/*/*/; do
+  if [[ -f "$d/done" ]] && ! compgen -G "$d/episode-*.json" >/dev/null; then
+    echo "experiment: no result (the launcher failed; logs in $d)" >&2
+    failed=$((failed + 1))
+  fi
+done
+echo "experiment: $failed episode(s) without a result; the table leaves them out" >&2
+./target/release/duqim-planner table --runs results/bin_clearing --markdown results/bin_clearing.md
+echo "experiment: results/bin_clearing.md (episode JSON in results/bin_clearing/, logs under $out)" >&2
