@@ -250,7 +250,7 @@ pub fn evaluate(cfg: &GraspEvalConfig) -> Result<GraspEvalResult> {
             if !view.truth.is_empty() {
                 let top = peaks(&maps[..n], w, h, &whole, 0.0, 1).first().copied();
                 let pred = top.and_then(|(u, v, _)| {
-                    let (a, width) = angle_and_width(&maps, n, v * w + u);
+                    let (a, width) = angle_and_width(maps, n, v * w + u);
                     rectangle(&frame, (u, v), a, width)
                 });
                 r.network_view.add(hit(pred, &view.truth, None));
@@ -263,13 +263,13 @@ pub fn evaluate(cfg: &GraspEvalConfig) -> Result<GraspEvalResult> {
                 let raw = peaks(&maps[..n], w, h, &b, 0.0, 1)
                     .first()
                     .and_then(|&(u, v, _)| {
-                        let (a, width) = angle_and_width(&maps, n, v * w + u);
+                        let (a, width) = angle_and_width(maps, n, v * w + u);
                         rectangle(&frame, (u, v), a, width)
                     });
                 r.network_object.add(hit(raw, &view.truth, Some(i)));
                 let (fitted, analytic) = match &map {
                     Some(map) => (
-                        grasps_from_maps(&frame, map, &maps, &[b], &gcfg, &mcfg)
+                        grasps_from_maps(&frame, map, maps, &[b], &gcfg, &mcfg)
                             .first()
                             .and_then(|g| candidate_rectangle(&frame, map, g)),
                         candidates_in_box(&frame, map, &b, 0, &gcfg)
