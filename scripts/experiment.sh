@@ -6,9 +6,10 @@
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
 #                         [--out runs/experiment] [--seed 100]
 #
-# Lockstep runs are deterministic, so run r of a scene sets it up again with
-# millimetre differences (`--run r`, as a person rebuilding it would) and
-# gives the oracle its own noise seed. The table is written from whatever
+# Lockstep makes the simulator and controller deterministic (perception and
+# the planner are not in the lockstep, so a repeat can still differ), and run
+# r of a scene sets it up again with millimetre differences (`--run r`, as a
+# person rebuilding it would) and gives the oracle its own noise seed. The table is written from whatever
 # episodes finished; finished episodes are skipped when it is run again.
 # Each episode's JSON is also kept, compacted, in results/bin_clearing/
 # (`duqim-planner table --runs results/bin_clearing` rebuilds the table).

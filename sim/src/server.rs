@@ -3,7 +3,10 @@
 //! Every tick it publishes the joint and gripper state and applies the torque
 //! command answering it, like the Franka Control Interface. Two clocks:
 //! - **lockstep**: each tick waits for the command that answers its state, so
-//!   runs are deterministic and as fast as the processes allow;
+//!   the simulator and controller are deterministic and as fast as the
+//!   processes allow. Perception and the planner are not in the lockstep:
+//!   simulated time passes (the arm holding) while they work, so a whole
+//!   episode can differ between repeats where contacts are chaotic;
 //! - **realtime**: wall-clock 1 kHz. A late or missing command is handled as
 //!   the robot does: the last torque is held; after `max_missed` ticks in a
 //!   row the arm brakes (gravity plus damping), the state reports `Reflex`, and
