@@ -469,13 +469,7 @@ pub(crate) fn hand_fits(
     // The bin is part of the cell, known without seeing it: pads whose
     // outer faces would cross a wall are not tried (a wall hidden
     // behind the object reads as free in the height map).
-    let span = 0.5 * opening + FINGER_PAD_THICKNESS;
-    if [-1.0, 1.0].into_iter().any(|side| {
-        !workcell::BIN.contains_xy(
-            (centre + a * side * span).extend(0.0),
-            workcell::PAD_WALL_CLEARANCE,
-        )
-    }) {
+    if !workcell::pads_inside_bin(centre, a, opening) {
         return None;
     }
     // Each pad: its thickness beyond the opening, its width across, 2 mm slack.

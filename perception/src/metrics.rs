@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 
-use duqim_shared::adjacency::{Relation, max_entropy_from_log, relation};
+use duqim_shared::adjacency::{Adjacency, Relation, relation};
 use serde::Serialize;
 
 /// One image's ground truth.
@@ -307,21 +307,20 @@ pub struct ImageEntropy {
     pub h_max_matched: f32,
 }
 
-/// H_max (eq. 3 and 7) over the detections that `keep` selects: P(¬ε_i) is
-/// the product of 1 − A_ji over the kept j ≠ i.
-fn h_max_over(det: &DetectedImage, keep: &[bool]) -> Option<(usize, f32)> {
-    let log_safe: Vec<f32> = (0..det.adj.len())
-        .map(|i| {
-            if !keep[i] {
-                return 0.0; // certain: never the arg max unless nothing is kept
-            }
-            (0..det.adj.len())
-                .filter(|&j| j != i && keep[j])
-                .map(|j| (1.0 - det.adj[j][i]).max(f32::MIN_POSITIVE).ln())
-                .sum()
-        })
-        .collect();
-    max_entropy_from_log(&log_safe).filter(|&(i, _)| keep[i])
+/// H_max (eq. 3 and 7, the shared [`Adjacency`]) over the detections that
+/// `keep` selects (0 for none).
+fn h_max_over(det: &DetectedImage, keep: &[bool]) -> f32 {
+    let kept: Vec<usize> = (0..det.adj.len()).filter(|&i| keep[i]).collect();
+    Adjacency::from_fn(kept.len(), |i, j| {
+        if i == j {
+            0.0
+        } else {
+            det.adj[kept[i]][kept[j]]
+        }
+    })
+    .ok()
+    .and_then(|a| a.max_entropy())
+    .map_or(0.0, |(_, h)| h)
 }
 
 /// The entropy figures of one image whose detections matched as `matches`
@@ -330,8 +329,8 @@ pub fn image_entropy(det: &DetectedImage, matches: &[Option<usize>]) -> ImageEnt
     let all = vec![true; det.adj.len()];
     let matched: Vec<bool> = matches.iter().map(Option::is_some).collect();
     ImageEntropy {
-        h_max: h_max_over(det, &all).map_or(0.0, |(_, h)| h),
-        h_max_matched: h_max_over(det, &matched).map_or(0.0, |(_, h)| h),
+        h_max: h_max_over(det, &all),
+        h_max_matched: h_max_over(det, &matched),
     }
 }
 

@@ -5,7 +5,7 @@
 //! purpose: the Franka Hand's 20 cm housing sits 5 cm above its fingertips,
 //! and deeper walls would leave objects near them out of reach from above.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
 /// An open box on the table: inner floor centre, inner half sizes, walls (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,6 +37,19 @@ impl Container {
 /// grasp to be tried (perception proposes, the planner checks again).
 pub const PAD_WALL_CLEARANCE: f64 = 0.003;
 
+/// Whether a top-down grasp centred at `centre` (base-frame xy), closing
+/// along the unit horizontal `closing` and opened `opening` (m), keeps both
+/// pads' outer faces [`PAD_WALL_CLEARANCE`] inside the [`BIN`]'s walls.
+pub fn pads_inside_bin(centre: DVec2, closing: DVec2, opening: f64) -> bool {
+    let span = 0.5 * opening + crate::panda::limits::FINGER_PAD_THICKNESS;
+    [-1.0, 1.0].into_iter().all(|side| {
+        BIN.contains_xy(
+            (centre + closing * side * span).extend(0.0),
+            PAD_WALL_CLEARANCE,
+        )
+    })
+}
+
 /// The bin the experiments clear, in front of the robot on the table (z = 0).
 pub const BIN: Container = Container {
     centre: DVec3::new(0.5, 0.0, 0.01),
@@ -67,5 +80,15 @@ mod tests {
         // The bins do not overlap.
         let gap = (DROP_OFF.centre.y - DROP_OFF.half_inner[1]) - (BIN.centre.y + BIN.half_inner[1]);
         assert!(gap > 2.0 * BIN.thickness, "gap {gap}");
+    }
+
+    #[test]
+    fn pads_must_stay_clear_of_the_walls() {
+        let c = BIN.centre.truncate();
+        assert!(pads_inside_bin(c, DVec2::X, 0.08));
+        // 20 mm from the +x wall: closing along x puts a pad through it, along y not.
+        let near = c + DVec2::new(BIN.half_inner[0] - 0.02, 0.0);
+        assert!(!pads_inside_bin(near, DVec2::X, 0.04));
+        assert!(pads_inside_bin(near, DVec2::Y, 0.04));
     }
 }

@@ -257,13 +257,7 @@ fn commanded(size: f64) -> f64 {
 fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
-    let span = 0.5 * opening + FINGER_PAD_THICKNESS;
-    if [-1.0, 1.0].into_iter().any(|side| {
-        !workcell::BIN.contains_xy(
-            (c + d * side * span).extend(0.0),
-            workcell::PAD_WALL_CLEARANCE,
-        )
-    }) {
+    if !workcell::pads_inside_bin(c, d, opening) {
         return false;
     }
     let mut under: f64 = f64::NEG_INFINITY;

@@ -26,6 +26,30 @@ fn point(frame: &Frame, pose: &DAffine3, px: usize) -> DVec3 {
     pose.transform_point3(k.unproject(u as f64 + 0.5, v as f64 + 0.5, f64::from(frame.depth[px])))
 }
 
+/// Asserts that every labelled pixel `keep` selects closes along the base
+/// frame's horizontal `dir`; returns how many there are.
+fn closing_along(
+    l: &GraspLabels,
+    frame: &Frame,
+    pose: &DAffine3,
+    dir: DVec2,
+    keep: impl Fn(usize) -> bool,
+) -> usize {
+    let k = CameraConfig::d435_like(320, 240).intrinsics;
+    let mut n = 0;
+    for i in (0..l.quality.len()).filter(|&i| l.quality[i] > 0.0 && keep(i)) {
+        n += 1;
+        let want = image_angle(pose, &k, point(frame, pose, i), dir).unwrap();
+        let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - want).abs();
+        assert!(
+            diff < 1e-3,
+            "pixel {i} closes at {} rad, not along {dir}",
+            l.angle[i]
+        );
+    }
+    n
+}
+
 const BAR: &str = r#"
 [[objects]]
 name = "bar"
@@ -129,17 +153,7 @@ half_extents = [0.01, 0.04, 0.025]
 position = [0.532, 0.0, 0.036]
 "#;
     let (l, frame, pose) = labelled(boxed, EYES[0]);
-    let k = CameraConfig::d435_like(320, 240).intrinsics;
-    let mut cube = 0;
-    for i in 0..l.quality.len() {
-        if l.quality[i] > 0.0 && frame.labels[i] == 1 {
-            cube += 1;
-            let p = point(&frame, &pose, i);
-            let along_y = image_angle(&pose, &k, p, DVec2::Y).unwrap();
-            let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - along_y).abs();
-            assert!(diff < 1e-3, "the cube closes along y only");
-        }
-    }
+    let cube = closing_along(&l, &frame, &pose, DVec2::Y, |i| frame.labels[i] == 1);
     assert!(cube > 10, "the free direction is labelled ({cube} px)");
 }
 
@@ -181,17 +195,7 @@ half_extents = [0.02, 0.02, 0.01]
 position = [0.5, 0.17, 0.021]
 "#;
     let (l, frame, pose) = labelled(low, DVec3::new(0.5, 0.1, 0.5));
-    let k = CameraConfig::d435_like(320, 240).intrinsics;
-    let mut on = 0;
-    for i in 0..l.quality.len() {
-        if l.quality[i] > 0.0 {
-            on += 1;
-            let p = point(&frame, &pose, i);
-            let along_x = image_angle(&pose, &k, p, DVec2::X).unwrap();
-            let diff = duqim_shared::grasp::wrap_half_turn(f64::from(l.angle[i]) - along_x).abs();
-            assert!(diff < 1e-3, "closes along the wall (x) only");
-        }
-    }
+    let on = closing_along(&l, &frame, &pose, DVec2::X, |_| true);
     assert!(on > 10, "{on} px");
 }
 
