@@ -255,14 +255,21 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
     use duqim_perception::grasp::HeightMap;
     use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
     use duqim_shared::grasp::WIDTH_SCALE;
-    use duqim_sim::grasp_labels::grasp_labels;
+    use duqim_sim::grasp_labels::{LabelScope, grasp_labels};
 
     for eye in [DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.3, -0.15, 0.5)] {
         let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
         let mut world = World::from_toml(SCENE, "grasp").unwrap();
         let cam = CameraConfig::d435_like(320, 240);
         let f = render(&world, &pose, &cam, 3);
-        let labels = grasp_labels(&world.snapshot(), &pose, &cam, &f, world.objects().len());
+        let labels = grasp_labels(
+            &world.snapshot(),
+            &pose,
+            &cam,
+            &f,
+            world.objects().len(),
+            LabelScope::Scene,
+        );
         let n = 320 * 240;
         let mut maps = vec![0.0f32; 4 * n];
         for i in 0..n {

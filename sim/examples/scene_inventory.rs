@@ -1,4 +1,5 @@
-//! Lists the settled objects of generated scenes (family, size, tilt, height):
+//! Lists the settled objects of generated scenes (family, size, tilt, height,
+//! how far settling moved it from where it spawned, what it supports):
 //! `cargo run --release -p duqim-sim --example scene_inventory -- random 100 109 [RUN]`.
 
 use duqim_sim::scene::{Family, default_catalogue, generate};
@@ -10,10 +11,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let first: u64 = args.get(2).map_or(Ok(100), |s| s.parse())?;
     let last: u64 = args.get(3).map_or(Ok(first), |s| s.parse())?;
     let run: u64 = args.get(4).map_or(Ok(0), |s| s.parse())?;
-    println!("seed\tid\tfamily\tshape\thalf_extents\ttilt_deg\tz\tfragile\tsupports");
+    println!("seed\tid\tfamily\tshape\thalf_extents\ttilt_deg\tz\tmoved_mm\tfragile\tsupports");
     for seed in first..=last {
         let scene = generate(family, seed, &default_catalogue(), family.default_counts())?;
-        let mut world = World::new(&scene.rebuilt(run))?;
+        let scene = scene.rebuilt(run);
+        let mut world = World::new(&scene)?;
         let gt = world.ground_truth();
         for (i, o) in gt.objects[..gt.n_objects as usize].iter().enumerate() {
             let up = glam::DQuat::from_array(o.pose.orientation) * glam::DVec3::Z;
@@ -22,8 +24,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .filter(|&j| gt.support[j][i] != 0)
                 .count();
             let spec = &world.objects()[i].spec;
+            let spawn = scene.objects[i].position.as_dvec3();
+            let moved = 1000.0 * spawn.distance(glam::DVec3::from_array(o.pose.position));
             println!(
-                "{seed}\t{}\t{}\t{:?}\t{:.3},{:.3},{:.3}\t{tilt:.0}\t{:.3}\t{}\t{supports}",
+                "{seed}\t{}\t{}\t{:?}\t{:.3},{:.3},{:.3}\t{tilt:.0}\t{:.3}\t{moved:.0}\t{}\t{supports}",
                 o.id,
                 spec.family,
                 spec.shape,

@@ -4,6 +4,7 @@
 //! OUT/JPEGImages/<id>.png        RGB (PNG, despite the VMRD folder name)
 //! OUT/Depth/<id>.png             16-bit depth in millimetres (0 = no reading)
 //! OUT/Grasp/<id>.png             16-bit grasp labels, four planes stacked (see below)
+//! OUT/GraspObject/<id>.png       the same from each object's own geometry (LabelScope::Object)
 //! OUT/Annotations/<id>.xml       Pascal VOC + VMRD relations
 //! OUT/Sidecar/<id>.json          full adjacency, camera pose, intrinsics, visibility
 //! OUT/ImageSets/Main/{trainval,test}.txt
@@ -18,7 +19,8 @@
 //! Grasp labels ([`crate::grasp_labels`]) are one 16-bit grey PNG `width` ×
 //! `4·height`: rows of quality (·65535), then (cos 2θ + 1)/2, (sin 2θ + 1)/2
 //! (·65535) and the opening (units of 10 µm). The sidecar lists whole grasp
-//! rectangles (`grasps`: u, v, angle, length px, height px, opening m, object).
+//! rectangles (`grasps`: u, v, angle, length px, height px, opening m, object;
+//! `grasps_object` for the object-only labels).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -33,7 +35,7 @@ use rayon::prelude::*;
 
 use crate::camera::{CameraConfig, Frame, look_at, render_snapshot};
 use crate::error::{Result, SimError};
-use crate::grasp_labels::{GraspLabels, grasp_labels};
+use crate::grasp_labels::{GraspLabels, LabelScope, grasp_labels};
 use crate::scene::{BIN, Family, default_catalogue, generate};
 use crate::world::World;
 
@@ -237,6 +239,25 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     }
 }
 
+/// The sidecar's rows of whole grasps: u, v, angle, length px, height px, opening m, object.
+fn rects(labels: &GraspLabels) -> Vec<serde_json::Value> {
+    labels
+        .rectangles
+        .iter()
+        .map(|g| {
+            serde_json::json!([
+                g.rect.u,
+                g.rect.v,
+                g.rect.angle,
+                g.rect.length,
+                g.rect.height,
+                g.width,
+                g.object
+            ])
+        })
+        .collect()
+}
+
 /// Renders and writes one scene's views; returns their annotations.
 fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
     let seed = cfg.seed + k as u64;
@@ -273,9 +294,12 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
         crate::camera::write_png(&frame, &img).map_err(io(&img))?;
         let dp = cfg.out.join("Depth").join(format!("{id}.png"));
         write_depth_png(&frame, &dp).map_err(io(&dp))?;
-        let labels = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n);
+        let labels = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n, LabelScope::Scene);
         let gp = cfg.out.join("Grasp").join(format!("{id}.png"));
         write_grasp_png(&labels, &gp).map_err(io(&gp))?;
+        let own = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n, LabelScope::Object);
+        let op = cfg.out.join("GraspObject").join(format!("{id}.png"));
+        write_grasp_png(&own, &op).map_err(io(&op))?;
         let xp = cfg.out.join("Annotations").join(format!("{id}.xml"));
         std::fs::write(&xp, xml(&view, &names, &frame)).map_err(io(&xp))?;
         let q = glam::DQuat::from_mat3(&pose.matrix3);
@@ -296,9 +320,9 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
             "visible_fraction": frame.visible_fraction,
             "adjacency": support,
             "grasp_map": format!("Grasp/{id}.png"),
-            "grasps": labels.rectangles.iter().map(|g| serde_json::json!([
-                g.rect.u, g.rect.v, g.rect.angle, g.rect.length, g.rect.height, g.width, g.object
-            ])).collect::<Vec<_>>(),
+            "grasps": rects(&labels),
+            "grasp_map_object": format!("GraspObject/{id}.png"),
+            "grasps_object": rects(&own),
         });
         let sp = cfg.out.join("Sidecar").join(format!("{id}.json"));
         std::fs::write(&sp, sidecar.to_string()).map_err(io(&sp))?;
@@ -324,6 +348,7 @@ pub fn generate_dataset(cfg: &DatasetConfig) -> Result<Vec<ViewAnnotation>> {
         "JPEGImages",
         "Depth",
         "Grasp",
+        "GraspObject",
         "Annotations",
         "Sidecar",
         "ImageSets/Main",

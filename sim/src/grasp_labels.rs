@@ -13,6 +13,12 @@
 //! the end of the stroke. Also listed: whole grasp rectangles along each
 //! object's centre lines, the ground truth of the rectangle metric.
 //!
+//! Two scopes ([`LabelScope`]): `Scene` labels what the hand meets in the
+//! cell (neighbours, walls, the rim); `Object` labels each object from its
+//! own geometry and the bin's floor only, as Cornell's and Jacquard's labels
+//! come from one object alone on a table. A network trained on `Object`
+//! labels knows nothing of what rests on an object (GR-ConvNet's view).
+//!
 //! Ground truth: written beside the data set, never sent to a running process.
 
 use duqim_shared::grasp::{ImageGrasp, closing_direction, image_angle, image_rectangle};
@@ -46,6 +52,56 @@ const TOP_SLACK: f64 = 0.004;
 const CONTACT_DEPTH: f64 = 0.01;
 /// Spacing of the rays that sample the housing's footprint (m).
 const HOUSING_STEP: f64 = 0.01;
+
+/// What a label's hand must clear.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LabelScope {
+    /// Everything in the cell: neighbours, what rests on the object, the
+    /// bin's walls and rim.
+    Scene,
+    /// The object itself and the bin's floor only (Cornell, Jacquard).
+    Object,
+}
+
+/// Vertical rays through the geometry a label considers.
+#[derive(Clone, Copy)]
+struct Rays<'a> {
+    snap: &'a Snapshot,
+    /// `Some(i)`: only object `i`, over the bin's floor.
+    only: Option<usize>,
+}
+
+impl Rays<'_> {
+    /// The first surface a vertical ray meets at `xy`: its height (m) and what it is.
+    fn surface_hit(&self, xy: DVec2) -> Option<(f64, Tag)> {
+        const FROM: f32 = 2.0;
+        let origin = Vec3A::new(xy.x as f32, xy.y as f32, FROM);
+        match self.only {
+            None => self
+                .snap
+                .nearest(origin, Vec3A::NEG_Z, 10.0)
+                .map(|h| (f64::from(FROM - h.t), self.snap.primitives[h.index].tag)),
+            Some(i) => Some(
+                self.snap
+                    .nearest_where(origin, Vec3A::NEG_Z, 10.0, |p| p.tag == Tag::Object(i))
+                    .map_or((workcell::BIN.centre.z, Tag::Container), |h| {
+                        (f64::from(FROM - h.t), Tag::Object(i))
+                    }),
+            ),
+        }
+    }
+
+    /// Height of the first surface a vertical ray meets at `xy` (m), −∞ for none.
+    fn surface(&self, xy: DVec2) -> f64 {
+        self.surface_hit(xy).map_or(f64::NEG_INFINITY, |h| h.0)
+    }
+
+    /// The top of object `i` straight above `xy`, if that is what is seen from above there.
+    fn top_of(&self, xy: DVec2, i: usize) -> Option<f64> {
+        self.surface_hit(xy)
+            .and_then(|(z, tag)| (tag == Tag::Object(i)).then_some(z))
+    }
+}
 
 /// One way to close on an object.
 #[derive(Debug, Clone, Copy)]
@@ -223,27 +279,6 @@ fn round_axes(
     }
 }
 
-/// The first surface a vertical ray meets at `xy`: its height (m) and what it is.
-fn surface_hit(snap: &Snapshot, xy: DVec2) -> Option<(f64, Tag)> {
-    const FROM: f32 = 2.0;
-    snap.nearest(
-        Vec3A::new(xy.x as f32, xy.y as f32, FROM),
-        Vec3A::NEG_Z,
-        10.0,
-    )
-    .map(|h| (f64::from(FROM - h.t), snap.primitives[h.index].tag))
-}
-
-/// Height of the first surface a vertical ray meets at `xy` (m), −∞ for none.
-fn surface(snap: &Snapshot, xy: DVec2) -> f64 {
-    surface_hit(snap, xy).map_or(f64::NEG_INFINITY, |h| h.0)
-}
-
-/// The top of object `i` straight above `xy`, if that is what is seen from above there.
-fn top_of(snap: &Snapshot, xy: DVec2, i: usize) -> Option<f64> {
-    surface_hit(snap, xy).and_then(|(z, tag)| (tag == Tag::Object(i)).then_some(z))
-}
-
 /// Commanded opening for an object `size` wide.
 fn commanded(size: f64) -> f64 {
     (size + WIDTH_MARGIN).min(GRIPPER_MAX_WIDTH)
@@ -254,10 +289,13 @@ fn commanded(size: f64) -> f64 {
 /// and reach a contact of at least [`MIN_CONTACT`] above whatever is under
 /// them, and the housing clears everything in its footprint (sampled every
 /// [`HOUSING_STEP`]) and, where it reaches over a wall, the rim.
-fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
+/// With [`LabelScope::Object`] rays see only the object and the floor, and
+/// the bin's walls are not there.
+fn fits(rays: Rays, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
-    if !workcell::pads_inside_bin(c, d, opening) {
+    let walls = rays.only.is_none();
+    if walls && !workcell::pads_inside_bin(c, d, opening) {
         return false;
     }
     let mut under: f64 = f64::NEG_INFINITY;
@@ -267,7 +305,7 @@ fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
                 let p = c
                     + d * side * (0.5 * opening + along * FINGER_PAD_THICKNESS)
                     + e * across * FINGER_PAD_WIDTH;
-                under = under.max(surface(snap, p));
+                under = under.max(rays.surface(p));
             }
         }
     }
@@ -282,7 +320,7 @@ fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
         .any(|(u, v)| {
             !workcell::BIN.contains_xy((c + d * u * half_l + e * v * half_w).extend(0.0), 0.0)
         });
-    if over_wall && housing < workcell::BIN.rim_z() + CLEARANCE {
+    if walls && over_wall && housing < workcell::BIN.rim_z() + CLEARANCE {
         return false;
     }
     let (nl, nw) = (
@@ -294,7 +332,7 @@ fn fits(snap: &Snapshot, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
             let p = c
                 + d * (f64::from(i) / f64::from(nl) * half_l)
                 + e * (f64::from(j) / f64::from(nw) * half_w);
-            surface(snap, p) <= housing - CLEARANCE
+            rays.surface(p) <= housing - CLEARANCE
         })
     })
 }
@@ -330,14 +368,19 @@ fn centred(o: &Object, a: &Axis, p: DVec3) -> Option<f64> {
 const SYMMETRIC_ANGLES_DEG: [f64; 6] = [0.0, 30.0, -30.0, 60.0, -60.0, 90.0];
 
 /// The labels of `frame`, rendered from `camera_pose` with `cfg`, of the
-/// scene in `snap` with `n` objects.
+/// scene in `snap` with `n` objects, in `scope`.
 pub fn grasp_labels(
     snap: &Snapshot,
     camera_pose: &DAffine3,
     cfg: &CameraConfig,
     frame: &Frame,
     n: usize,
+    scope: LabelScope,
 ) -> GraspLabels {
+    let rays = |i: usize| Rays {
+        snap,
+        only: (scope == LabelScope::Object).then_some(i),
+    };
     let (w, h) = (frame.width as usize, frame.height as usize);
     let k = cfg.intrinsics;
     let objs = objects(snap, n);
@@ -362,7 +405,8 @@ pub fn grasp_labels(
             let pixel = (u as f64 + 0.5, v as f64 + 0.5);
             let p = camera_pose.transform_point3(k.unproject(pixel.0, pixel.1, z));
             // On the top: the object itself is what lies straight above the point.
-            let Some(top) = top_of(snap, p.truncate(), l - 1) else {
+            let rays = rays(l - 1);
+            let Some(top) = rays.top_of(p.truncate(), l - 1) else {
                 continue;
             };
             if p.z < top - TOP_SLACK {
@@ -379,10 +423,10 @@ pub fn grasp_labels(
                 let found = if a.symmetric {
                     SYMMETRIC_ANGLES_DEG.iter().find_map(|deg| {
                         let d = closing_direction(camera_pose, &k, pixel, p.z, deg.to_radians())?;
-                        fits(snap, p.truncate(), d, width, top).then_some(d)
+                        fits(rays, p.truncate(), d, width, top).then_some(d)
                     })
                 } else {
-                    fits(snap, p.truncate(), a.closing, width, top).then_some(a.closing)
+                    fits(rays, p.truncate(), a.closing, width, top).then_some(a.closing)
                 };
                 if let Some(d) = found {
                     best = Some((q, d, width));
@@ -397,7 +441,7 @@ pub fn grasp_labels(
             }
         }
     }
-    labels.rectangles = rectangles(snap, camera_pose, cfg, frame, &objs);
+    labels.rectangles = rectangles(&rays, camera_pose, cfg, frame, &objs);
     labels
 }
 
@@ -405,8 +449,8 @@ pub fn grasp_labels(
 /// tilted object's centre line on its top is off its centre's xy): one
 /// correction along the closing direction, `None` where the object is not
 /// what is seen from above.
-fn on_centre_line(snap: &Snapshot, o: &Object, i: usize, a: &Axis, xy: DVec2) -> Option<DVec3> {
-    let z = top_of(snap, xy, i)?;
+fn on_centre_line(rays: Rays, o: &Object, i: usize, a: &Axis, xy: DVec2) -> Option<DVec3> {
+    let z = rays.top_of(xy, i)?;
     let p = xy.extend(z);
     if a.symmetric {
         return Some(p);
@@ -417,14 +461,14 @@ fn on_centre_line(snap: &Snapshot, o: &Object, i: usize, a: &Axis, xy: DVec2) ->
         return Some(p);
     }
     let xy = xy - a.closing * (q.dot(a.normal) / along);
-    top_of(snap, xy, i).map(|z| xy.extend(z))
+    rays.top_of(xy, i).map(|z| xy.extend(z))
 }
 
 /// Whole grasps per object: half a jaw apart along each centre line, or six
 /// directions through an upright round body's axis; each where it is
 /// visible from the camera, seen from above and fits.
-fn rectangles(
-    snap: &Snapshot,
+fn rectangles<'a>(
+    rays: &impl Fn(usize) -> Rays<'a>,
     camera_pose: &DAffine3,
     cfg: &CameraConfig,
     frame: &Frame,
@@ -436,12 +480,13 @@ fn rectangles(
     let mut out = Vec::new();
     for (i, o) in objs.iter().enumerate() {
         let Some(o) = o else { continue };
+        let rays = rays(i);
         for a in &o.axes {
             let width = commanded(a.size);
             let tries: Vec<(DVec2, DVec2)> = if a.symmetric {
                 // The axis where it leaves the top.
                 let t = if a.normal.z.abs() > 1e-6 {
-                    let top = top_of(snap, o.centre.truncate(), i).unwrap_or(o.centre.z);
+                    let top = rays.top_of(o.centre.truncate(), i).unwrap_or(o.centre.z);
                     (top - o.centre.z) / a.normal.z
                 } else {
                     0.0
@@ -470,7 +515,7 @@ fn rectangles(
                     .collect()
             };
             for (xy, d) in tries {
-                let Some(point) = on_centre_line(snap, o, i, a, xy) else {
+                let Some(point) = on_centre_line(rays, o, i, a, xy) else {
                     continue;
                 };
                 // Visible: the pixel there shows this object.
@@ -484,7 +529,7 @@ fn rectangles(
                 if usize::from(frame.labels[pv as usize * w + pu as usize]) != i + 1 {
                     continue;
                 }
-                if !fits(snap, point.truncate(), d, width, point.z) {
+                if !fits(rays, point.truncate(), d, width, point.z) {
                     continue;
                 }
                 if let Some(rect) =

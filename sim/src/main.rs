@@ -33,7 +33,7 @@ enum Command {
 #[derive(Args)]
 struct DatasetArgs {
     /// Scene family.
-    #[arg(long, value_parser = ["orderly", "random", "isolated"])]
+    #[arg(long, value_parser = ["orderly", "random", "isolated", "hierarchy"])]
     family: String,
     /// Number of scenes.
     #[arg(long)]
@@ -64,7 +64,7 @@ struct SceneArgs {
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Scene family to generate.
-    #[arg(long, default_value = "orderly", value_parser = ["orderly", "random", "isolated"])]
+    #[arg(long, default_value = "orderly", value_parser = ["orderly", "random", "isolated", "hierarchy"])]
     family: String,
     /// Generator seed.
     #[arg(long, default_value_t = 0)]

@@ -111,10 +111,21 @@ impl Snapshot {
 
     /// The nearest hit along the unit direction `dir` within `max_t`.
     pub(crate) fn nearest(&self, origin: Vec3A, dir: Vec3A, max_t: f32) -> Option<Hit> {
+        self.nearest_where(origin, dir, max_t, |_| true)
+    }
+
+    /// As [`Snapshot::nearest`], among the primitives that `keep` accepts.
+    pub(crate) fn nearest_where(
+        &self,
+        origin: Vec3A,
+        dir: Vec3A,
+        max_t: f32,
+        keep: impl Fn(&Primitive) -> bool,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut limit = max_t;
         for (index, p) in self.primitives.iter().enumerate() {
-            if !sphere_hit(p, origin, dir, limit) {
+            if !keep(p) || !sphere_hit(p, origin, dir, limit) {
                 continue;
             }
             let o = p.to_local.transform_point3a(origin);

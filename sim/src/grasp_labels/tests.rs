@@ -5,13 +5,17 @@ use crate::camera::{look_at, render};
 use crate::world::World;
 
 fn labelled(scene: &str, eye: DVec3) -> (GraspLabels, Frame, DAffine3) {
+    labelled_in(scene, eye, LabelScope::Scene)
+}
+
+fn labelled_in(scene: &str, eye: DVec3, scope: LabelScope) -> (GraspLabels, Frame, DAffine3) {
     let world = World::from_toml(scene, "labels").unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
     let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
     let frame = render(&world, &pose, &cfg, 1);
     let n = world.objects().len();
     (
-        grasp_labels(&world.snapshot(), &pose, &cfg, &frame, n),
+        grasp_labels(&world.snapshot(), &pose, &cfg, &frame, n, scope),
         frame,
         pose,
     )

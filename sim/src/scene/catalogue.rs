@@ -59,6 +59,18 @@ pub struct ObjectFamily {
     /// Relative frequency in random piles.
     #[serde(default = "default_weight")]
     pub weight: f32,
+    /// The generated families that draw this one (absent: every family).
+    /// Lets a family add objects of its own without changing the scenes
+    /// of the others for the same seed.
+    #[serde(default)]
+    pub families: Option<Vec<super::generate::Family>>,
+}
+
+impl ObjectFamily {
+    /// Whether scenes of `family` draw from this one.
+    pub fn drawn_in(&self, family: super::generate::Family) -> bool {
+        self.families.as_ref().is_none_or(|f| f.contains(&family))
+    }
 }
 
 fn default_impact() -> f32 {
@@ -114,6 +126,13 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
         max_impact_speed: if fragile { 0.6 } else { 3.0 },
         role,
         weight: 1.0,
+        families: None,
+    };
+    // Objects of the hierarchy family only (office supplies, kitchen tools,
+    // liquids, as in the paper's orderly scenes).
+    let only_hierarchy = |f: ObjectFamily| ObjectFamily {
+        families: Some(vec![super::generate::Family::Hierarchy]),
+        ..f
     };
     vec![
         fam(
@@ -187,6 +206,45 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
             true,
             Role::Top,
         ),
+        // A closed book or binder: long and flat, something goes on its end.
+        only_hierarchy(fam(
+            "book",
+            ShapeKind::Plate,
+            [0.10, 0.030, 0.010],
+            [0.12, 0.036, 0.016],
+            700.0,
+            &[[150, 40, 40], [40, 60, 120], [230, 220, 200]],
+            &[Plain, Stripes],
+            false,
+            Role::Support,
+        )),
+        // A spatula or ruler: a thin strip that bridges or leans.
+        only_hierarchy(fam(
+            "spatula",
+            ShapeKind::Plate,
+            [0.085, 0.014, 0.005],
+            [0.105, 0.019, 0.007],
+            900.0,
+            &[[30, 30, 30], [210, 80, 40], [200, 200, 205]],
+            &[Plain],
+            false,
+            Role::Top,
+        )),
+        // A filled cup: it spills when it lands hard.
+        ObjectFamily {
+            max_impact_speed: 0.5,
+            ..only_hierarchy(fam(
+                "cup",
+                ShapeKind::Cylinder,
+                [0.026, 0.026, 0.032],
+                [0.033, 0.033, 0.042],
+                850.0,
+                &[[240, 240, 235], [200, 60, 60], [60, 140, 200]],
+                &[Plain, Stripes],
+                true,
+                Role::Top,
+            ))
+        },
     ]
 }
 

@@ -23,6 +23,11 @@ pub enum Family {
     Random,
     /// One object of any kind at rest, anywhere in the bin: the grasp checks' scenes.
     Isolated,
+    /// 4–6 objects in stacks built to test the hierarchy: supports that
+    /// carry something and still offer an attractive grasp (a top at the
+    /// end of a longer support, a strip across two supports, a board
+    /// leaning on a package), fragile and liquid-filled tops among them.
+    Hierarchy,
 }
 
 impl Family {
@@ -32,6 +37,7 @@ impl Family {
             Family::Orderly => (3, 6),
             Family::Random => (8, 15),
             Family::Isolated => (1, 1),
+            Family::Hierarchy => (4, 6),
         }
     }
 
@@ -41,6 +47,7 @@ impl Family {
             Family::Orderly => "orderly",
             Family::Random => "random",
             Family::Isolated => "isolated",
+            Family::Hierarchy => "hierarchy",
         }
     }
 }
@@ -52,8 +59,9 @@ impl std::str::FromStr for Family {
             "orderly" => Ok(Family::Orderly),
             "random" => Ok(Family::Random),
             "isolated" => Ok(Family::Isolated),
+            "hierarchy" => Ok(Family::Hierarchy),
             other => Err(SimError::ImpossibleScene(format!(
-                "unknown family \"{other}\"; expected orderly, random or isolated"
+                "unknown family \"{other}\"; expected orderly, random, isolated or hierarchy"
             ))),
         }
     }
@@ -142,6 +150,11 @@ pub fn generate(
             duqim_shared::MAX_OBJECTS
         )));
     }
+    let catalogue: Vec<ObjectFamily> = catalogue
+        .iter()
+        .filter(|f| f.drawn_in(family))
+        .cloned()
+        .collect();
     let supports: Vec<&ObjectFamily> = catalogue
         .iter()
         .filter(|f| f.role == Role::Support)
@@ -159,7 +172,8 @@ pub fn generate(
         let attempt = match family {
             Family::Orderly => orderly(&mut rng, n, &supports, &tops),
             Family::Random => random_pile(&mut rng, n, &supports, &tops),
-            Family::Isolated => isolated(&mut rng, catalogue),
+            Family::Isolated => isolated(&mut rng, &catalogue),
+            Family::Hierarchy => hierarchy(&mut rng, n, &supports, &tops),
         };
         if let Some(objects) = attempt {
             return Ok(Scene {
@@ -179,8 +193,13 @@ pub fn generate(
 
 /// A stack being built: objects relative to the stack's centre and yaw.
 struct Stack {
-    members: Vec<(ObjectSpec, Vec2, f32)>, // spec, offset in the stack frame, z of its centre
+    /// Spec, offset in the stack frame, z of its centre, rotation in the
+    /// stack frame (after the placement orientation).
+    members: Vec<(ObjectSpec, Vec2, f32, Quat)>,
     radius: f32,
+    /// Corners of the members' turned footprints, stack frame (for
+    /// [`place_rectangles`]).
+    corners: Vec<Vec2>,
 }
 
 impl Stack {
@@ -188,19 +207,53 @@ impl Stack {
         Self {
             members: Vec::new(),
             radius: 0.0,
+            corners: Vec::new(),
         }
     }
 
     /// Puts `spec` on top of the member `on` (or on the floor), offset in the stack frame.
     fn put(&mut self, spec: ObjectSpec, on: Option<usize>, offset: Vec2) -> usize {
-        let base = on.map_or(BIN.centre.z, |k| {
-            let (s, _, z) = &self.members[k];
-            z + vertical_half(s)
-        });
+        let base = on.map_or(BIN.centre.z, |k| self.top_z(k));
         let z = base + vertical_half(&spec) + GAP;
+        self.add(spec, offset, z)
+    }
+
+    /// As [`Stack::put`], turned by `yaw` about the vertical in the stack
+    /// frame; the stack's radius counts the turned footprint's corners.
+    fn put_turned(&mut self, spec: ObjectSpec, on: Option<usize>, offset: Vec2, yaw: f32) -> usize {
+        let base = on.map_or(BIN.centre.z, |k| self.top_z(k));
+        let z = base + vertical_half(&spec) + GAP;
+        self.place(spec, offset, z, Quat::from_rotation_z(yaw))
+    }
+
+    /// Adds a member with its centre at height `z` and `rotation` in the
+    /// stack frame; the radius counts its footprint's corners turned by the
+    /// rotation's yaw (a tilt only shortens the footprint).
+    fn place(&mut self, spec: ObjectSpec, offset: Vec2, z: f32, rotation: Quat) -> usize {
+        let fp = footprint(&spec);
+        let x = rotation * Vec3::X;
+        let turn = Vec2::from_angle(x.y.atan2(x.x));
+        for (u, v) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let corner = offset + turn.rotate(Vec2::new(u * fp.x, v * fp.y));
+            self.radius = self.radius.max(corner.length());
+            self.corners.push(corner);
+        }
+        self.members.push((spec, offset, z, rotation));
+        self.members.len() - 1
+    }
+
+    /// Height of member `k`'s top (m); members rest flat.
+    fn top_z(&self, k: usize) -> f32 {
+        let (s, _, z, _) = &self.members[k];
+        z + vertical_half(s)
+    }
+
+    /// Adds a member flat at `z` in its placement orientation, counting
+    /// its footprint's bounding circle in the radius (orderly stacks).
+    fn add(&mut self, spec: ObjectSpec, offset: Vec2, z: f32) -> usize {
         let fp = footprint(&spec);
         self.radius = self.radius.max(offset.length() + fp.length());
-        self.members.push((spec, offset, z));
+        self.members.push((spec, offset, z, Quat::IDENTITY));
         self.members.len() - 1
     }
 }
@@ -272,17 +325,245 @@ fn orderly(
         stacks.push(s);
     }
     // Trim if the last template overshot the count.
-    let mut objects = place_stacks(rng, &stacks)?;
+    let mut objects = place_stacks(rng, &stacks, 0.1)?;
     objects.truncate(n);
     Some(objects)
+}
+
+/// Margin between a top's edge and the end of what it rests on (m).
+const END_MARGIN: f32 = 0.004;
+/// Length a loaded support keeps free for the hand (m): the housing's
+/// 50 mm width, 5 mm each side, and a pad's half width (set on seeds 900–999).
+const FREE_LENGTH: f32 = 0.07;
+/// How far each end of a bridging strip reaches onto its support (m).
+const BRIDGE_OVERLAP: f32 = 0.02;
+/// Steepest lean of a board on a package (sine of the angle).
+const MAX_LEAN: f32 = 0.45;
+
+/// Half extent along its own long axis, half width across it, half height,
+/// of a strip lying down (plates and tubes).
+fn strip_extents(spec: &ObjectSpec) -> (f32, f32, f32) {
+    let h = spec.half_extents;
+    match spec.shape {
+        ShapeKind::Tube => (h.z, h.x, h.x),
+        _ => (h.x, h.y, h.z),
+    }
+}
+
+fn hierarchy(
+    rng: &mut ChaCha8Rng,
+    n: usize,
+    supports: &[&ObjectFamily],
+    tops: &[&ObjectFamily],
+) -> Option<Vec<PlacedObject>> {
+    let strips = with_shapes(tops, &[ShapeKind::Plate, ShapeKind::Tube]);
+    let upright = with_shapes(tops, &[ShapeKind::Box, ShapeKind::Cylinder]);
+    let packages = with_shapes(supports, &[ShapeKind::Box]);
+    let mut leaners = with_shapes(supports, &[ShapeKind::Plate]);
+    leaners.extend(with_shapes(tops, &[ShapeKind::Plate]));
+    let small = if upright.is_empty() {
+        tops
+    } else {
+        &upright[..]
+    };
+    let mut stacks = Vec::new();
+    let mut left = n;
+    while left > 0 {
+        let mut s = Stack::new();
+        // Three-object templates first while they fit: fewer, fuller stacks
+        // fit the bin more often.
+        let template = match left {
+            1 => 0,
+            2 => [1, 3][rng.random_range(0..2)],
+            _ => [1, 2, 2, 3][rng.random_range(0..4)],
+        };
+        match template {
+            0 => {
+                s.put(draw(rng, tops)?, None, Vec2::ZERO);
+            }
+            // A top at one end of a longer support; the other end is free.
+            1 => {
+                let support = draw(rng, supports)?;
+                let top = draw(rng, small)?;
+                let (fs, ft) = (footprint(&support), footprint(&top));
+                if 2.0 * (fs.x - ft.x) - END_MARGIN < FREE_LENGTH {
+                    return None;
+                }
+                let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                let base = s.put_turned(support, None, Vec2::ZERO, 0.0);
+                let at = Vec2::new(
+                    side * (fs.x - ft.x - END_MARGIN),
+                    rng.random_range(-0.004..=0.004),
+                );
+                let boxed = top.shape == ShapeKind::Box;
+                let mid = s.put_turned(top, Some(base), at, 0.0);
+                // Sometimes a second top on a box there (a tube on a box on a board).
+                if boxed && left >= 3 && rng.random_bool(0.4) {
+                    let upper = draw(rng, tops)?;
+                    let yaw = if upper.shape == ShapeKind::Tube {
+                        core::f32::consts::FRAC_PI_2
+                    } else {
+                        0.0
+                    };
+                    s.put_turned(upper, Some(mid), at + jitter(rng, 0.003), yaw);
+                }
+            }
+            // A strip (spatula, tube) across the ends of two equal supports
+            // side by side; their other ends are free.
+            2 => {
+                let family = pick(rng, supports)?;
+                let a = sample(rng, family);
+                let mut b = a.clone();
+                b.colour = sample(rng, family).colour;
+                let strip = draw(rng, if strips.is_empty() { tops } else { &strips[..] })?;
+                let (long, wide, _) = strip_extents(&strip);
+                let fs = footprint(&a);
+                let gap = rng.random_range(0.01..=0.03);
+                if long < 0.5 * gap + BRIDGE_OVERLAP
+                    || 2.0 * (fs.x - wide) - END_MARGIN < FREE_LENGTH
+                {
+                    return None;
+                }
+                let d = fs.y + 0.5 * gap;
+                let ia = s.put_turned(a, None, Vec2::new(0.0, -d), 0.0);
+                s.put_turned(b, None, Vec2::new(0.0, d), 0.0);
+                let z = s.top_z(ia) + vertical_half(&strip) + GAP;
+                let x = fs.x - wide - END_MARGIN;
+                s.place(
+                    strip,
+                    Vec2::new(x, 0.0),
+                    z,
+                    Quat::from_rotation_z(core::f32::consts::FRAC_PI_2),
+                );
+            }
+            // A board leaning on a package turned across it: its lower end
+            // on the floor, its upper end on the package's top; the
+            // package's ends stick out on both sides.
+            _ => {
+                let package = draw(
+                    rng,
+                    if packages.is_empty() {
+                        supports
+                    } else {
+                        &packages[..]
+                    },
+                )?;
+                let board = draw(
+                    rng,
+                    if leaners.is_empty() {
+                        supports
+                    } else {
+                        &leaners[..]
+                    },
+                )?;
+                let (l, _, t) = strip_extents(&board);
+                let (ph, pw) = (package.half_extents.z, package.half_extents.y);
+                let onto = 1.2 * pw;
+                let sin = (2.0 * ph - GAP) / (2.0 * l - onto);
+                if !(0.0..=MAX_LEAN).contains(&sin) {
+                    return None;
+                }
+                let cos = (1.0 - sin * sin).sqrt();
+                let zc = BIN.centre.z + l * sin + t * cos + GAP;
+                let edge = (l - onto) * cos + t * sin;
+                let px = edge + pw;
+                let (lo, hi) = (-l * cos - t * sin, px + pw);
+                let c = 0.5 * (lo + hi);
+                let tilt = Quat::from_rotation_y(-sin.asin());
+                s.place(board, Vec2::new(-c, 0.0), zc, tilt);
+                s.place(
+                    package.clone(),
+                    Vec2::new(px - c, 0.0),
+                    BIN.centre.z + ph + GAP,
+                    Quat::from_rotation_z(core::f32::consts::FRAC_PI_2),
+                );
+                // The package goes first: lower objects spawn first.
+                s.members.reverse();
+            }
+        }
+        left = left.saturating_sub(s.members.len());
+        stacks.push(s);
+    }
+    let mut objects = place_rectangles(rng, &stacks)?;
+    objects.truncate(n);
+    Some(objects)
+}
+
+/// Gap kept between stacks' footprints (m).
+const STACK_GAP: f32 = 0.01;
+
+/// Places stacks by their footprints' bounding rectangles (long stacks fit
+/// where their bounding circles would not): each at a random spot and yaw
+/// inside the bin, [`STACK_GAP`] clear of the others and of the walls.
+fn place_rectangles(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<PlacedObject>> {
+    /// A rectangle: centre, unit axes, half sizes.
+    type Rect = (Vec2, [Vec2; 2], Vec2);
+    let overlap = |a: &Rect, b: &Rect| {
+        // Separating axes of two rectangles: their four edge normals.
+        a.1.iter().chain(b.1.iter()).all(|&axis| {
+            let reach = |r: &Rect| r.2.x * r.1[0].dot(axis).abs() + r.2.y * r.1[1].dot(axis).abs();
+            (a.0 - b.0).dot(axis).abs() < reach(a) + reach(b)
+        })
+    };
+    let mut placed: Vec<Rect> = Vec::new();
+    let mut out = Vec::new();
+    let (bx, by) = (BIN.half_inner[0], BIN.half_inner[1]);
+    for s in stacks {
+        let lo = s.corners.iter().copied().reduce(Vec2::min)?;
+        let hi = s.corners.iter().copied().reduce(Vec2::max)?;
+        let (mid, half) = (
+            0.5 * (lo + hi),
+            0.5 * (hi - lo) + Vec2::splat(0.5 * STACK_GAP),
+        );
+        let (centre, yaw) = (0..300).find_map(|_| {
+            let yaw = rng.random_range(-core::f32::consts::PI..core::f32::consts::PI);
+            let turn = Vec2::from_angle(yaw);
+            let extent = Vec2::new(
+                half.x * turn.x.abs() + half.y * turn.y.abs(),
+                half.x * turn.y.abs() + half.y * turn.x.abs(),
+            );
+            let (hx, hy) = (
+                bx - extent.x - 0.5 * STACK_GAP,
+                by - extent.y - 0.5 * STACK_GAP,
+            );
+            if hx <= 0.0 || hy <= 0.0 {
+                return None;
+            }
+            let c = Vec2::new(rng.random_range(-hx..=hx), rng.random_range(-hy..=hy));
+            let rect = (c, [turn, turn.perp()], half);
+            placed.iter().all(|o| !overlap(o, &rect)).then(|| {
+                placed.push(rect);
+                (c - turn.rotate(mid), yaw)
+            })
+        })?;
+        let turn = Quat::from_rotation_z(yaw);
+        for (spec, offset, z, local) in &s.members {
+            let xy = centre + Vec2::from_angle(yaw).rotate(*offset);
+            out.push(PlacedObject {
+                rotation: turn * *local * rest_rotation(spec),
+                position: Vec3::new(BIN.centre.x + xy.x, BIN.centre.y + xy.y, *z),
+                spec: spec.clone(),
+            });
+        }
+    }
+    Some(out)
+}
+
+/// The families of `from` whose shape is one of `shapes`.
+fn with_shapes<'a>(from: &[&'a ObjectFamily], shapes: &[ShapeKind]) -> Vec<&'a ObjectFamily> {
+    from.iter()
+        .copied()
+        .filter(|f| shapes.contains(&f.shape))
+        .collect()
 }
 
 fn jitter(rng: &mut ChaCha8Rng, r: f32) -> Vec2 {
     Vec2::new(rng.random_range(-r..=r), rng.random_range(-r..=r))
 }
 
-/// Places stacks at non-overlapping spots in the bin, each with its own yaw.
-fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<PlacedObject>> {
+/// Places stacks at non-overlapping spots in the bin, each with its own yaw;
+/// every member turns by up to `wobble` (rad) on its own.
+fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack], wobble: f32) -> Option<Vec<PlacedObject>> {
     let mut centres: Vec<(Vec2, f32)> = Vec::new();
     let mut out = Vec::new();
     for s in stacks {
@@ -300,11 +581,11 @@ fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<PlacedObje
         centres.push((centre, s.radius));
         let yaw = rng.random_range(-core::f32::consts::PI..core::f32::consts::PI);
         let turn = Quat::from_rotation_z(yaw);
-        for (spec, offset, z) in &s.members {
+        for (spec, offset, z, local) in &s.members {
             let xy = centre + Vec2::from_angle(yaw).rotate(*offset);
-            let small_yaw = Quat::from_rotation_z(rng.random_range(-0.1..=0.1));
+            let small_yaw = Quat::from_rotation_z(rng.random_range(-wobble..=wobble));
             out.push(PlacedObject {
-                rotation: turn * small_yaw * rest_rotation(spec),
+                rotation: turn * small_yaw * *local * rest_rotation(spec),
                 position: Vec3::new(BIN.centre.x + xy.x, BIN.centre.y + xy.y, *z),
                 spec: spec.clone(),
             });
@@ -465,6 +746,60 @@ mod tests {
             })
             .count();
         assert!(stacked >= 25, "{stacked}/30 scenes had a stack");
+    }
+
+    #[test]
+    fn hierarchy_scenes_fit_and_load_their_supports() {
+        // Seeds 900–999 set this family's parameters; these seeds check it.
+        let cat = default_catalogue();
+        let (mut objects, mut supports) = (0, 0);
+        for seed in 0..60 {
+            let s = generate(
+                Family::Hierarchy,
+                seed,
+                &cat,
+                Family::Hierarchy.default_counts(),
+            )
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            assert_eq!(s, generate(Family::Hierarchy, seed, &cat, (4, 6)).unwrap());
+            assert!((4..=6).contains(&s.objects.len()), "seed {seed}");
+            let floor = BIN.centre.z;
+            for o in &s.objects {
+                assert!(
+                    BIN.contains_xy(o.position, 0.0),
+                    "seed {seed}: {:?}",
+                    o.position
+                );
+            }
+            objects += s.objects.len();
+            // An object resting on another starts above the floor.
+            supports += s
+                .objects
+                .iter()
+                .filter(|o| o.position.z - vertical_half(&o.spec) > floor + 0.005)
+                .count();
+        }
+        assert!(
+            4 * supports >= objects,
+            "{supports} of {objects} objects rest on another"
+        );
+    }
+
+    #[test]
+    fn hierarchy_objects_stay_out_of_the_other_families() {
+        let cat = default_catalogue();
+        for family in [Family::Orderly, Family::Random, Family::Isolated] {
+            for seed in 0..20 {
+                let s = generate(family, seed, &cat, family.default_counts()).unwrap();
+                for o in &s.objects {
+                    assert!(
+                        !["book", "spatula", "cup"].contains(&o.spec.family.as_str()),
+                        "{family:?} {seed}: {}",
+                        o.spec.family
+                    );
+                }
+            }
+        }
     }
 
     #[test]
