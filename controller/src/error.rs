@@ -48,6 +48,9 @@ pub enum ControllerError {
     /// An error from the shared contracts.
     #[error(transparent)]
     Shared(#[from] duqim_shared::Error),
+    /// An option or setting that cannot be used; exit code 2 (bad usage).
+    #[error("{0}")]
+    Config(String),
 }
 
 /// `Result` with [`ControllerError`].

@@ -347,6 +347,9 @@ fn control_loop(
 }
 
 fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
+    // Checked before the sum below can wrap.
+    duqim_shared::validate::count("--seconds", seconds, 1, 86_400)
+        .map_err(|e| ControllerError::Config(e.to_string()))?;
     let sim = match sim {
         Some(p) => p,
         None => std::env::current_exe()
@@ -527,7 +530,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("duqim-controller: {e}");
-            ExitCode::FAILURE
+            // The same codes as every binary: 2 bad usage, 1 the job failed.
+            match e {
+                ControllerError::Config(_) => ExitCode::from(2),
+                _ => ExitCode::FAILURE,
+            }
         }
     }
 }

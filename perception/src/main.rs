@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use duqim_perception::adjnet::AdjNet;
@@ -137,6 +136,26 @@ enum Command {
     },
 }
 
+/// Most ONNX Runtime threads an option may ask for: more than a robot PC has
+/// cores only slows start-up (1000 took about 100 s, past the launcher's wait).
+const MAX_THREADS: u64 = 64;
+
+/// Checks the options every network command shares.
+fn check_options(threads: usize, nms: Option<f32>) -> Result<()> {
+    let usage = |e: duqim_shared::Error| PerceptionError::Config(e.to_string());
+    duqim_shared::validate::count("--threads", threads as u64, 1, MAX_THREADS).map_err(usage)?;
+    if let Some(nms) = nms {
+        duqim_shared::validate::in_range(
+            "--nms (an IoU; 1 turns it off)",
+            f64::from(nms),
+            0.0,
+            1.0,
+        )
+        .map_err(usage)?;
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
@@ -156,6 +175,11 @@ fn run(cli: Cli) -> Result<()> {
             oracle_blur,
             oracle_seed,
         } => {
+            check_options(threads, Some(nms))?;
+            let idle_timeout = idle_timeout
+                .map(|s| duqim_shared::validate::seconds("--idle-timeout", s))
+                .transpose()
+                .map_err(|e| PerceptionError::Config(e.to_string()))?;
             let backend = match backend {
                 BackendKind::Adjnet => {
                     if !(0.0..=1.0).contains(&threshold) {
@@ -182,15 +206,6 @@ fn run(cli: Cli) -> Result<()> {
                         ..OracleConfig::default()
                     })?))
                 }
-            };
-            let idle_timeout = match idle_timeout {
-                Some(s) if !(s.is_finite() && s > 0.0) => {
-                    return Err(PerceptionError::Config(format!(
-                        "--idle-timeout {s} must be a positive number of seconds"
-                    )));
-                }
-                Some(s) => Some(Duration::from_secs_f64(s)),
-                None => None,
             };
             let grasps = match grasps {
                 GraspKind::Network => GraspSource::Network {
@@ -231,6 +246,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
             h_th,
         } => {
+            check_options(threads, Some(nms))?;
             if !(h_th.is_finite() && h_th >= 0.0) {
                 return Err(PerceptionError::Config(format!(
                     "--h-th {h_th} must be a finite entropy ≥ 0 (nats)"
@@ -259,6 +275,7 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             json,
         } => {
+            check_options(threads, None)?;
             let cfg = GraspEvalConfig {
                 data,
                 split,

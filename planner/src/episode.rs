@@ -246,8 +246,10 @@ pub fn execute_grasp(
             // Slowly: a tilted object may reach lower than `standoff` and touch
             // down early; the controller's tracking guard then stops the arm,
             // which is as good as arriving.
-            if let Err(e) = robot.move_to(q, 0.1) {
-                eprintln!("duqim-planner:    set down stopped early: {e}");
+            match robot.move_to(q, 0.1) {
+                Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
+                Err(e) => eprintln!("duqim-planner:    set down stopped early: {e}"),
+                Ok(_) => {}
             }
         }
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;

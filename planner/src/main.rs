@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 use duqim_planner::decision::{DecisionConfig, Policy};
@@ -116,14 +115,16 @@ fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<(
     Ok(())
 }
 
+/// A rejected option: bad usage (exit code 2).
+fn usage(e: duqim_shared::Error) -> PlannerError {
+    PlannerError::Config(e.to_string())
+}
+
 fn latency(prefix: &str, frames: usize, policy: Policy, timeout: f64) -> Result<()> {
-    if frames == 0 || !(timeout.is_finite() && timeout > 0.0) {
-        return Err(PlannerError::Config(format!(
-            "--frames {frames} and --timeout {timeout} must be positive"
-        )));
-    }
+    duqim_shared::validate::count("--frames", frames as u64, 1, 1_000_000).map_err(usage)?;
+    let timeout = duqim_shared::validate::seconds("--timeout", timeout).map_err(usage)?;
     let mut robot = duqim_planner::robot::Robot::open(prefix)?;
-    robot.timeout = Duration::from_secs_f64(timeout);
+    robot.timeout = timeout;
     let cell = duqim_planner::workcell::Workcell::default();
     let views = duqim_planner::views::candidate_views(&cell);
     let cfg = DecisionConfig::default();
@@ -148,11 +149,7 @@ fn episode(command: Command) -> Result<()> {
     else {
         return Err(PlannerError::Config("not a run command".into()));
     };
-    if !(timeout.is_finite() && timeout > 0.0) {
-        return Err(PlannerError::Config(format!(
-            "--timeout {timeout} must be positive"
-        )));
-    }
+    let timeout = duqim_shared::validate::seconds("--timeout", timeout).map_err(usage)?;
     let cfg = EpisodeConfig {
         prefix,
         policy,
@@ -163,7 +160,7 @@ fn episode(command: Command) -> Result<()> {
             ..DecisionConfig::default()
         },
         max_actions,
-        timeout: Duration::from_secs_f64(timeout),
+        timeout,
         scored: !unscored,
         ..EpisodeConfig::default()
     };

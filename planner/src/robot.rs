@@ -40,6 +40,8 @@ pub struct Robot {
     received_ns: u64,
     /// Wall-clock limit on any one wait.
     pub timeout: Duration,
+    /// SIGINT or SIGTERM arrived (sticky; see `check_signal`).
+    interrupted: bool,
 }
 
 impl core::fmt::Debug for Robot {
@@ -92,16 +94,40 @@ impl Robot {
             camera_seq: 0,
             received_ns: 0,
             timeout: Duration::from_secs(60),
+            interrupted: false,
         })
     }
 
-    /// Errors with [`PlannerError::Interrupted`] once SIGINT/SIGTERM arrived.
-    fn check_signal(&self) -> Result<()> {
-        if self.node.wait(Duration::ZERO).is_err() {
-            Err(PlannerError::Interrupted)
-        } else {
-            Ok(())
+    /// Errors with [`PlannerError::Interrupted`] once SIGINT/SIGTERM arrived,
+    /// and on every call after that: iceoryx2 reports a signal once, and a
+    /// caller that carries on after one failed step (a set-down that stopped
+    /// early) must not drive the arm on. The first time, it also asks the
+    /// controller to brake, so a stop always ends motion.
+    fn check_signal(&mut self) -> Result<()> {
+        if self.interrupted {
+            return Err(PlannerError::Interrupted);
         }
+        if self.node.wait(Duration::ZERO).is_err() {
+            self.interrupted = true;
+            let stop = MotionRequest {
+                id: self.next_id,
+                kind: MotionKind::Stop.code(),
+                _pad: 0,
+                q_target: self.last.map_or([0.0; 7], |s| s.q),
+                velocity_scale: 1.0,
+                acceleration_scale: 1.0,
+            };
+            self.next_id += 1;
+            // Best effort: the controller's heartbeat watchdog brakes anyway.
+            let _ = self.requests.send_copy(stop);
+            return Err(PlannerError::Interrupted);
+        }
+        Ok(())
+    }
+
+    /// Whether SIGINT or SIGTERM has arrived.
+    pub fn interrupted(&self) -> bool {
+        self.interrupted
     }
 
     /// Reads every waiting state; returns the newest seen so far.
@@ -159,6 +185,7 @@ impl Robot {
 
     /// Moves to `q` and waits until the controller reports the end; the state then.
     pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
+        self.check_signal()?;
         let id = self.next_id;
         self.next_id += 1;
         let req = MotionRequest {
@@ -232,6 +259,7 @@ impl Robot {
         force: f64,
         eps: (f64, f64),
     ) -> Result<JointState> {
+        self.check_signal()?;
         self.gripper_seq += 1;
         let mut cmd = GripperCommand::new(self.gripper_seq, action, width, 0.08, force);
         cmd.epsilon_inner = eps.0;

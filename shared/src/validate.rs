@@ -39,6 +39,38 @@ pub fn in_range(what: &'static str, value: f64, min: f64, max: f64) -> Result<f6
     }
 }
 
+/// The longest wait or run any option may ask for: one day (s). A larger
+/// value is a typo, and `Duration::from_secs_f64` panics on absurd ones.
+pub const MAX_SECONDS: f64 = 86_400.0;
+
+/// A positive, finite number of seconds up to [`MAX_SECONDS`], as a `Duration`.
+pub fn seconds(what: &'static str, value: f64) -> Result<core::time::Duration> {
+    in_range(what, value, 0.0, MAX_SECONDS)?;
+    if value <= 0.0 {
+        return Err(Error::OutOfRange {
+            what,
+            value,
+            min: f64::MIN_POSITIVE,
+            max: MAX_SECONDS,
+        });
+    }
+    Ok(core::time::Duration::from_secs_f64(value))
+}
+
+/// A count in `[min, max]` (threads, frames), checked before it is used.
+pub fn count(what: &'static str, value: u64, min: u64, max: u64) -> Result<u64> {
+    if (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(Error::OutOfRange {
+            what,
+            value: value as f64,
+            min: min as f64,
+            max: max as f64,
+        })
+    }
+}
+
 /// Rejects values that are not probabilities (NaN, Inf, or outside [0, 1]).
 pub fn probability(what: &'static str, value: f32) -> Result<f32> {
     let v = f64::from(value);
@@ -72,6 +104,21 @@ pub fn image_size(what: [&'static str; 2], width: u32, height: u32) -> Result<()
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn absurd_seconds_and_counts_are_refused_not_panicked_on() {
+        for bad in [0.0, -1.0, 1e20, f64::NAN, f64::INFINITY, MAX_SECONDS * 1.01] {
+            assert!(seconds("--timeout", bad).is_err(), "{bad}");
+        }
+        assert_eq!(seconds("--timeout", 2.5).unwrap().as_millis(), 2500);
+        assert_eq!(seconds("--timeout", MAX_SECONDS).unwrap().as_secs(), 86_400);
+        assert!(count("--threads", 0, 1, 64).is_err());
+        assert!(count("--threads", 1000, 1, 64).is_err());
+        assert!(count("--seconds", u64::MAX, 1, 86_400).is_err());
+        assert_eq!(count("--threads", 2, 1, 64).unwrap(), 2);
+        let msg = seconds("--timeout", 1e20).unwrap_err().to_string();
+        assert!(msg.contains("--timeout") && msg.contains("86400"), "{msg}");
+    }
 
     #[test]
     fn rejects_nan_inf_and_out_of_range() {

@@ -22,20 +22,29 @@ from .model import INPUT_H, INPUT_W, WIDTH_SCALE
 SELF_RANGE = 0.2  # m; duqim_perception::frame::SELF_RANGE
 
 
+# Label folders by scope (duqim-sim's LabelScope): what the hand meets in the
+# cell, or each object's own geometry over the floor (Cornell/Jacquard-like).
+LABEL_DIRS = {"scene": "Grasp", "object": "GraspObject"}
+
+
 @dataclass
 class View:
     id: str
     root: Path
+    labels: str = "scene"
 
 
-def load_split(root: Path, split: str) -> list[View]:
+def load_split(root: Path, split: str, labels: str = "scene") -> list[View]:
+    if labels not in LABEL_DIRS:
+        raise ValueError(f"labels {labels!r}: expected one of {', '.join(LABEL_DIRS)}")
     listing = root / "ImageSets" / "Main" / f"{split}.txt"
     if not listing.is_file():
         raise FileNotFoundError(f"{listing} is missing: is {root} a data set written by `duqim-sim dataset`?")
-    views = [View(line, root) for line in listing.read_text().split()]
+    views = [View(line, root, labels) for line in listing.read_text().split()]
+    d = LABEL_DIRS[labels]
     for v in views[:1]:
-        if not (root / "Grasp" / f"{v.id}.png").is_file():
-            raise FileNotFoundError(f"{root}/Grasp/{v.id}.png is missing: regenerate {root} with this duqim-sim")
+        if not (root / d / f"{v.id}.png").is_file():
+            raise FileNotFoundError(f"{root}/{d}/{v.id}.png is missing: regenerate {root} with this duqim-sim")
     return views
 
 
@@ -59,7 +68,7 @@ def load_rgbd(v: View) -> np.ndarray:
 
 def load_labels(v: View) -> np.ndarray:
     """[4, H, W] float32 targets: quality, cos 2θ, sin 2θ, opening / WIDTH_SCALE."""
-    g = _u16(v.root / "Grasp" / f"{v.id}.png")
+    g = _u16(v.root / LABEL_DIRS[v.labels] / f"{v.id}.png")
     h = g.shape[0] // 4
     if g.shape != (4 * INPUT_H, INPUT_W) or h != INPUT_H:
         raise ValueError(f"{v.id}: grasp labels must be {INPUT_W}×{4 * INPUT_H}, got {g.shape[1]}×{g.shape[0]}")

@@ -26,6 +26,9 @@ from .model import GraspNet, count_parameters
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, action="append", required=True, help="data set folder (repeatable)")
+    p.add_argument("--labels", choices=["scene", "object"], default="scene",
+                   help="scene: labels that clear the whole cell (Grasp/); object: each object's own "
+                        "geometry over the floor (GraspObject/, the GR-ConvNet-faithful baseline)")
     p.add_argument("--split", default="trainval")
     p.add_argument("--val-split", default="test")
     p.add_argument("--out", type=Path, required=True)
@@ -77,8 +80,8 @@ def main(argv=None) -> int:
     torch.manual_seed(args.seed)
     random.seed(args.seed)
     np.random.seed(args.seed)
-    train_views = [v for d in args.data for v in load_split(d, args.split)]
-    val_views = [v for d in args.data for v in load_split(d, args.val_split)]
+    train_views = [v for d in args.data for v in load_split(d, args.split, args.labels)]
+    val_views = [v for d in args.data for v in load_split(d, args.val_split, args.labels)]
     if not train_views:
         print("error: no training views", file=sys.stderr)
         return 2
