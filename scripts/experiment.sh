@@ -4,7 +4,13 @@
 # chosen perception; then results/bin_clearing.md from the episodes' JSON.
 #
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
-#                         [--out runs/experiment] [--seed 100]
+#                         [--out runs/experiment] [--seed 100] [--families "orderly random"]
+#                         [--grasp-model models/grasp.onnx] [--results results/bin_clearing]
+#
+# --grasp-model picks the grasp network every policy uses (models/grasp_object.onnx:
+# labels from each object's own geometry, the GR-ConvNet-faithful baseline);
+# --results names the folder the episodes' JSON is kept in and its table
+# (DIR.md beside it).
 #
 # Lockstep makes the simulator and controller deterministic (perception and
 # the planner are not in the lockstep, so a repeat can still differ), and run
@@ -17,6 +23,7 @@ set -uo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
+families="orderly random"; grasp_model=models/grasp.onnx; results=results/bin_clearing
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenes) scenes="$2"; shift 2 ;;
@@ -24,20 +31,28 @@ while [[ $# -gt 0 ]]; do
     --perception) perception="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    --families) families="$2"; shift 2 ;;
+    --grasp-model) grasp_model="$2"; shift 2 ;;
+    --results) results="$2"; shift 2 ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
 case "$perception" in adjnet) kinds=(adjnet) ;; oracle) kinds=(oracle) ;; both) kinds=(adjnet oracle) ;;
   *) echo "experiment: --perception must be adjnet, oracle or both" >&2; exit 2 ;; esac
+read -r -a family_list <<< "$families"
+for family in "${family_list[@]}"; do
+  case "$family" in orderly|random|hierarchy) ;; *) echo "experiment: family $family must be orderly, random or hierarchy" >&2; exit 2 ;; esac
+done
+if [[ ! -f "$grasp_model" ]]; then echo "experiment: --grasp-model $grasp_model: no such file" >&2; exit 2; fi
 cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
-total=$(( ${#kinds[@]} * 2 * 2 * scenes * runs ))
+total=$(( ${#kinds[@]} * ${#family_list[@]} * 2 * scenes * runs ))
 n=0
 # Run-major: an interrupted experiment has every cell at (almost) the same
 # number of runs, and the same command resumes it.
 for ((r = 0; r < runs; r++)); do
   for kind in "${kinds[@]}"; do
-    for family in orderly random; do
+    for family in "${family_list[@]}"; do
       for policy in duqim baseline; do
         for ((s = 0; s < scenes; s++)); do
           n=$((n + 1))
@@ -45,14 +60,14 @@ for ((r = 0; r < runs; r++)); do
           if [[ -f "$dir/done" ]]; then continue; fi
           printf 'experiment: [%d/%d] %s %s %s scene %d run %d\n' "$n" "$total" "$kind" "$family" "$policy" "$((seed + s))" "$r" >&2
           bash scripts/launch.sh --no-build --policy "$policy" --family "$family" --seed "$((seed + s))" \
-            --perception "$kind" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
+            --perception "$kind" --grasp-model "$grasp_model" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
           touch "$dir/done"
         done
       done
     done
   done
 done
-python3 - "$out" results/bin_clearing <<'PY' || exit 2
+python3 - "$out" "$results" <<'PY' || exit 2
 import json, pathlib, shutil, sys
 src, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
 shutil.rmtree(dst, ignore_errors=True)
@@ -71,5 +86,5 @@ for d in "$out"/*/*/*/*/; do
   fi
 done
 echo "experiment: $failed episode(s) without a result; the table leaves them out" >&2
-./target/release/duqim-planner table --runs results/bin_clearing --markdown results/bin_clearing.md
-echo "experiment: results/bin_clearing.md (episode JSON in results/bin_clearing/, logs under $out)" >&2
+./target/release/duqim-planner table --runs "$results" --markdown "$results.md"
+echo "experiment: $results.md (episode JSON in $results/, logs under $out)" >&2

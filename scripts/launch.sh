@@ -6,7 +6,7 @@
 #
 #   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random|isolated|hierarchy]
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
-#                     [--grasps network|analytic]
+#                     [--grasps network|analytic] [--grasp-model FILE.onnx]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
 #                     [--robot sim|fci] [--robot-ip ADDR]
@@ -55,6 +55,7 @@ while [[ $# -gt 0 ]]; do
     --episodes) EPISODES="$2"; shift 2 ;;
     --perception) PERCEPTION="$2"; shift 2 ;;
     --grasps) GRASPS="$2"; shift 2 ;;
+    --grasp-model) GRASP_MODEL="$2"; shift 2 ;;
     --realtime) REALTIME=1; shift ;;
     --out) out="$2"; shift 2 ;;
     --max-actions) MAX_ACTIONS="$2"; shift 2 ;;
@@ -201,7 +202,8 @@ for ((k = 0; k < EPISODES; k++)); do
     "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
       --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
       --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
-      --label "perception=$PERCEPTION" "${unscored[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+      --label "perception=$PERCEPTION" \
+      --label "grasp_model=$(basename "$GRASP_MODEL")" "${unscored[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   fi
   planner=$!
   while running "$planner"; do

@@ -17,7 +17,7 @@ use crate::association::associate;
 use crate::decision::{Decision, DecisionConfig, Policy, decide};
 use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
-use crate::score::{ActionRecord, EpisodeScore, Scorer};
+use crate::score::{ActionRecord, Attribution, EpisodeScore, Scorer};
 use crate::views::{Viewpoint, best_view, candidate_views};
 use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
 
@@ -531,20 +531,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     scene = next;
                     extra += 1;
                     actions += 1;
-                    scorer.record(ActionRecord {
-                        kind: "view",
-                        object: None,
-                        order_error: false,
-                        held: false,
-                        success: false,
-                        h_max: Some(h_max),
-                        p_safe: None,
-                        forced: false,
-                        note: None,
-                        broke: 0,
-                        spilled: 0,
-                        damaged: Vec::new(),
-                    })?;
+                    scorer.record(ActionRecord::view(h_max))?;
                 }
                 Decision::Grasp {
                     grasp,
@@ -553,7 +540,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     forced,
                 } => {
                     let at = grasp.pose.to_affine().translation;
-                    let (object, order_error) = scorer.grasp_started(at)?;
+                    scorer.action_started(at)?;
                     eprintln!(
                         "duqim-planner: grasp object {} at ({:.3}, {:.3}, {:.3}), width {:.3}, quality {:.2}, P(safe) {p_safe:.2}, H_max {h_max:.3}{}",
                         grasp.object,
@@ -584,37 +571,31 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         continue;
                     }
                     no_grasp = 0;
-                    let success = match object {
-                        Some(id) => scorer.cleared(id)?,
-                        // No ground truth (a real cell): the gripper's word.
-                        None => !scorer.scored() && outcome == GraspOutcome::Held,
-                    };
-                    eprintln!("duqim-planner: -> {outcome:?}, in the drop-off box: {success}");
-                    if outcome == GraspOutcome::Held {
+                    // Decisions use only what the robot knows: the gripper
+                    // held something after the lift. Ground truth only labels.
+                    let held = outcome == GraspOutcome::Held;
+                    let who = scorer.action_ended(held, true)?;
+                    let success = if scorer.scored() { who.success } else { held };
+                    eprintln!(
+                        "duqim-planner: -> {outcome:?} (scorer: object {:?} by {:?}, in the drop-off box: {success})",
+                        who.object, who.by
+                    );
+                    if held {
                         delivered += 1;
                     }
-                    failures = if success { 0 } else { failures + 1 };
-                    if !success {
+                    failures = if held { 0 } else { failures + 1 };
+                    if !held {
                         if failed.len() == 6 {
                             failed.remove(0);
                         }
                         failed.push((at, grasp.pose.to_affine().matrix3.y_axis));
                     }
                     actions += 1;
-                    let duqim = cfg.policy == Policy::Duqim;
-                    scorer.record(ActionRecord {
-                        kind: "grasp",
-                        object,
-                        order_error,
-                        held: outcome == GraspOutcome::Held,
-                        success,
-                        h_max: duqim.then_some(h_max),
-                        p_safe: duqim.then_some(p_safe),
-                        forced,
-                        note,
-                        broke: 0,
-                        spilled: 0,
-                        damaged: Vec::new(),
+                    let record = ActionRecord::grasp(Attribution { success, ..who }, held, note);
+                    scorer.record(if cfg.policy == Policy::Duqim {
+                        record.decided(h_max, p_safe, forced)
+                    } else {
+                        record
                     })?;
                     if let Some(last) = scorer.last()
                         && last.broke + last.spilled > 0
@@ -637,6 +618,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         break;
                     };
                     pushed.push(p);
+                    scorer.action_started(p)?;
                     eprintln!(
                         "duqim-planner: no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
                         p.x, p.y, p.z, away.x, away.y
@@ -656,20 +638,8 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                         Err(e) => return Err(e),
                     };
                     actions += 1;
-                    scorer.record(ActionRecord {
-                        kind: "push",
-                        object: None,
-                        order_error: false,
-                        held: false,
-                        success: false,
-                        h_max: None,
-                        p_safe: None,
-                        forced: false,
-                        note,
-                        broke: 0,
-                        spilled: 0,
-                        damaged: Vec::new(),
-                    })?;
+                    let who = scorer.action_ended(false, false)?;
+                    scorer.record(ActionRecord::push(who, note))?;
                     break;
                 }
             }

@@ -101,7 +101,11 @@ fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<(
     let h_th = f64::from(duqim_planner::decision::DecisionConfig::default().h_th);
     let results = table::markdown(&cells);
     let decisions = table::decisions_markdown(&cells, h_th);
-    print!("{results}\n{decisions}");
+    // A closed pipe (`| head`) ends the listing, not the process with a panic.
+    let _ = std::io::Write::write_all(
+        &mut std::io::stdout(),
+        format!("{results}\n{decisions}").as_bytes(),
+    );
     if let Some(path) = markdown {
         let doc = format!(
             "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}",

@@ -1,14 +1,18 @@
 //! The SCORER: episode figures against the simulator's ground truth.
 //!
 //! Only this module reads ground truth, and nothing it reads feeds a
-//! decision: it labels each attempt with the object actually under the
-//! gripper, whether that object supported another at that moment (an order
-//! error), and whether it ended in the drop-off box. Figures follow the
-//! paper's Table III.
+//! decision: the planner counts failures and penalises grasps from the
+//! gripper's own judgement (held after the lift). The scorer labels each
+//! grasp with the object it actually moved: the one that entered the drop-off
+//! box during it, else (when the gripper held something) the one it carried
+//! furthest, else the one under the fingers when it began. The attempt is an
+//! order error when that object supported another as the grasp began; a push
+//! is one when the object under the pushing fingers did. Figures follow the
+//! paper's Table III; its order error counts grasps and pushes.
 
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{GroundTruth, object_flags};
+use duqim_shared::msg::{GroundTruth, ObjectTruth, object_flags};
 use duqim_shared::services::{self, Ipc};
 use glam::DVec3;
 use iceoryx2::port::subscriber::Subscriber;
@@ -17,14 +21,30 @@ use serde::Serialize;
 
 use crate::error::{PlannerError, Result, ipc};
 
+/// What an action was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActionKind {
+    /// A grasp attempt (executed: the arm moved).
+    Grasp,
+    /// A push of an object away from a wall.
+    Push,
+    /// An extra view.
+    View,
+}
+
 /// One action of an episode.
 #[derive(Debug, Clone, Serialize)]
 pub struct ActionRecord {
-    /// `grasp` or `view`.
-    pub kind: &'static str,
-    /// Truth id of the object under the grasp (grasps; `None` if none within 5 cm).
+    /// `grasp`, `push` or `view`.
+    pub kind: ActionKind,
+    /// Truth id of the object the grasp or push moved (`None`: none found).
     pub object: Option<u32>,
-    /// The object supported another when the grasp began.
+    /// How `object` was found: `delivered` (it entered the drop-off box
+    /// during the grasp), `carried` (the gripper held it; it moved furthest),
+    /// `aimed` (the object under the fingers when the action began).
+    pub attributed: Option<&'static str>,
+    /// The object supported another when the grasp or push began.
     pub order_error: bool,
     /// The planner saw something held after the lift (gripper width).
     pub held: bool,
@@ -46,6 +66,68 @@ pub struct ActionRecord {
     pub damaged: Vec<u32>,
 }
 
+impl ActionRecord {
+    fn new(kind: ActionKind) -> Self {
+        Self {
+            kind,
+            object: None,
+            attributed: None,
+            order_error: false,
+            held: false,
+            success: false,
+            h_max: None,
+            p_safe: None,
+            forced: false,
+            note: None,
+            broke: 0,
+            spilled: 0,
+            damaged: Vec::new(),
+        }
+    }
+
+    /// An extra view, taken because H_max was above H_th.
+    pub fn view(h_max: f32) -> Self {
+        Self {
+            h_max: Some(h_max),
+            ..Self::new(ActionKind::View)
+        }
+    }
+
+    /// A grasp attempt labelled by `who`; `held` is the gripper's judgement.
+    pub fn grasp(who: Attribution, held: bool, note: Option<String>) -> Self {
+        Self {
+            object: who.object,
+            attributed: who.by,
+            order_error: who.order_error,
+            held,
+            success: who.success,
+            note,
+            ..Self::new(ActionKind::Grasp)
+        }
+    }
+
+    /// The decision behind a grasp (DUQIM-Net's rows only).
+    pub fn decided(self, h_max: f32, p_safe: f32, forced: bool) -> Self {
+        Self {
+            h_max: Some(h_max),
+            p_safe: Some(p_safe),
+            forced,
+            ..self
+        }
+    }
+
+    /// A push labelled by `who`.
+    pub fn push(who: Attribution, note: Option<String>) -> Self {
+        Self {
+            object: who.object,
+            attributed: who.by,
+            order_error: who.order_error,
+            note,
+            ..Self::new(ActionKind::Push)
+        }
+    }
+}
+
 /// The episode's figures (Table III) and its actions.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct EpisodeScore {
@@ -59,12 +141,17 @@ pub struct EpisodeScore {
     pub pushes: usize,
     /// Attempts on an object that supported another.
     pub order_errors: usize,
+    /// Pushes of an object that supported another.
+    pub push_order_errors: usize,
     /// successes / attempts (%).
     pub grasp_success_pct: f64,
     /// successes / (attempts + pushes + views) (%).
     pub action_efficiency_pct: f64,
     /// order errors / attempts (%).
     pub order_error_pct: f64,
+    /// (order errors + push order errors) / (attempts + pushes) (%): the
+    /// paper's definition, over "pushing & grasping attempts".
+    pub order_error_actions_pct: f64,
     /// Objects at the start.
     pub objects: usize,
     /// Objects in the drop-off box at the end.
@@ -107,6 +194,89 @@ pub struct Scorer {
     events: (u32, u32),
     /// The truth at the last record.
     previous: Option<GroundTruth>,
+    /// The truth and the aimed point when the current grasp or push began.
+    began: Option<(GroundTruth, DVec3)>,
+}
+
+/// A grasp or push point this close to an object's bounding box (m) is on it.
+const ON_OBJECT: f64 = 0.03;
+/// An object carried less than this (m) was not what the gripper held.
+const CARRIED: f64 = 0.03;
+
+/// What a grasp or push did, per ground truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attribution {
+    /// Truth id of the object moved.
+    pub object: Option<u32>,
+    /// How it was found (see [`ActionRecord::attributed`]).
+    pub by: Option<&'static str>,
+    /// It supported another object when the action began.
+    pub order_error: bool,
+    /// An object entered the drop-off box during the action.
+    pub success: bool,
+}
+
+/// Distance (m) from `p` to the bounding box of `o` (0 inside).
+fn box_distance(o: &ObjectTruth, p: DVec3) -> f64 {
+    let local = o.pose.to_affine().inverse().transform_point3(p);
+    (local.abs() - DVec3::from_array(o.half_extents))
+        .max(DVec3::ZERO)
+        .length()
+}
+
+/// The in-bin object at `at`: the nearest bounding box within [`ON_OBJECT`];
+/// of boxes that hold the point, the topmost (what the fingers meet first).
+fn object_at(t: &GroundTruth, at: DVec3) -> Option<usize> {
+    t.objects()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.flags & object_flags::IN_BIN != 0)
+        .map(|(i, o)| (i, box_distance(o, at), o.pose.position[2]))
+        .filter(|&(_, d, _)| d <= ON_OBJECT)
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)))
+        .map(|(i, _, _)| i)
+}
+
+/// Labels an action from the truth when it began (`start`, aimed at `at`)
+/// and now; `held` is the gripper's judgement, `grasp` whether it was a grasp.
+fn attribute(
+    start: &GroundTruth,
+    now: &GroundTruth,
+    at: DVec3,
+    held: bool,
+    grasp: bool,
+) -> Attribution {
+    let (before, after) = (start.objects(), now.objects());
+    let pos = |o: &ObjectTruth| DVec3::from_array(o.pose.position);
+    let in_box = |o: &ObjectTruth| o.flags & object_flags::CLEARED != 0;
+    let aimed = |i: usize| before.get(i).map_or(f64::INFINITY, |o| box_distance(o, at));
+    let delivered = (0..before.len().min(after.len()))
+        .filter(|&i| in_box(&after[i]) && !in_box(&before[i]))
+        .min_by(|&a, &b| aimed(a).total_cmp(&aimed(b)));
+    let carried = || {
+        (0..before.len().min(after.len()))
+            .filter(|&i| before[i].flags & object_flags::IN_BIN != 0)
+            .map(|i| (i, pos(&after[i]).distance(pos(&before[i]))))
+            .filter(|&(_, d)| d >= CARRIED)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    };
+    let (index, by) = match delivered {
+        Some(i) if grasp => (Some(i), Some("delivered")),
+        _ => match (grasp && held).then(carried).flatten() {
+            Some(i) => (Some(i), Some("carried")),
+            None => match object_at(start, at) {
+                Some(i) => (Some(i), Some("aimed")),
+                None => (None, None),
+            },
+        },
+    };
+    Attribution {
+        object: index.map(|i| before[i].id),
+        by,
+        order_error: index.is_some_and(|i| start.supports_any(i)),
+        success: grasp && delivered.is_some(),
+    }
 }
 
 impl core::fmt::Debug for Scorer {
@@ -162,6 +332,7 @@ impl Scorer {
             score: EpisodeScore::default(),
             events: (0, 0),
             previous: None,
+            began: None,
         }
     }
 
@@ -191,36 +362,27 @@ impl Scorer {
         }))
     }
 
-    /// Labels a grasp about to start at base-frame `at`: (object id, order error).
-    pub fn grasp_started(&mut self, at: DVec3) -> Result<(Option<u32>, bool)> {
-        let Some(t) = self.refresh()?.copied() else {
-            return Ok((None, false));
-        };
-        let best = t
-            .objects()
-            .iter()
-            .enumerate()
-            .filter(|(_, o)| o.flags & object_flags::IN_BIN != 0)
-            .map(|(i, o)| {
-                let p = DVec3::from_array(o.pose.position);
-                (i, ((p.x - at.x).powi(2) + (p.y - at.y).powi(2)).sqrt(), p.z)
-            })
-            .filter(|&(_, d, _)| d < 0.05)
-            // Under the fingers, the topmost object is the one grasped.
-            .max_by(|a, b| a.2.total_cmp(&b.2));
-        Ok(match best {
-            Some((i, _, _)) => (Some(t.objects[i].id), t.supports_any(i)),
-            None => (None, false),
-        })
+    /// Notes the truth as a grasp or push aimed at base-frame `at` begins.
+    pub fn action_started(&mut self, at: DVec3) -> Result<()> {
+        self.began = self.refresh()?.copied().map(|t| (t, at));
+        Ok(())
     }
 
-    /// Whether object `id` is in the drop-off box now.
-    pub fn cleared(&mut self, id: u32) -> Result<bool> {
-        Ok(self.refresh()?.is_some_and(|t| {
-            t.objects()
-                .iter()
-                .any(|o| o.id == id && o.flags & object_flags::CLEARED != 0)
-        }))
+    /// Labels the grasp (or push) begun last: what it moved, whether that
+    /// was an order error and whether an object reached the drop-off box.
+    /// `held` is the gripper's judgement. Without ground truth: unknown.
+    pub fn action_ended(&mut self, held: bool, grasp: bool) -> Result<Attribution> {
+        let began = self.began.take();
+        let now = self.refresh()?.copied();
+        Ok(match (began, now) {
+            (Some((start, at)), Some(now)) => attribute(&start, &now, at, held, grasp),
+            _ => Attribution {
+                object: None,
+                by: None,
+                order_error: false,
+                success: false,
+            },
+        })
     }
 
     /// Records an action, with the breakages and spills since the previous one.
@@ -242,13 +404,16 @@ impl Scorer {
             self.previous = Some(t);
         }
         match a.kind {
-            "grasp" => {
+            ActionKind::Grasp => {
                 self.score.grasp_attempts += 1;
                 self.score.grasp_successes += usize::from(a.success);
                 self.score.order_errors += usize::from(a.order_error);
             }
-            "push" => self.score.pushes += 1,
-            _ => self.score.views_added += 1,
+            ActionKind::Push => {
+                self.score.pushes += 1;
+                self.score.push_order_errors += usize::from(a.order_error);
+            }
+            ActionKind::View => self.score.views_added += 1,
         }
         self.score.actions.push(a);
         Ok(())
@@ -288,9 +453,85 @@ impl Scorer {
             s.grasp_attempts + s.pushes + s.views_added,
         );
         s.order_error_pct = pct(s.order_errors, s.grasp_attempts);
+        s.order_error_actions_pct = pct(
+            s.order_errors + s.push_order_errors,
+            s.grasp_attempts + s.pushes,
+        );
         s.end = end.to_owned();
         s.robot_seconds = robot_seconds;
         s.wall_seconds = wall_seconds;
         Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A board (object 0) 20 cm long with a cup (object 1) on its +x end.
+    fn board_and_cup() -> GroundTruth {
+        let mut t = GroundTruth::empty();
+        t.n_objects = 2;
+        t.objects[0].id = 0;
+        t.objects[0].pose.position = [0.5, 0.0, 0.02];
+        t.objects[0].half_extents = [0.10, 0.03, 0.01];
+        t.objects[1].id = 1;
+        t.objects[1].pose.position = [0.57, 0.0, 0.065];
+        t.objects[1].half_extents = [0.03, 0.03, 0.035];
+        for o in &mut t.objects[..2] {
+            o.flags = object_flags::IN_BIN;
+        }
+        t.support[1][0] = 1;
+        t
+    }
+
+    #[test]
+    fn a_support_grasped_at_its_free_end_is_an_order_error_though_its_centre_is_far() {
+        let start = board_and_cup();
+        // The fingers close on the board 8 cm from its centre: no object
+        // centre lies within 5 cm, yet the board is what they hold.
+        let at = DVec3::new(0.42, 0.0, 0.02);
+        let mut now = start;
+        now.objects[0].flags = object_flags::CLEARED;
+        now.objects[0].pose.position = [0.25, 0.45, 0.02];
+        // The cup slid off and fell over in the bin.
+        now.objects[1].pose.position = [0.62, 0.03, 0.04];
+        let a = attribute(&start, &now, at, true, true);
+        assert_eq!(a.object, Some(0));
+        assert_eq!(a.by, Some("delivered"));
+        assert!(a.order_error && a.success);
+    }
+
+    #[test]
+    fn a_held_object_dropped_on_the_way_is_the_one_carried_furthest() {
+        let start = board_and_cup();
+        // Aimed at the cup's edge, but the gripper lifted the board and lost it.
+        let at = DVec3::new(0.545, 0.0, 0.06);
+        let mut now = start;
+        now.objects[0].pose.position = [0.40, 0.25, 0.0];
+        now.objects[0].flags = object_flags::FELL;
+        now.objects[1].pose.position = [0.575, 0.0, 0.06];
+        let a = attribute(&start, &now, at, true, true);
+        assert_eq!((a.object, a.by), (Some(0), Some("carried")));
+        assert!(a.order_error && !a.success);
+        // Not held: the grasp is judged on the object it aimed at, the
+        // topmost under the fingers (the cup, which supports nothing).
+        let a = attribute(&start, &now, at, false, true);
+        assert_eq!((a.object, a.by), (Some(1), Some("aimed")));
+        assert!(!a.order_error && !a.success);
+    }
+
+    #[test]
+    fn pushes_and_misses_are_labelled_by_what_was_under_the_fingers() {
+        let start = board_and_cup();
+        let a = attribute(&start, &start, DVec3::new(0.45, 0.0, 0.02), false, false);
+        assert_eq!((a.object, a.order_error, a.success), (Some(0), true, false));
+        // Nothing within 3 cm of the point: no object, no order error.
+        let a = attribute(&start, &start, DVec3::new(0.5, 0.15, 0.02), false, true);
+        assert_eq!((a.object, a.by, a.order_error), (None, None, false));
+        // A push never delivers, even if something reached the box meanwhile.
+        let mut now = start;
+        now.objects[1].flags = object_flags::CLEARED;
+        assert!(!attribute(&start, &now, DVec3::new(0.45, 0.0, 0.02), false, false).success);
     }
 }

@@ -6,27 +6,72 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{PlannerError, Result};
 
-/// Sums over the episodes of one (perception, family, policy) cell.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Cell {
-    /// Episodes.
-    pub episodes: usize,
-    /// Episodes that emptied the bin.
-    pub completed: usize,
+/// What the table needs of one episode (every field is in its JSON).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Episode {
     /// Grasp attempts.
     pub attempts: f64,
-    /// Successful grasps.
+    /// Grasps that put an object in the drop-off box.
     pub successes: f64,
     /// Views added.
     pub views: f64,
     /// Pushes.
     pub pushes: f64,
-    /// Order errors.
+    /// Grasps of an object that supported another.
     pub order_errors: f64,
+    /// Pushes of an object that supported another (0 in files written before pushes were scored).
+    pub push_order_errors: f64,
+    /// The bin was emptied.
+    pub completed: bool,
     /// Objects spilled.
     pub spilled: f64,
     /// Objects broken.
     pub broken: f64,
+}
+
+impl Episode {
+    /// Grasp success (%); `None` without an attempt.
+    pub fn grasp_success(&self) -> Option<f64> {
+        ratio(self.successes, self.attempts)
+    }
+    /// Action efficiency (%): successes over grasps, pushes and views.
+    pub fn action_efficiency(&self) -> Option<f64> {
+        ratio(self.successes, self.attempts + self.pushes + self.views)
+    }
+    /// Object order error (%) over grasping and pushing attempts (the paper's definition).
+    pub fn order_error(&self) -> Option<f64> {
+        ratio(
+            self.order_errors + self.push_order_errors,
+            self.attempts + self.pushes,
+        )
+    }
+}
+
+fn ratio(a: f64, b: f64) -> Option<f64> {
+    (b > 0.0).then(|| 100.0 * a / b)
+}
+
+/// A percentage two ways, each with its 95 % bootstrap interval over episodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Mean of the episodes' own percentages (the paper's reading).
+    pub mean: f64,
+    /// 95 % interval of the mean.
+    pub mean_ci: (f64, f64),
+    /// All numerators over all denominators.
+    pub pooled: f64,
+    /// 95 % interval of the pooled figure.
+    pub pooled_ci: (f64, f64),
+}
+
+/// Bootstrap resamples per interval; fixed seed, so the table is a function of the files.
+const RESAMPLES: usize = 2000;
+
+/// The episodes of one (perception, family, policy, grasp map) cell.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Cell {
+    /// Every episode, in file order.
+    pub episodes: Vec<Episode>,
     /// H_max (nats) at every decision that computed it (views and grasps).
     pub h_max: Vec<f64>,
     /// Grasps taken because the view budget was spent, not because H_max ≤ H_th.
@@ -34,27 +79,90 @@ pub struct Cell {
 }
 
 impl Cell {
-    fn per(&self, x: f64) -> f64 {
-        if self.episodes == 0 {
+    fn sum(&self, f: impl Fn(&Episode) -> f64) -> f64 {
+        self.episodes.iter().map(f).sum()
+    }
+    fn per(&self, f: impl Fn(&Episode) -> f64) -> f64 {
+        if self.episodes.is_empty() {
             0.0
         } else {
-            x / self.episodes as f64
+            self.sum(f) / self.episodes.len() as f64
         }
     }
     fn pct(a: f64, b: f64) -> f64 {
-        if b == 0.0 { 0.0 } else { 100.0 * a / b }
+        ratio(a, b).unwrap_or(0.0)
     }
-    /// Grasp success (%), over all attempts.
+    /// Grasp attempts over all episodes.
+    pub fn attempts(&self) -> f64 {
+        self.sum(|e| e.attempts)
+    }
+    /// Grasp success (%), pooled over all attempts.
     pub fn grasp_success(&self) -> f64 {
-        Self::pct(self.successes, self.attempts)
+        Self::pct(self.sum(|e| e.successes), self.attempts())
     }
-    /// Action efficiency (%): successes over attempts + pushes + views.
+    /// Action efficiency (%), pooled: successes over grasps + pushes + views.
     pub fn action_efficiency(&self) -> f64 {
-        Self::pct(self.successes, self.attempts + self.pushes + self.views)
+        Self::pct(
+            self.sum(|e| e.successes),
+            self.sum(|e| e.attempts + e.pushes + e.views),
+        )
     }
-    /// Object order error (%), over attempts.
+    /// Object order error (%), pooled over grasping and pushing attempts.
     pub fn order_error(&self) -> f64 {
-        Self::pct(self.order_errors, self.attempts)
+        Self::pct(
+            self.sum(|e| e.order_errors + e.push_order_errors),
+            self.sum(|e| e.attempts + e.pushes),
+        )
+    }
+    /// Mean and pooled percentage with 95 % bootstrap intervals; `rate` is
+    /// one episode's (numerator, denominator).
+    pub fn estimate(&self, rate: impl Fn(&Episode) -> (f64, f64)) -> Estimate {
+        use rand::{Rng, SeedableRng};
+        let rows: Vec<(f64, f64)> = self.episodes.iter().map(&rate).collect();
+        let figures = |pick: &mut dyn FnMut() -> usize| {
+            let (mut num, mut den, mut sum, mut n) = (0.0, 0.0, 0.0, 0usize);
+            for _ in 0..rows.len() {
+                let (a, b) = rows[pick()];
+                num += a;
+                den += b;
+                if let Some(r) = ratio(a, b) {
+                    sum += r;
+                    n += 1;
+                }
+            }
+            (
+                if n == 0 { 0.0 } else { sum / n as f64 },
+                Self::pct(num, den),
+            )
+        };
+        let mut k = 0;
+        let (mean, pooled) = figures(&mut || {
+            k += 1;
+            k - 1
+        });
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let (mut means, mut pools) = (Vec::new(), Vec::new());
+        if !rows.is_empty() {
+            for _ in 0..RESAMPLES {
+                let (m, p) = figures(&mut || rng.random_range(0..rows.len()));
+                means.push(m);
+                pools.push(p);
+            }
+        }
+        let interval = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            let at = |q: f64| {
+                v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+                    .copied()
+            };
+            (at(0.025).unwrap_or(0.0), at(0.975).unwrap_or(0.0))
+        };
+        Estimate {
+            mean,
+            mean_ci: interval(means),
+            pooled,
+            pooled_ci: interval(pools),
+        }
     }
     /// The median H_max over decisions (`None` without any).
     pub fn median_h_max(&self) -> Option<f64> {
@@ -68,6 +176,10 @@ impl Cell {
         Self::pct(certain as f64, self.h_max.len() as f64)
     }
 }
+
+/// A cell's key: perception, family, policy, grasp network (file name; `–`
+/// for episodes recorded before the launcher named it).
+pub type Key = (String, String, String, String);
 
 fn episode_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
@@ -87,8 +199,8 @@ fn episode_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// Reads every episode JSON under `dir` into cells keyed by (perception, family, policy).
-pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
+/// Reads every episode JSON under `dir` into cells keyed by [`Key`].
+pub fn collect(dir: &Path) -> Result<BTreeMap<Key, Cell>> {
     let mut files = Vec::new();
     episode_files(dir, &mut files);
     if files.is_empty() {
@@ -97,7 +209,7 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
             dir.display()
         )));
     }
-    let mut cells: BTreeMap<(String, String, String), Cell> = BTreeMap::new();
+    let mut cells: BTreeMap<Key, Cell> = BTreeMap::new();
     for f in files {
         let text = std::fs::read_to_string(&f).map_err(|e| PlannerError::Write {
             path: f.display().to_string(),
@@ -105,34 +217,34 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
         })?;
         let v: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| PlannerError::Config(format!("{}: {e}", f.display())))?;
-        let label = |key: &str| -> String {
-            v["labels"]
-                .as_array()
-                .and_then(|ls| {
-                    ls.iter().filter_map(|l| l.as_str()).find_map(|l| {
-                        l.strip_prefix(key)
-                            .and_then(|r| r.strip_prefix('='))
-                            .map(str::to_owned)
-                    })
+        let label = |key: &str| -> Option<String> {
+            v["labels"].as_array().and_then(|ls| {
+                ls.iter().filter_map(|l| l.as_str()).find_map(|l| {
+                    l.strip_prefix(key)
+                        .and_then(|r| r.strip_prefix('='))
+                        .map(str::to_owned)
                 })
-                .unwrap_or_else(|| "?".into())
+            })
         };
         let key = (
-            label("perception"),
-            label("family"),
+            label("perception").unwrap_or_else(|| "?".into()),
+            label("family").unwrap_or_else(|| "?".into()),
             v["policy"].as_str().unwrap_or("?").to_owned(),
+            label("grasp_model").unwrap_or_else(|| "–".into()),
         );
         let num = |k: &str| v[k].as_f64().unwrap_or(0.0);
         let c = cells.entry(key).or_default();
-        c.episodes += 1;
-        c.completed += usize::from(v["completed"].as_bool().unwrap_or(false));
-        c.attempts += num("grasp_attempts");
-        c.successes += num("grasp_successes");
-        c.views += num("views_added");
-        c.pushes += num("pushes");
-        c.order_errors += num("order_errors");
-        c.spilled += num("spilled");
-        c.broken += num("broken");
+        c.episodes.push(Episode {
+            attempts: num("grasp_attempts"),
+            successes: num("grasp_successes"),
+            views: num("views_added"),
+            pushes: num("pushes"),
+            order_errors: num("order_errors"),
+            push_order_errors: num("push_order_errors"),
+            completed: v["completed"].as_bool().unwrap_or(false),
+            spilled: num("spilled"),
+            broken: num("broken"),
+        });
         for a in v["actions"].as_array().into_iter().flatten() {
             if let Some(h) = a["h_max"].as_f64() {
                 c.h_max.push(h);
@@ -146,26 +258,26 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<(String, String, String), Cell>> {
 /// The decisions behind DUQIM-Net's rows: how often Alg. 1 found the
 /// hierarchy certain enough (H_max ≤ `h_th`) and how many grasps the view
 /// budget forced.
-pub fn decisions_markdown(cells: &BTreeMap<(String, String, String), Cell>, h_th: f64) -> String {
+pub fn decisions_markdown(cells: &BTreeMap<Key, Cell>, h_th: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| perception | scenario | decisions | median H_max (nats) | H_max ≤ {h_th:.2} % | grasps | forced by the view budget % |"
+        "| perception | scenario | grasp map | decisions | median H_max (nats) | H_max ≤ {h_th:.2} % | grasps | forced by the view budget % |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for ((perception, family, policy), c) in cells {
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for ((perception, family, policy, grasps), c) in cells {
         if policy != "duqim" {
             continue;
         }
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {} | {} | {:.1} | {} | {:.1} |",
+            "| {perception} | {family} | {grasps} | {} | {} | {:.1} | {} | {:.1} |",
             c.h_max.len(),
             c.median_h_max()
                 .map_or_else(|| "–".to_owned(), |h| format!("{h:.3}")),
             c.certain_share(h_th),
-            c.attempts,
-            Cell::pct(c.forced, c.attempts)
+            c.attempts(),
+            Cell::pct(c.forced, c.attempts())
         );
     }
     s
@@ -179,37 +291,59 @@ const PAPER: [(&str, &str, [f64; 6]); 4] = [
     ("random", "duqim", [11.6, 10.2, 7.80, 88.6, 53.5, 15.3]),
 ];
 
+fn estimate_text(e: &Estimate) -> String {
+    format!(
+        "{:.1} [{:.1}, {:.1}] · {:.1} [{:.1}, {:.1}]",
+        e.mean, e.mean_ci.0, e.mean_ci.1, e.pooled, e.pooled_ci.0, e.pooled_ci.1
+    )
+}
+
+/// What the percentages mean; printed under the table.
+pub const DEFINITIONS: &str = "Percentages: the mean of the episodes' own figures (the paper's reading), \
+then · the pooled figure (all episodes' numerators over all denominators), each with its 95 % bootstrap \
+interval over episodes (2000 resamples). Grasp success: grasps that put an object in the drop-off box over \
+grasp attempts. Action efficiency: those successes over grasps, pushes and views. OOE (object order error): \
+grasps and pushes of an object that supported another when the action began, over grasping and pushing \
+attempts. The object of a grasp is the one that entered the drop-off box during it, else the one the \
+gripper carried furthest, else the one under the fingers when it began.";
+
 /// The Markdown table: per perception, our rows beside the paper's.
-pub fn markdown(cells: &BTreeMap<(String, String, String), Cell>) -> String {
+pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| perception | scenario | method | episodes | grasp att. ↓ | grasp suc. | views added | pushes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled | broken |"
+        "| perception | scenario | method | grasp map | episodes | grasp att. ↓ | grasp suc. | views added | pushes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled | broken |"
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    for ((perception, family, policy), c) in cells {
+    for ((perception, family, policy, grasps), c) in cells {
         let name = if policy == "duqim" {
             "DUQIM-Net (ours)"
         } else {
             "grasp quality only"
         };
+        let success = c.estimate(|e| (e.successes, e.attempts));
+        let efficiency = c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views));
+        let order = c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes));
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0} | {} | {} |",
-            c.episodes,
-            c.per(c.attempts),
-            c.per(c.successes),
-            c.per(c.views),
-            c.per(c.pushes),
-            c.grasp_success(),
-            c.action_efficiency(),
-            c.order_error(),
-            Cell::pct(c.completed as f64, c.episodes as f64),
-            c.spilled,
-            c.broken
+            "| {perception} | {family} | {name} | {grasps} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} | {} | {} |",
+            c.episodes.len(),
+            c.per(|e| e.attempts),
+            c.per(|e| e.successes),
+            c.per(|e| e.views),
+            c.per(|e| e.pushes),
+            estimate_text(&success),
+            estimate_text(&efficiency),
+            estimate_text(&order),
+            Cell::pct(
+                c.episodes.iter().filter(|e| e.completed).count() as f64,
+                c.episodes.len() as f64
+            ),
+            c.sum(|e| e.spilled),
+            c.sum(|e| e.broken)
         );
     }
     for (family, policy, p) in PAPER {
@@ -220,10 +354,11 @@ pub fn markdown(cells: &BTreeMap<(String, String, String), Cell>) -> String {
         };
         let _ = writeln!(
             s,
-            "| (real robot) | {family} | {name} | – | {:.2} | {:.2} | {:.2} | – | {:.1} | {:.1} | {:.1} | – | – | – |",
+            "| (real robot) | {family} | {name} | – | – | {:.2} | {:.2} | {:.2} | – | {:.1} | {:.1} | {:.1} | – | – | – |",
             p[0], p[1], p[2], p[3], p[4], p[5]
         );
     }
+    let _ = writeln!(s, "\n{DEFINITIONS}");
     s
 }
 
@@ -253,6 +388,7 @@ mod tests {
                 "grasp_attempts": attempts, "grasp_successes": successes, "views_added": views,
                 "pushes": if completed { 2 } else { 0 },
                 "order_errors": errors, "completed": completed, "spilled": 0, "broken": 0,
+                "push_order_errors": if completed { 1 } else { 0 },
             })
             .to_string()
         };
@@ -260,19 +396,42 @@ mod tests {
         std::fs::write(dir.join("episode-2.json"), ep(6, 3, 0, 3, false)).unwrap();
         std::fs::write(dir.join("other.json"), "not an episode").unwrap();
         let cells = collect(&dir).unwrap();
-        let c = &cells[&("oracle".into(), "orderly".into(), "duqim".into())];
-        assert_eq!(c.episodes, 2);
+        let c = &cells[&(
+            "oracle".into(),
+            "orderly".into(),
+            "duqim".into(),
+            "–".into(),
+        )];
+        assert_eq!(c.episodes.len(), 2);
         assert!((c.grasp_success() - 70.0).abs() < 1e-9); // 7 / 10
         assert!((c.action_efficiency() - 700.0 / 14.0).abs() < 1e-9); // 7 / (10 + 2 + 2)
-        assert!((c.order_error() - 30.0).abs() < 1e-9);
+        // Grasps and pushes: (0 + 3 + 1 push) / (10 + 2).
+        assert!((c.order_error() - 400.0 / 12.0).abs() < 1e-9);
+        // Means over episodes: success (100 + 50) / 2; OOE (1/6 of the first, 3/6 of the second).
+        let success = c.estimate(|e| (e.successes, e.attempts));
+        assert!((success.mean - 75.0).abs() < 1e-9 && (success.pooled - 70.0).abs() < 1e-9);
+        assert!(
+            success.mean_ci.0 >= 50.0
+                && success.mean_ci.1 <= 100.0
+                && success.mean_ci.0 < success.mean_ci.1
+        );
+        let order = c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes));
+        assert!((order.mean - 100.0 / 3.0).abs() < 1e-9, "{order:?}");
         let md = markdown(&cells);
-        assert!(md.contains("| oracle | orderly | DUQIM-Net (ours) | 2 | 5.00 | 3.50 | 1.00 | 1.00 | 70.0 | 50.0 | 30.0 | 50 |"), "{md}");
+        assert!(
+            md.contains(
+                "| oracle | orderly | DUQIM-Net (ours) | – | 2 | 5.00 | 3.50 | 1.00 | 1.00 | 75.0 ["
+            ),
+            "{md}"
+        );
+        assert!(md.contains("· 70.0 ["), "{md}");
+        assert!(md.contains("OOE (object order error)"), "{md}");
         assert!(md.contains("paper: GR-ConvNet"));
         // H_max 0.1, 0.4, 0.5, 0.6: median (upper) 0.5, half at most 0.45; one of ten grasps forced.
         assert_eq!(c.median_h_max(), Some(0.5));
         let d = decisions_markdown(&cells, 0.45);
         assert!(
-            d.contains("| oracle | orderly | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
+            d.contains("| oracle | orderly | – | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
             "{d}"
         );
         let _ = std::fs::remove_dir_all(&dir);
