@@ -4,7 +4,7 @@
 # each to report ready, runs bin-clearing episodes and prints their figures.
 # Ctrl-C, a crashed child or the end stops every process cleanly.
 #
-#   scripts/launch.sh [--config FILE] [--policy duqim|baseline] [--family orderly|random|isolated|hierarchy]
+#   scripts/launch.sh [--config FILE] [--policy duqim|duqim-target|baseline] [--family orderly|random|isolated|hierarchy]
 #                     [--seed N] [--episodes K] [--perception adjnet|oracle] [--realtime]
 #                     [--grasps network|analytic] [--grasp-model FILE.onnx]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
@@ -71,7 +71,7 @@ while [[ $# -gt 0 ]]; do
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
-case "$POLICY" in duqim|baseline) ;; *) echo "launch: --policy must be duqim or baseline" >&2; exit 2 ;; esac
+case "$POLICY" in duqim|duqim-target|baseline) ;; *) echo "launch: --policy must be duqim, duqim-target or baseline" >&2; exit 2 ;; esac
 case "$FAMILY" in orderly|random|isolated|hierarchy) ;; *) echo "launch: --family must be orderly, random, isolated or hierarchy" >&2; exit 2 ;; esac
 case "$PERCEPTION" in adjnet|oracle) ;; *) echo "launch: --perception must be adjnet or oracle" >&2; exit 2 ;; esac
 case "$GRASPS" in network|analytic) ;; *) echo "launch: --grasps must be network or analytic" >&2; exit 2 ;; esac

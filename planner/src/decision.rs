@@ -6,6 +6,10 @@
 //! another view. After `max_views` extra views without certainty it grasps
 //! the safest object anyway (the paper views until certain; a bound keeps an
 //! episode finite). The baseline ignores the hierarchy: best quality, never a view.
+//! A second rule, one step beyond the paper (`duqim-target`), asks for
+//! certainty only about the object it is about to grasp: it grasps when the
+//! binary entropy of that object's P(¬ε) is at most H_th, and views otherwise,
+//! so an uncertain relation elsewhere in the bin costs no view.
 
 use duqim_shared::adjacency::Adjacency;
 use duqim_shared::msg::GraspCandidate;
@@ -14,10 +18,20 @@ use duqim_shared::msg::GraspCandidate;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Policy {
-    /// DUQIM-Net: hierarchy-aware, multi-view.
+    /// DUQIM-Net: hierarchy-aware, multi-view; Alg. 1's H_max over all objects.
     Duqim,
+    /// DUQIM-Net with the target rule: the entropy of the chosen object's P(¬ε).
+    #[serde(rename = "duqim-target")]
+    DuqimTarget,
     /// Grasp quality only (the paper's GR-ConvNet baseline).
     Baseline,
+}
+
+impl Policy {
+    /// Whether the policy reasons about the hierarchy (takes views, records H_max).
+    pub fn is_duqim(self) -> bool {
+        matches!(self, Self::Duqim | Self::DuqimTarget)
+    }
 }
 
 impl std::str::FromStr for Policy {
@@ -25,9 +39,10 @@ impl std::str::FromStr for Policy {
     fn from_str(s: &str) -> crate::error::Result<Self> {
         match s {
             "duqim" => Ok(Self::Duqim),
+            "duqim-target" => Ok(Self::DuqimTarget),
             "baseline" => Ok(Self::Baseline),
             other => Err(crate::error::PlannerError::Config(format!(
-                "unknown policy {other:?}; use duqim or baseline"
+                "unknown policy {other:?}; use duqim, duqim-target or baseline"
             ))),
         }
     }
@@ -101,6 +116,12 @@ pub enum Decision {
     NoGrasp,
 }
 
+/// Binary entropy (nats) of a probability, as eq. 7 takes it per object.
+fn binary_entropy(p: f32) -> f32 {
+    let h = |x: f32| if x > 0.0 { -x * x.ln() } else { 0.0 };
+    h(p) + h(1.0 - p)
+}
+
 /// P(¬ε_i) and H_max of `a` (H_max 0 without objects).
 pub fn hierarchy(a: &Adjacency) -> ([f32; duqim_shared::MAX_OBJECTS], f32) {
     let p = a.safe_grasp_probs();
@@ -137,19 +158,24 @@ pub fn decide(
             },
             None => Decision::NoGrasp,
         },
-        Policy::Duqim => {
+        Policy::Duqim | Policy::DuqimTarget => {
             // Nothing to grasp anywhere (an empty bin with a few false
             // detections): views would not change that.
             if a.is_empty() || !grasps.iter().any(|g| usable(&g)) {
                 return Decision::NoGrasp;
             }
             let (p, h_max) = hierarchy(a);
-            let certain = h_max <= cfg.h_th;
             let views_left = views < cfg.max_views;
+            let chosen = best(&|g| p[g.object as usize] >= cfg.safe_threshold);
+            let certain = match (policy, chosen) {
+                // The target rule: certainty about the object to be grasped.
+                (Policy::DuqimTarget, Some(g)) => binary_entropy(p[g.object as usize]) <= cfg.h_th,
+                _ => h_max <= cfg.h_th,
+            };
             if !certain && views_left {
                 return Decision::View { h_max };
             }
-            if let Some(g) = best(&|g| p[g.object as usize] >= cfg.safe_threshold) {
+            if let Some(g) = chosen {
                 return Decision::Grasp {
                     grasp: g,
                     p_safe: p[g.object as usize],
@@ -192,6 +218,37 @@ mod tests {
             width: 0.04,
             ..GraspCandidate::default()
         }
+    }
+
+    #[test]
+    fn the_target_rule_grasps_a_certain_object_beside_an_uncertain_pair() {
+        // Object 0 is certainly free; 1 and 2 may rest on each other (0.5).
+        let a = Adjacency::from_fn(3, |i, j| match (i, j) {
+            (1, 2) | (2, 1) => 0.5,
+            _ => 0.001,
+        })
+        .unwrap();
+        let grasps = [grasp(0, 0.9), grasp(1, 0.8)];
+        let cfg = DecisionConfig::default();
+        // The paper's rule: H_max over all objects is high, so it views.
+        assert!(matches!(
+            decide(Policy::Duqim, &a, &grasps, 0, &cfg),
+            Decision::View { .. }
+        ));
+        // The target rule: object 0's own P(¬ε) is certain, so it grasps it.
+        match decide(Policy::DuqimTarget, &a, &grasps, 0, &cfg) {
+            Decision::Grasp { grasp, forced, .. } => {
+                assert_eq!(grasp.object, 0);
+                assert!(!forced);
+            }
+            d => panic!("{d:?}"),
+        }
+        // With only the uncertain object to grasp, the target rule views too.
+        assert!(matches!(
+            decide(Policy::DuqimTarget, &a, &[grasp(1, 0.8)], 0, &cfg),
+            Decision::View { .. }
+        ));
+        assert!(binary_entropy(0.5) > 0.69 && binary_entropy(1.0) == 0.0);
     }
 
     /// 0 rests on 1, 1 rests on 2 (a certain three-stack).

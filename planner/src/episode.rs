@@ -452,7 +452,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
         Scorer::unscored()?
     };
     let poses = Poses::new(&cfg.cell)?;
-    let views: Vec<Viewpoint> = if cfg.policy == Policy::Duqim {
+    let views: Vec<Viewpoint> = if cfg.policy.is_duqim() {
         candidate_views(&cfg.cell)
     } else {
         Vec::new()
@@ -592,7 +592,7 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
                     }
                     actions += 1;
                     let record = ActionRecord::grasp(Attribution { success, ..who }, held, note);
-                    scorer.record(if cfg.policy == Policy::Duqim {
+                    scorer.record(if cfg.policy.is_duqim() {
                         record.decided(h_max, p_safe, forced)
                     } else {
                         record

@@ -23,7 +23,8 @@ struct Cli {
 enum Command {
     /// Run one bin-clearing episode against running sim, controller and perception.
     Run {
-        /// `duqim` (hierarchy-aware, multi-view) or `baseline` (grasp quality only).
+        /// `duqim` (Alg. 1: H_max over all objects), `duqim-target` (the
+        /// chosen object's entropy only) or `baseline` (grasp quality only).
         #[arg(long, default_value = "duqim")]
         policy: Policy,
         /// Service-name prefix.

@@ -262,16 +262,16 @@ pub fn decisions_markdown(cells: &BTreeMap<Key, Cell>, h_th: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| perception | scenario | grasp map | decisions | median H_max (nats) | H_max ≤ {h_th:.2} % | grasps | forced by the view budget % |"
+        "| perception | scenario | rule | grasp map | decisions | median H_max (nats) | H_max ≤ {h_th:.2} % | grasps | forced by the view budget % |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for ((perception, family, policy, grasps), c) in cells {
-        if policy != "duqim" {
+        if !policy.starts_with("duqim") {
             continue;
         }
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {grasps} | {} | {} | {:.1} | {} | {:.1} |",
+            "| {perception} | {family} | {policy} | {grasps} | {} | {} | {:.1} | {} | {:.1} |",
             c.h_max.len(),
             c.median_h_max()
                 .map_or_else(|| "–".to_owned(), |h| format!("{h:.3}")),
@@ -319,10 +319,10 @@ pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for ((perception, family, policy, grasps), c) in cells {
-        let name = if policy == "duqim" {
-            "DUQIM-Net (ours)"
-        } else {
-            "grasp quality only"
+        let name = match policy.as_str() {
+            "duqim" => "DUQIM-Net (ours)",
+            "duqim-target" => "DUQIM-Net, target rule (ours)",
+            _ => "grasp quality only",
         };
         let success = c.estimate(|e| (e.successes, e.attempts));
         let efficiency = c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views));
@@ -431,7 +431,7 @@ mod tests {
         assert_eq!(c.median_h_max(), Some(0.5));
         let d = decisions_markdown(&cells, 0.45);
         assert!(
-            d.contains("| oracle | orderly | – | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
+            d.contains("| oracle | orderly | duqim | – | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
             "{d}"
         );
         let _ = std::fs::remove_dir_all(&dir);
