@@ -226,3 +226,51 @@ rpy = [0.0, 1.5708, 0.0]
     widths.dedup();
     assert_eq!(widths, vec![62, 72], "openings (mm)");
 }
+
+/// A package with a tall box standing on its middle, and a lone box beside it.
+const LOADED: &str = r#"
+[[objects]]
+name = "package"
+shape = "box"
+half_extents = [0.07, 0.03, 0.02]
+position = [0.5, -0.06, 0.031]
+
+[[objects]]
+name = "tall"
+shape = "box"
+half_extents = [0.02, 0.02, 0.04]
+position = [0.5, -0.06, 0.0915]
+
+[[objects]]
+name = "lone"
+shape = "box"
+half_extents = [0.025, 0.02, 0.02]
+position = [0.5, 0.1, 0.031]
+"#;
+
+#[test]
+fn object_scope_labels_ignore_what_rests_on_an_object_and_nothing_else() {
+    for eye in EYES {
+        let (scene, frame, _) = labelled_in(LOADED, eye, LabelScope::Scene);
+        let (own, frame2, _) = labelled_in(LOADED, eye, LabelScope::Object);
+        assert_eq!(frame.labels, frame2.labels);
+        let count = |l: &GraspLabels, id: u16| {
+            (0..l.quality.len())
+                .filter(|&i| l.quality[i] > 0.0 && u16::from(frame.labels[i]) == id)
+                .count()
+        };
+        // The tall box blocks the housing over the package's middle in the
+        // scene's labels; the object's own labels see a free package.
+        let (package_scene, package_own) = (count(&scene, 1), count(&own, 1));
+        assert!(
+            package_own > package_scene + 10,
+            "package: {package_own} own vs {package_scene} scene pixels from {eye}"
+        );
+        // A lone box is labelled alike in both scopes (its neighbours are far).
+        assert_eq!(count(&scene, 3), count(&own, 3), "lone box from {eye}");
+        assert!(count(&own, 3) > 20);
+        // Whole rectangles follow the maps: more on the package in object scope.
+        let rects = |l: &GraspLabels| l.rectangles.iter().filter(|g| g.object == 0).count();
+        assert!(rects(&own) > rects(&scene), "{} vs {}", rects(&own), rects(&scene));
+    }
+}
