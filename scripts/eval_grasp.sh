@@ -9,10 +9,17 @@
 #
 #   scripts/eval_grasp.sh [--model models/grasp.onnx] [--scenes 25] [--objects 30]
 #                         [--perception oracle|adjnet] [--threads 1]
+#                         [--labels scene|object] [--families "orderly random"] [--tag NAME]
+#
+# --labels object scores against the labels from each object's own geometry
+# (models/grasp_object.onnx); --tag writes results/grasp_eval-NAME.json and
+# results/grasp_isolated-NAME.json instead. Test seeds: orderly 900000+,
+# random 950000+, hierarchy 920000+ (never used for training or choices).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 model=models/grasp.onnx; scenes=25; objects=30; perception=oracle; threads=1
+labels=scene; families="orderly random"; tag=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --model) model="$2"; shift 2 ;;
@@ -20,7 +27,10 @@ while [[ $# -gt 0 ]]; do
     --objects) objects="$2"; shift 2 ;;
     --perception) perception="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    --labels) labels="$2"; shift 2 ;;
+    --families) families="$2"; shift 2 ;;
+    --tag) tag="-$2"; shift 2 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "eval-grasp: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -29,14 +39,18 @@ cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-percept
 source scripts/ort_env.sh
 ort_env "$root"
 # The test split is written again every time (seconds), so its ground truth is this checkout's labels.
-for family in orderly random; do
-  seed=900000; [[ $family == random ]] && seed=950000
+case "$labels" in scene|object) ;; *) echo "eval-grasp: --labels must be scene or object" >&2; exit 2 ;; esac
+sets=()
+for family in $families; do
+  case "$family" in orderly) seed=900000 ;; random) seed=950000 ;; hierarchy) seed=920000 ;;
+    *) echo "eval-grasp: family $family must be orderly, random or hierarchy" >&2; exit 2 ;; esac
   ./target/release/duqim-sim dataset --family "$family" --scenes "$scenes" --views 4 --seed "$seed" \
     --test-fraction 1 --out "data/test-$family" >&2
+  sets+=(--data "data/test-$family")
 done
 mkdir -p results
-./target/release/duqim-perception eval-grasp --data data/test-orderly --data data/test-random \
-  --model "$model" --threads "$threads" --json results/grasp_eval.json
+./target/release/duqim-perception eval-grasp "${sets[@]}" --labels "$labels" \
+  --model "$model" --threads "$threads" --json "results/grasp_eval$tag.json"
 
 # Planner-level: one object per scene, the baseline policy, the first grasp counts.
 out=runs/grasp-isolated
@@ -45,11 +59,11 @@ mkdir -p "$out"
 for ((s = 1; s <= objects; s++)); do
   echo "eval-grasp: isolated object $s/$objects" >&2
   bash scripts/launch.sh --no-build --policy baseline --family isolated --seed "$s" --perception "$perception" \
-    --grasps network --max-actions 3 --out "$out/seed$s" >/dev/null 2>"$out/seed$s.launch.log" || true
+    --grasps network --grasp-model "$model" --max-actions 3 --out "$out/seed$s" >/dev/null 2>"$out/seed$s.launch.log" || true
 done
-python3 - "$out" "$perception" "$model" <<'PY'
+python3 - "$out" "$perception" "$model" "results/grasp_isolated$tag.json" <<'PY'
 import glob, json, sys
-out, perception, model = sys.argv[1:]
+out, perception, model, dest = sys.argv[1:]
 rows = []
 for path in sorted(glob.glob(f"{out}/seed*/episode-*.json")):
     e = json.load(open(path))
@@ -61,6 +75,6 @@ n = len(rows)
 ok = sum(r["first_grasp_success"] for r in rows)
 summary = {"model": model, "perception": perception, "episodes": n,
            "first_grasp_success_percent": 100.0 * ok / n if n else 0.0, "episodes_list": rows}
-json.dump(summary, open("results/grasp_isolated.json", "w"), indent=1)
+json.dump(summary, open(dest, "w"), indent=1)
 print(f"isolated objects: first grasp lifted and carried {ok}/{n} ({summary['first_grasp_success_percent']:.1f} %)")
 PY

@@ -3,7 +3,8 @@
 //! The Cornell protocol GR-ConvNet reports: a predicted grasp is right if
 //! its rectangle overlaps a ground-truth one by IoU > 25 % with angles within
 //! 30°. Ground truth is the sidecar's `grasps` list (`duqim-sim dataset`,
-//! from the true geometry). Reported per view (the image's top-1 grasp, as
+//! from the true geometry), or `grasps_object` for a network trained on
+//! labels from each object's own geometry (`--labels object`). Reported per view (the image's top-1 grasp, as
 //! the Cornell figures) and per object (the best grasp inside each annotated
 //! object's box that has ground truth, what the planner uses), for the
 //! network and, on the same boxes, for the analytic detector.
@@ -34,6 +35,27 @@ pub struct GraspEvalConfig {
     pub model: PathBuf,
     /// Intra-op threads.
     pub threads: usize,
+    /// Which labels are the ground truth.
+    pub labels: LabelScope,
+}
+
+/// The label scope of a data set's grasps (`duqim-sim`'s `LabelScope`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LabelScope {
+    /// What the hand meets in the cell (sidecar `grasps`).
+    Scene,
+    /// Each object's own geometry over the floor (sidecar `grasps_object`).
+    Object,
+}
+
+impl LabelScope {
+    fn key(self) -> &'static str {
+        match self {
+            Self::Scene => "grasps",
+            Self::Object => "grasps_object",
+        }
+    }
 }
 
 /// Hits over trials.
@@ -96,7 +118,7 @@ struct View {
     truth: Vec<(usize, ImageGrasp)>,
 }
 
-fn read_view(root: &Path, id: &str) -> Result<View> {
+fn read_view(root: &Path, id: &str, labels: LabelScope) -> Result<View> {
     let dataset::Frame {
         header,
         bytes,
@@ -133,10 +155,13 @@ fn read_view(root: &Path, id: &str) -> Result<View> {
         };
         objects.push((index(i, "annotated index")?, bb));
     }
-    let grasps = side["grasps"].as_array().ok_or_else(|| {
+    let grasps = side[labels.key()].as_array().ok_or_else(|| {
         data_err(
             p,
-            "no \"grasps\" list: regenerate the data set with this duqim-sim (it writes grasp labels)",
+            format!(
+                "no \"{}\" list: regenerate the data set with this duqim-sim (it writes grasp labels in both scopes)",
+                labels.key()
+            ),
         )
     })?;
     let mut truth = Vec::new();
@@ -231,7 +256,7 @@ pub fn evaluate(cfg: &GraspEvalConfig) -> Result<GraspEvalResult> {
     };
     for root in &cfg.data {
         for e in dataset::split(root, &cfg.split)? {
-            let view = read_view(root, &e.id)?;
+            let view = read_view(root, &e.id, cfg.labels)?;
             let frame = FrameView::new(view.header, &view.bytes)?;
             let t = Instant::now();
             let maps = model.infer(&frame)?;
@@ -302,6 +327,7 @@ pub fn to_json(cfg: &GraspEvalConfig, r: &GraspEvalResult) -> Value {
         "data": cfg.data.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
         "split": cfg.split,
         "threads": cfg.threads,
+        "labels": cfg.labels,
         "views": r.views,
         "metric": "IoU > 0.25 and angle within 30 degrees of a ground-truth rectangle",
         "network_top1_per_view": rate(&r.network_view),

@@ -7,7 +7,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use duqim_perception::adjnet::AdjNet;
 use duqim_perception::eval::{self, EvalConfig};
 use duqim_perception::grasp::GraspConfig;
-use duqim_perception::grasp_eval::{self, GraspEvalConfig};
+use duqim_perception::grasp_eval::{self, GraspEvalConfig, LabelScope};
 use duqim_perception::grasp_net::{GraspNet, MapGraspConfig};
 use duqim_perception::oracle::{Oracle, OracleConfig};
 use duqim_perception::serve::{Backend, GraspSource, ServeConfig, serve};
@@ -133,6 +133,10 @@ enum Command {
         /// Also write the figures as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// The labels the network learned: `scene` (the sidecar's `grasps`) or
+        /// `object` (each object's own geometry, `grasps_object`).
+        #[arg(long, value_enum, default_value_t = LabelScope::Scene)]
+        labels: LabelScope,
     },
 }
 
@@ -274,6 +278,7 @@ fn run(cli: Cli) -> Result<()> {
             model,
             threads,
             json,
+            labels,
         } => {
             check_options(threads, None)?;
             let cfg = GraspEvalConfig {
@@ -281,6 +286,7 @@ fn run(cli: Cli) -> Result<()> {
                 split,
                 model,
                 threads,
+                labels,
             };
             let r = grasp_eval::evaluate(&cfg)?;
             print!("{}", grasp_eval::table(&r));

@@ -271,6 +271,11 @@ fn object_scope_labels_ignore_what_rests_on_an_object_and_nothing_else() {
         assert!(count(&own, 3) > 20);
         // Whole rectangles follow the maps: more on the package in object scope.
         let rects = |l: &GraspLabels| l.rectangles.iter().filter(|g| g.object == 0).count();
-        assert!(rects(&own) > rects(&scene), "{} vs {}", rects(&own), rects(&scene));
+        assert!(
+            rects(&own) > rects(&scene),
+            "{} vs {}",
+            rects(&own),
+            rects(&scene)
+        );
     }
 }
