@@ -282,7 +282,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         Ok(())
     };
     loop {
-        if node.wait(Duration::from_micros(500)).is_err() {
+        if !services::keep_running(&node, Duration::from_micros(500)) {
             break;
         }
         drain_truths(&mut truths)?;

@@ -107,7 +107,7 @@ impl Robot {
         if self.interrupted {
             return Err(PlannerError::Interrupted);
         }
-        if self.node.wait(Duration::ZERO).is_err() {
+        if !services::keep_running(&self.node, Duration::ZERO) {
             self.interrupted = true;
             let stop = MotionRequest {
                 id: self.next_id,

@@ -272,6 +272,23 @@ pub fn node(name: &str) -> Result<Node<Ipc>> {
         })
 }
 
+/// Sleeps `cycle` on `node`; false once SIGINT or SIGTERM has arrived.
+///
+/// iceoryx2 reports any signal that cuts the sleep short as `Interrupt`,
+/// SIGCONT after a SIGSTOP included, and only a process that was told to stop
+/// may stop. Its termination flag stays set for SIGINT and SIGTERM, so a
+/// zero-length wait after an interrupted one tells the two apart.
+pub fn keep_running(node: &Node<Ipc>, cycle: core::time::Duration) -> bool {
+    match node.wait(cycle) {
+        Ok(()) => true,
+        Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => false,
+        Err(iceoryx2::node::NodeWaitFailure::Interrupt) => !matches!(
+            node.wait(core::time::Duration::ZERO),
+            Err(iceoryx2::node::NodeWaitFailure::TerminationRequest)
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     //! Conformance: every service opens with its spec, carries its payload

@@ -147,7 +147,7 @@ impl Ports {
 
     /// False once SIGINT/SIGTERM arrived.
     fn alive(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_ok()
+        services::keep_running(&self.node, Duration::ZERO)
     }
 
     fn publish_state(&self, s: &JointState) -> Result<()> {
@@ -282,11 +282,10 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                 let now = Instant::now();
                 if next_tick > now + Duration::from_micros(200) {
                     // Sleep (watching for signals), then spin the last stretch.
-                    if ports
-                        .node
-                        .wait(next_tick - now - Duration::from_micros(150))
-                        .is_err()
-                    {
+                    if !services::keep_running(
+                        &ports.node,
+                        next_tick - now - Duration::from_micros(150),
+                    ) {
                         return Ok(finish(report, seq));
                     }
                 }
