@@ -111,18 +111,27 @@ before=$(iox_files)
 mkdir -p "$out"
 pids=()
 names=()
+planner=""
+# Every child asks for SIGTERM when this script dies, even by SIGKILL
+# (duqim_shared::services::node reads this), so none is orphaned.
+export DUQIM_PARENT_PID=$$
 stop_all() {
-  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
+  local all=("${pids[@]}")
+  [[ -n "$planner" ]] && all+=("$planner")
+  # The planner first: a stop must end motion while the controller still runs.
+  [[ -n "$planner" ]] && kill -TERM "$planner" 2>/dev/null
+  for p in "${all[@]}"; do kill -TERM "$p" 2>/dev/null; done
   for _ in $(seq 50); do
     alive=0
-    for p in "${pids[@]}"; do running "$p" && alive=1; done
+    for p in "${all[@]}"; do running "$p" && alive=1; done
     [[ $alive == 0 ]] && break
     sleep 0.1
   done
-  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null; done
+  for p in "${all[@]}"; do kill -KILL "$p" 2>/dev/null; done
   wait 2>/dev/null
   pids=()
   names=()
+  planner=""
 }
 trap 'stop_all; echo "launch: interrupted" >&2; exit 130' INT TERM
 trap 'stop_all' EXIT
@@ -211,8 +220,6 @@ for ((k = 0; k < EPISODES; k++)); do
       if ! running "${pids[$k2]}"; then
         echo "launch: ${names[$k2]} died during the episode; stopping everything. Its log:" >&2
         tail -n 20 "$out/${names[$k2]}.log" >&2
-        pids+=("$planner")
-        names+=(duqim-planner)
         stop_all
         exit 3
       fi
@@ -221,6 +228,7 @@ for ((k = 0; k < EPISODES; k++)); do
   done
   wait "$planner"
   rc=$?
+  planner=""
   cat "$out/duqim-planner.out"
   stop_all
   if [[ $rc != 0 ]]; then

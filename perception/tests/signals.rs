@@ -72,3 +72,58 @@ fn sigstop_then_sigcont_does_not_end_perception_and_sigterm_does() {
     let log = log.join().unwrap();
     assert_eq!(status.code(), Some(0), "{log}");
 }
+
+#[test]
+fn a_process_under_a_killed_supervisor_stops_instead_of_running_orphaned() {
+    let prefix = format!("test-orphan-{}/", std::process::id());
+    let log = std::env::temp_dir().join(format!("duqim-orphan-{}.log", std::process::id()));
+    // A supervisor shell as the launcher is: it names itself in
+    // DUQIM_PARENT_PID, starts perception, prints its PID and waits.
+    let script = format!(
+        "export DUQIM_PARENT_PID=$$; {} run --backend oracle --grasps analytic --prefix {prefix} 2>{} & echo $!; wait",
+        env!("CARGO_BIN_EXE_duqim-perception"),
+        log.display()
+    );
+    let mut shell = Command::new("bash")
+        .args(["-c", &script])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("bash starts");
+    let mut out = BufReader::new(shell.stdout.take().unwrap());
+    let mut pid = String::new();
+    out.read_line(&mut pid).unwrap();
+    let pid: i32 = pid
+        .trim()
+        .parse()
+        .expect("the shell printed perception's PID");
+    let t = Instant::now();
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("ready")
+    {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "perception not ready in 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    signal(shell.id(), libc::SIGKILL);
+    let _ = shell.wait();
+    let gone = |pid: i32| {
+        // SAFETY: kill(2) with signal 0 only checks that the process exists.
+        let exists = unsafe { libc::kill(pid, 0) } == 0;
+        let zombie =
+            std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "));
+        !exists || zombie
+    };
+    let t = Instant::now();
+    while !gone(pid) {
+        if t.elapsed() > Duration::from_secs(5) {
+            // SAFETY: as above; the test cleans up the process it started.
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+            panic!("perception still running 5 s after its supervisor was killed");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = std::fs::remove_file(&log);
+}

@@ -256,7 +256,13 @@ pub fn grasp_map_publisher(
 /// A node named `name` (e.g. `duqim-sim`), with iceoryx2's logging at
 /// warnings (`IOX2_LOG_LEVEL` overrides) and its default configuration given
 /// explicitly, so no process looks for, or warns about, a config file.
+///
+/// Under a supervisor that sets `DUQIM_PARENT_PID` to its own PID (the
+/// launcher), the process also asks the kernel for SIGTERM when that parent
+/// dies, by SIGKILL too, and stops at once if it already has: a killed
+/// launcher takes its children down instead of orphaning them.
 pub fn node(name: &str) -> Result<Node<Ipc>> {
+    stop_with_parent();
     set_log_level_from_env_or(LogLevel::Warn);
     let node_name = NodeName::new(name).map_err(|e| Error::Ipc {
         service: "node",
@@ -270,6 +276,24 @@ pub fn node(name: &str) -> Result<Node<Ipc>> {
             service: "node",
             detail: format!("{e:?}"),
         })
+}
+
+/// See [`node`]: SIGTERM when the supervisor named by `DUQIM_PARENT_PID` dies.
+fn stop_with_parent() {
+    let Some(parent) = std::env::var("DUQIM_PARENT_PID")
+        .ok()
+        .and_then(|p| p.trim().parse::<libc::pid_t>().ok())
+    else {
+        return;
+    };
+    // SAFETY: prctl(2), getppid(2) and raise(3) with constant arguments.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+        // The parent may have died before the request: then stop now.
+        if libc::getppid() != parent {
+            libc::raise(libc::SIGTERM);
+        }
+    }
 }
 
 /// Sleeps `cycle` on `node`; false once SIGINT or SIGTERM has arrived.
