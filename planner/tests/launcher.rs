@@ -322,3 +322,77 @@ fn pointed_at_a_real_robot_the_launcher_refuses_what_a_real_cell_lacks() {
         "nothing was started"
     );
 }
+
+#[test]
+fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_seconds() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let before = iceoryx_files();
+    let out = out_dir("sigterm");
+    let mut child = launch(
+        &out,
+        &["--scene", "planner/tests/stack.toml", "--max-actions", "12"],
+    )
+    .stderr(Stdio::piped())
+    .stdout(Stdio::null())
+    .spawn()
+    .unwrap();
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(|l| l.ok()) {
+            let _ = tx.send(line);
+        }
+    });
+    // Wait until the planner is in its first grasp (the arm moving).
+    let log = out.join("duqim-planner.log");
+    let t = Instant::now();
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("grasp object")
+    {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "no grasp began in 120 s"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "launcher ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "launcher still running 10 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let took = t.elapsed();
+    assert_eq!(status.code(), Some(130));
+    // Well inside the 5 s SIGKILL fallback: every process stopped on its own.
+    assert!(took < Duration::from_secs(4), "teardown took {took:?}");
+    let lines: Vec<String> = rx.try_iter().collect();
+    for line in lines.iter().filter(|l| l.contains("(pid ")) {
+        let pid: u32 = line
+            .rsplit("(pid ")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap();
+        assert!(!alive(pid), "pid {pid} still running: {line}");
+    }
+    // The planner stopped at the signal: no grasp began after it.
+    let planner = std::fs::read_to_string(&log).unwrap();
+    assert!(planner.contains("stopped by a signal"), "{planner}");
+    let after = planner.split("stopped by a signal").nth(1).unwrap_or("");
+    assert!(!after.contains("grasp object"), "{planner}");
+    let added: Vec<String> = iceoryx_files().difference(&before).cloned().collect();
+    assert!(added.is_empty(), "stale iceoryx2 files: {added:?}");
+}
