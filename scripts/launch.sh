@@ -87,6 +87,17 @@ case "$ROBOT" in
   *) echo "launch: --robot must be sim or fci" >&2; exit 2 ;;
 esac
 [[ "$SEED" =~ ^[0-9]+$ && "$EPISODES" =~ ^[1-9][0-9]*$ && "$RUN" =~ ^[0-9]+$ && "$LATENCY_FRAMES" =~ ^[0-9]+$ ]] || { echo "launch: --seed, --episodes, --run and --latency-frames must be whole numbers" >&2; exit 2; }
+# The planner's settings, checked before anything starts (bad usage: exit 2).
+in_range() { # name value min max
+  awk -v v="$2" -v lo="$3" -v hi="$4" 'BEGIN { exit !(v ~ /^[0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?$/ && v + 0 >= lo && v + 0 <= hi) }' \
+    || { echo "launch: $1 = $2 must be a number in [$3, $4]" >&2; exit 2; }
+}
+in_range H_TH "$H_TH" 0 0.6931
+in_range SAFE_THRESHOLD "$SAFE_THRESHOLD" 0 1
+in_range READY_TIMEOUT "$READY_TIMEOUT" 1 86400
+in_range REPLY_TIMEOUT "$REPLY_TIMEOUT" 1 86400
+[[ "$MAX_VIEWS" =~ ^[0-9]+$ && "$MAX_ACTIONS" =~ ^[1-9][0-9]*$ ]] || { echo "launch: MAX_VIEWS and MAX_ACTIONS must be whole numbers (MAX_ACTIONS at least 1)" >&2; exit 2; }
+if [[ "$GRASPS" == network && ! -f "$GRASP_MODEL" ]]; then echo "launch: grasp model $GRASP_MODEL not found (--grasp-model)" >&2; exit 2; fi
 
 # Set-up: release binaries, and ONNX Runtime from the PyPI wheel.
 if [[ $build == 1 ]]; then

@@ -108,9 +108,14 @@ pub fn environment() -> Result<&'static Environment> {
 /// full graph optimisation; `Model` errors say what ONNX Runtime refused.
 pub fn session(path: &Path, threads: usize) -> Result<Session> {
     if !path.is_file() {
+        let detail = if path.is_dir() {
+            "a directory, not a model file; name the .onnx file in it (e.g. models/adjnet.onnx)"
+        } else {
+            "no such file; give the path of an exported .onnx model"
+        };
         return Err(PerceptionError::Model {
             path: path.to_path_buf(),
-            detail: "no such file".into(),
+            detail: detail.into(),
         });
     }
     let env = environment()?;

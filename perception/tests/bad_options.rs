@@ -27,3 +27,14 @@ fn absurd_options_are_refused_with_exit_code_2() {
         );
     }
 }
+
+#[test]
+fn a_model_path_that_names_a_directory_says_so() {
+    let out = Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
+        .args(["run", "--model", env!("CARGO_MANIFEST_DIR")])
+        .output()
+        .expect("the binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("a directory, not a model file"), "{err}");
+}

@@ -396,3 +396,34 @@ fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_s
     let added: Vec<String> = iceoryx_files().difference(&before).cloned().collect();
     assert!(added.is_empty(), "stale iceoryx2 files: {added:?}");
 }
+
+#[test]
+fn bad_planner_settings_are_refused_before_any_process_starts() {
+    let conf = std::fs::read_to_string(root().join("config/launch.conf")).unwrap();
+    for (from, to) in [
+        ("H_TH=0.45", "H_TH=0.9"),
+        ("H_TH=0.45", "H_TH=NaN"),
+        ("SAFE_THRESHOLD=0.5", "SAFE_THRESHOLD=-1"),
+        ("MAX_ACTIONS=80", "MAX_ACTIONS=lots"),
+    ] {
+        assert!(
+            conf.contains(from),
+            "config/launch.conf no longer sets {from}"
+        );
+        let path = std::env::temp_dir().join(format!("duqim-bad-{}.conf", std::process::id()));
+        std::fs::write(&path, conf.replace(from, to)).unwrap();
+        let out = out_dir("badconf");
+        let result = launch(&out, &["--config", path.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{to}: {stderr}");
+        assert!(
+            !stderr.contains("started"),
+            "{to}: a process started: {stderr}"
+        );
+        let name = to.split('=').next().unwrap();
+        assert!(stderr.contains(name), "{to}: {stderr}");
+        let _ = std::fs::remove_file(&path);
+    }
+}

@@ -66,6 +66,9 @@ pub struct World {
     tau: Joints,
 }
 
+/// Largest start-up interpenetration of two objects accepted (m).
+const OVERLAP: f32 = 0.002;
+
 impl World {
     /// The world of a scene in the TOML scene format (`origin` names it in
     /// errors), settled.
@@ -120,6 +123,9 @@ impl World {
                 world.settle(1.5)?;
             }
         }
+        if !scene.settle {
+            world.refuse_overlaps()?;
+        }
         world.settle(2.0)?;
         // Settling is not part of the episode: impacts while dropping do not count.
         for o in &mut world.objects {
@@ -128,6 +134,38 @@ impl World {
         world.broken_events = 0;
         world.fell_events = 0;
         Ok(world)
+    }
+
+    /// Refuses objects placed inside one another (more than [`OVERLAP`]):
+    /// the solver would push them apart violently, and a hand-placed scene
+    /// that does this is a mistake in the file, not a scene.
+    fn refuse_overlaps(&self) -> Result<()> {
+        for (i, a) in self.objects.iter().enumerate() {
+            for (j, b) in self.objects.iter().enumerate().skip(i + 1) {
+                let (ca, cb) = (
+                    &self.physics.colliders[a.collider],
+                    &self.physics.colliders[b.collider],
+                );
+                let contact = rapier3d::parry::query::contact(
+                    ca.position(),
+                    ca.shape(),
+                    cb.position(),
+                    cb.shape(),
+                    0.0,
+                );
+                if let Ok(Some(c)) = contact
+                    && c.dist < -OVERLAP
+                {
+                    return Err(SimError::ImpossibleScene(format!(
+                        "objects {i} ({}) and {j} ({}) overlap by {:.1} mm at the start; move them apart or stack one on the other",
+                        a.spec.family,
+                        b.spec.family,
+                        -1000.0 * c.dist
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     fn spawn(&mut self, spec: &ObjectSpec, position: Vec3, rotation: glam::Quat) {

@@ -165,3 +165,22 @@ fn a_scene_text_that_is_not_a_scene_is_refused_with_its_name() {
     assert!(matches!(e, SimError::SceneFormat { .. }), "{e}");
     assert!(e.to_string().contains("typo.toml"), "{e}");
 }
+
+#[test]
+fn hand_placed_objects_inside_one_another_are_refused_and_touching_ones_accepted() {
+    let scene = |z: f32| {
+        format!(
+            "[[objects]]\nname = \"a\"\nshape = \"box\"\nhalf_extents = [0.03, 0.03, 0.02]\nposition = [0.5, 0.0, 0.031]\n\
+             [[objects]]\nname = \"b\"\nshape = \"box\"\nhalf_extents = [0.03, 0.03, 0.02]\nposition = [0.51, 0.0, {z}]\n"
+        )
+    };
+    // 1 cm deep inside the first box.
+    let Err(e) = World::from_toml(&scene(0.061), "overlap.toml") else {
+        panic!("overlapping objects were accepted");
+    };
+    let msg = e.to_string();
+    assert!(msg.contains("objects 0 (a) and 1 (b) overlap by"), "{msg}");
+    assert!(msg.contains("move them apart"), "{msg}");
+    // Resting on it (0.5 mm apart): a stack, accepted.
+    assert!(World::from_toml(&scene(0.0715), "stack.toml").is_ok());
+}
