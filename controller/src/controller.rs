@@ -14,6 +14,11 @@ use crate::error::{ControllerError, Result};
 use crate::law::{Gains, Gravity, TorqueShaper, impedance};
 use crate::trajectory::{Desired, PlanOutcome, PlanRequest, Planner, Segment, SegmentKind};
 
+/// Near a position limit, how far beyond the measured position a desired one
+/// must lie to count as motion outward (rad): above the tracking noise of a
+/// joint held still, well inside the guard's margin.
+const OUTWARD_TOLERANCE: f64 = 1e-3;
+
 /// Safety and timing settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyConfig {
@@ -325,10 +330,15 @@ impl Controller {
                 fault = Some(MotionError::TrackingError);
             }
             // Near a limit only motion further out trips: a motion back
-            // inside must stay possible, or the arm could never leave.
+            // inside must stay possible, or the arm could never leave. A
+            // joint held still there while others move sits a little above
+            // or below its hold on tracking noise: only a desired position
+            // further out than that tolerance is motion outward.
             let low = s.q[i] < limits::Q_MIN[i] + self.safety.position_margin;
             let high = s.q[i] > limits::Q_MAX[i] - self.safety.position_margin;
-            let outward = (low && desired.0[i] < s.q[i]) || (high && desired.0[i] > s.q[i]);
+            let tol = OUTWARD_TOLERANCE;
+            let outward =
+                (low && desired.0[i] < s.q[i] - tol) || (high && desired.0[i] > s.q[i] + tol);
             if outward || s.dq[i].abs() > limits::DQ_MAX[i] * self.safety.velocity_factor {
                 fault = Some(MotionError::LimitGuard);
             }
@@ -429,6 +439,78 @@ mod tests {
             std::thread::sleep(std::time::Duration::from_micros(200));
         }
         panic!("the motion never started");
+    }
+
+    #[test]
+    fn a_joint_held_near_its_limit_does_not_trip_on_noise_but_motion_outward_does() {
+        let cfg = SafetyConfig::default();
+        // Joint 3 two milliradians inside its upper limit (within the margin).
+        let mut near = READY;
+        near[3] = limits::Q_MAX[3] - 0.002;
+        let at = |seq: u64, q: Joints| {
+            let mut s = JointState::at_rest(q);
+            s.seq = seq;
+            s
+        };
+        let mut ctl = Controller::new(PandaModel::default(), Gains::default(), cfg);
+        ctl.tick(&at(0, near));
+        // Move joint 0 only; joint 3 holds, measured ±0.5 mrad off its hold.
+        let mut target = near;
+        target[0] += 0.3;
+        let request = |id: u64, q: Joints| MotionRequest {
+            id,
+            kind: MotionKind::JointTarget.code(),
+            _pad: 0,
+            q_target: q,
+            velocity_scale: 0.5,
+            acceleration_scale: 0.5,
+        };
+        ctl.request(&request(1, target)).unwrap();
+        let mut finished = false;
+        for k in 1..4000u64 {
+            assert!(ctl.wait_for_due_plan(std::time::Duration::from_secs(5)));
+            if k % 100 == 0 {
+                ctl.request(&request(1, target)).unwrap();
+            }
+            let mut q = ctl.desired().0;
+            q[3] += if k % 2 == 0 { 5e-4 } else { -5e-4 };
+            ctl.tick(&at(k, q));
+            let (status, _) = ctl.take_status();
+            let (state, error) = status.decode().unwrap();
+            assert_ne!(
+                state,
+                MotionState::Aborted,
+                "tripped at tick {k}: {error:?}"
+            );
+            if state == MotionState::Finished {
+                finished = true;
+                break;
+            }
+        }
+        assert!(finished, "the motion of joint 0 never finished");
+        // Now joint 3 itself further out, to half a milliradian from its
+        // limit: the guard trips on the way.
+        let mut beyond = ctl.desired().0;
+        beyond[3] = limits::Q_MAX[3] - 5e-4;
+        ctl.request(&request(2, beyond)).unwrap();
+        let mut tripped = false;
+        for k in 4000..8000u64 {
+            assert!(ctl.wait_for_due_plan(std::time::Duration::from_secs(5)));
+            if k % 100 == 0 {
+                ctl.request(&request(2, beyond)).unwrap();
+            }
+            // The measured joint lags its desired position, as a real one does.
+            let d = ctl.desired().0;
+            let mut q = d;
+            q[3] = d[3] - 2e-3;
+            ctl.tick(&at(k, q));
+            let (status, _) = ctl.take_status();
+            if status.decode().unwrap() == (MotionState::Aborted, MotionError::LimitGuard) {
+                tripped = true;
+                break;
+            }
+        }
+        assert!(tripped, "motion towards the limit did not trip the guard");
     }
 
     #[test]
