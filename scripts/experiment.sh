@@ -6,11 +6,14 @@
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
 #                         [--out runs/experiment] [--seed 100] [--families "orderly random"]
 #                         [--grasp-model models/grasp.onnx] [--results results/bin_clearing]
+#                         [--policies "duqim baseline"]
 #
 # --grasp-model picks the grasp network every policy uses (models/grasp_object.onnx:
 # labels from each object's own geometry, the GR-ConvNet-faithful baseline);
 # --results names the folder the episodes' JSON is kept in and its table
-# (DIR.md beside it).
+# (DIR.md beside it). --policies lists the rows: duqim, duqim-target or
+# baseline, each optionally with @MODEL.onnx for a grasp network of its own
+# (its episodes are named with @<model name> after the policy).
 #
 # Lockstep makes the simulator and controller deterministic (perception and
 # the planner are not in the lockstep, so a repeat can still differ), and run
@@ -24,6 +27,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
 families="orderly random"; grasp_model=models/grasp.onnx; results=results/bin_clearing
+policies="duqim baseline"
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenes) scenes="$2"; shift 2 ;;
@@ -34,7 +38,8 @@ while [[ $# -gt 0 ]]; do
     --families) families="$2"; shift 2 ;;
     --grasp-model) grasp_model="$2"; shift 2 ;;
     --results) results="$2"; shift 2 ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    --policies) policies="$2"; shift 2 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -45,23 +50,37 @@ for family in "${family_list[@]}"; do
   case "$family" in orderly|random|hierarchy) ;; *) echo "experiment: family $family must be orderly, random or hierarchy" >&2; exit 2 ;; esac
 done
 if [[ ! -f "$grasp_model" ]]; then echo "experiment: --grasp-model $grasp_model: no such file" >&2; exit 2; fi
+read -r -a policy_list <<< "$policies"
+for entry in "${policy_list[@]}"; do
+  case "${entry%%@*}" in duqim|duqim-target|baseline) ;; *) echo "experiment: policy ${entry%%@*} must be duqim, duqim-target or baseline" >&2; exit 2 ;; esac
+  if [[ "$entry" == *@* && ! -f "${entry#*@}" ]]; then echo "experiment: grasp model ${entry#*@} (in --policies) not found" >&2; exit 2; fi
+done
 cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
-total=$(( ${#kinds[@]} * ${#family_list[@]} * 2 * scenes * runs ))
-n=0
+total=$(( ${#kinds[@]} * ${#family_list[@]} * ${#policy_list[@]} * scenes * runs ))
+n=0; ran=0; started=$(date +%s)
 # Run-major: an interrupted experiment has every cell at (almost) the same
 # number of runs, and the same command resumes it.
 for ((r = 0; r < runs; r++)); do
   for kind in "${kinds[@]}"; do
     for family in "${family_list[@]}"; do
-      for policy in duqim baseline; do
+      for entry in "${policy_list[@]}"; do
+        policy="${entry%%@*}"; model="$grasp_model"; row="$policy"
+        if [[ "$entry" == *@* ]]; then model="${entry#*@}"; row="$policy@$(basename "$model" .onnx)"; fi
         for ((s = 0; s < scenes; s++)); do
           n=$((n + 1))
-          dir="$out/$kind/$family/$policy/scene$((seed + s))-run$r"
+          dir="$out/$kind/$family/$row/scene$((seed + s))-run$r"
           if [[ -f "$dir/done" ]]; then continue; fi
-          printf 'experiment: [%d/%d] %s %s %s scene %d run %d\n' "$n" "$total" "$kind" "$family" "$policy" "$((seed + s))" "$r" >&2
+          # Progress: done, left, and an ETA from this invocation's episodes so far.
+          eta="?"
+          if ((ran > 0)); then
+            left=$((total - n + 1)); per=$(( ($(date +%s) - started) / ran ))
+            eta="$((left * per / 60)) min"
+          fi
+          printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$((seed + s))" "$r" "$eta" >&2
           bash scripts/launch.sh --no-build --policy "$policy" --family "$family" --seed "$((seed + s))" \
-            --perception "$kind" --grasp-model "$grasp_model" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
+            --perception "$kind" --grasp-model "$model" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
           touch "$dir/done"
+          ran=$((ran + 1))
         done
       done
     done
