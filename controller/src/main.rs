@@ -254,7 +254,7 @@ fn control_loop(
         }
         let Some(state) = link.receive_state(Duration::from_millis(2))? else {
             ctl.stale_tick();
-            if !services::keep_running(&node, Duration::ZERO) {
+            if !services::keep_running(node, Duration::ZERO) {
                 break;
             }
             if ticks == 0 && waited.elapsed() > Duration::from_secs(30) {
@@ -337,7 +337,7 @@ fn control_loop(
             health_pub
                 .send_copy(health)
                 .map_err(|e| ipc("controller status send")(&e))?;
-            if !services::keep_running(&node, Duration::ZERO) {
+            if !services::keep_running(node, Duration::ZERO) {
                 break;
             }
         }
