@@ -8,15 +8,18 @@ import numpy as np
 import torch
 from PIL import Image
 
-from grasp.data import View, load_labels, loss, mirror
+import json
+
+from grasp.data import View, load_labels, load_split, loss, mirror
+from grasp.label_stats import stats
 from grasp.model import INPUT_H, INPUT_W, GraspNet, count_parameters
 
 
-def write_labels(root: Path, vid: str, q, angle, width_m):
-    (root / "Grasp").mkdir(parents=True, exist_ok=True)
+def write_labels(root: Path, vid: str, q, angle, width_m, folder: str = "Grasp"):
+    (root / folder).mkdir(parents=True, exist_ok=True)
     planes = [q * 65535, (np.cos(2 * angle) + 1) / 2 * 65535, (np.sin(2 * angle) + 1) / 2 * 65535, width_m * 1e5]
     img = np.concatenate([np.round(p).astype(np.uint16) for p in planes], 0)
-    Image.fromarray(img).save(root / "Grasp" / f"{vid}.png")
+    Image.fromarray(img).save(root / folder / f"{vid}.png")
 
 
 class LabelTest(unittest.TestCase):
@@ -33,6 +36,40 @@ class LabelTest(unittest.TestCase):
         self.assertAlmostEqual(float(y[1, 0, 0]), np.cos(0.8), places=4)
         self.assertAlmostEqual(float(y[2, 0, 0]), np.sin(0.8), places=4)
         self.assertAlmostEqual(float(y[3, 0, 0]), 0.52, places=4)
+
+    def test_object_scope_labels_are_read_from_their_own_folder(self):
+        q = np.zeros((INPUT_H, INPUT_W))
+        with tempfile.TemporaryDirectory() as d:
+            root = Path(d)
+            (root / "ImageSets" / "Main").mkdir(parents=True)
+            (root / "ImageSets" / "Main" / "trainval.txt").write_text("v\n")
+            write_labels(root, "v", q, q, q, "Grasp")
+            q2 = q.copy()
+            q2[5, 5] = 0.5
+            write_labels(root, "v", q2, q, q, "GraspObject")
+            scene = load_labels(load_split(root, "trainval")[0])
+            own = load_labels(load_split(root, "trainval", "object")[0])
+            self.assertEqual(float(scene[0, 5, 5]), 0.0)
+            self.assertAlmostEqual(float(own[0, 5, 5]), 0.5, places=4)
+            with self.assertRaises(ValueError):
+                load_split(root, "trainval", "jacquard")
+            (root / "GraspObject" / "v.png").unlink()
+            with self.assertRaises(FileNotFoundError):
+                load_split(root, "trainval", "object")
+
+    def test_label_stats_count_supports_and_free_objects_per_scope(self):
+        with tempfile.TemporaryDirectory() as d:
+            root = Path(d)
+            (root / "Sidecar").mkdir()
+            # Object 1 rests on object 0; only the object scope labels 0.
+            meta = {"id": "v", "annotated": [0, 1], "adjacency": [[0, 0], [1, 0]],
+                    "grasp_map": "Grasp/v.png", "grasp_map_object": "GraspObject/v.png",
+                    "grasps": [[0, 0, 0, 1, 1, 0.05, 1]], "grasps_object": [[0, 0, 0, 1, 1, 0.05, 0], [0, 0, 0, 1, 1, 0.05, 1]]}
+            (root / "Sidecar" / "v.json").write_text(json.dumps(meta))
+            s = stats([root])
+        self.assertEqual(s["views"], 1)
+        self.assertEqual((s["scene_supporting_pct"], s["object_supporting_pct"]), (0.0, 100.0))
+        self.assertEqual((s["scene_free_pct"], s["object_free_pct"]), (100.0, 100.0))
 
     def test_a_mirror_negates_the_angle(self):
         x = np.random.rand(4, INPUT_H, INPUT_W).astype(np.float32)
