@@ -232,6 +232,10 @@ type Ports<'a> = (
     &'a iceoryx2::port::publisher::Publisher<services::Ipc, ControllerStatus, ()>,
 );
 
+/// Wall time without a joint state, once they flowed, after which the
+/// controller gives up on its robot link (the simulator or robot is gone).
+const STATE_LOST: Duration = Duration::from_secs(2);
+
 #[allow(clippy::too_many_arguments)]
 fn control_loop(
     node: &iceoryx2::node::Node<services::Ipc>,
@@ -260,8 +264,20 @@ fn control_loop(
             if ticks == 0 && waited.elapsed() > Duration::from_secs(30) {
                 return Err(ControllerError::NoState { ms: 30_000 });
             }
+            // States stopped after they had flowed: the robot (or the
+            // simulator) is gone. The stale ticks above already hold the arm.
+            if ticks > 0 && waited.elapsed() > STATE_LOST {
+                eprintln!(
+                    "duqim-controller: no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
+                    STATE_LOST.as_millis()
+                );
+                return Err(ControllerError::NoState {
+                    ms: STATE_LOST.as_millis() as u64,
+                });
+            }
             continue;
         };
+        waited = Instant::now();
         let t0 = monotonic_ns();
         if lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
             eprintln!("duqim-controller: the trajectory planner did not answer within 5 s");
@@ -533,6 +549,8 @@ fn main() -> ExitCode {
             // The same codes as every binary: 2 bad usage, 1 the job failed.
             match e {
                 ControllerError::Config(_) => ExitCode::from(2),
+                // A peer died or never answered.
+                ControllerError::NoState { .. } => ExitCode::from(3),
                 _ => ExitCode::FAILURE,
             }
         }

@@ -22,6 +22,9 @@ pub enum SimError {
     /// A scene that cannot be built: sizes, counts or placements that make no sense.
     #[error("impossible scene: {0}")]
     ImpossibleScene(String),
+    /// A peer the simulator depends on stopped answering (exit code 3).
+    #[error("{0}")]
+    PeerGone(String),
     /// The physics diverged (NaN or runaway velocities): the run stops here.
     #[error(
         "physics diverged at tick {tick}: {what}; the step is unstable (check torques, masses and armature)"

@@ -197,6 +197,10 @@ fn main() -> ExitCode {
             eprintln!("duqim-sim: {e}");
             ExitCode::from(2)
         }
+        Err(e @ SimError::PeerGone(_)) => {
+            eprintln!("duqim-sim: {e}");
+            ExitCode::from(3)
+        }
         Err(e) => {
             eprintln!("duqim-sim: {e}");
             ExitCode::FAILURE

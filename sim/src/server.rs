@@ -36,6 +36,10 @@ use crate::camera::{self, CameraConfig, Frame, frame_header};
 use crate::error::{Result, SimError};
 use crate::world::World;
 
+/// Wall time a lockstep simulator waits for the controller's next command,
+/// once commands flowed, before it reports the controller gone.
+const COMMAND_LOST: Duration = Duration::from_secs(5);
+
 /// The clock the simulator runs on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Clock {
@@ -257,6 +261,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         let command = match cfg.clock {
             Clock::Lockstep => {
                 let mut spins = 0u32;
+                let waiting = Instant::now();
                 loop {
                     if let Some(c) = newest_answer(&ports.torque, seq, &mut report)? {
                         break Some(c);
@@ -265,6 +270,15 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                     if spins.is_multiple_of(4096) {
                         if !ports.alive() {
                             return Ok(finish(report, seq));
+                        }
+                        // Commands flowed and then stopped: the controller is
+                        // gone. (Before the first one it may still be starting.)
+                        if seq > 0 && waiting.elapsed() > COMMAND_LOST {
+                            let report = finish(report, seq);
+                            return Err(SimError::PeerGone(format!(
+                                "no torque command from duqim-controller for {} s after tick {seq} in lockstep; it is gone (last report: {report:?})",
+                                COMMAND_LOST.as_secs()
+                            )));
                         }
                         // Hands the waiting state (history) to subscribers that
                         // connected after it was sent: a controller started late.
