@@ -305,8 +305,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         let view = match FrameView::new(header, sample.payload()) {
             Ok(v) => v,
             Err(e) => {
-                report.refused += 1;
-                report.last_refusal = Some(e.to_string());
+                refuse(&mut report, header.seq, &e);
                 continue;
             }
         };
@@ -347,8 +346,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
             // A frame the models cannot take, or one they answered with
             // non-finite values: refused and counted, the next one may do.
             Err(e @ (PerceptionError::Frame(_) | PerceptionError::Inference(_))) => {
-                report.refused += 1;
-                report.last_refusal = Some(e.to_string());
+                refuse(&mut report, header.seq, &e);
             }
             Err(e) => return Err(e),
         }
@@ -357,4 +355,19 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         }
     }
     Ok(report)
+}
+
+/// Counts a refused frame and says why, at once for the first and then for
+/// every hundredth: a camera that sends frames the models cannot take shows
+/// in the log while it happens, not only in the final report.
+fn refuse(report: &mut ServeReport, seq: u64, why: &dyn core::fmt::Display) {
+    report.refused += 1;
+    let why = why.to_string();
+    if report.refused == 1 || report.refused % 100 == 0 {
+        eprintln!(
+            "duqim-perception: frame {seq} refused ({} so far): {why}",
+            report.refused
+        );
+    }
+    report.last_refusal = Some(why);
 }
