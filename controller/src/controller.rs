@@ -14,6 +14,38 @@ use crate::error::{ControllerError, Result};
 use crate::law::{Gains, Gravity, TorqueShaper, impedance};
 use crate::trajectory::{Desired, PlanOutcome, PlanRequest, Planner, Segment, SegmentKind};
 
+/// Guard trips the controller keeps until they are taken.
+pub const GUARD_EVENTS: usize = 16;
+
+/// A guard that stopped motion: when, why, which request and joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardEvent {
+    /// The controller's tick when it tripped.
+    pub tick: u64,
+    /// The cause, as the motion status reports it.
+    pub error: MotionError,
+    /// The motion request it stopped (0: none was running).
+    pub request: u64,
+    /// The joint that tripped it (tracking error, limits), if one did.
+    pub joint: Option<u8>,
+    /// That joint's position when it tripped (rad; NaN without a joint).
+    pub q: f64,
+}
+
+impl core::fmt::Display for GuardEvent {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{:?} at tick {} (request {}",
+            self.error, self.tick, self.request
+        )?;
+        match self.joint {
+            Some(j) => write!(f, ", joint {} at {:.4} rad)", j + 1, self.q),
+            None => write!(f, ")"),
+        }
+    }
+}
+
 /// Near a position limit, how far beyond the measured position a desired one
 /// must lie to count as motion outward (rad): above the tracking noise of a
 /// joint held still, well inside the guard's margin.
@@ -51,6 +83,10 @@ impl Default for SafetyConfig {
 
 /// The controller.
 pub struct Controller {
+    /// Guard trips not yet taken by [`Controller::take_event`] (fixed
+    /// capacity: the tick never allocates; the oldest are dropped and counted).
+    events: heapless::Deque<GuardEvent, GUARD_EVENTS>,
+    dropped_events: u64,
     model: PandaModel,
     gains: Gains,
     gravity: Gravity,
@@ -77,6 +113,8 @@ impl Controller {
     /// A controller holding wherever the first state finds the arm.
     pub fn new(model: PandaModel, gains: Gains, safety: SafetyConfig) -> Self {
         Self {
+            events: heapless::Deque::new(),
+            dropped_events: 0,
             model,
             gains,
             gravity: Gravity::Controller,
@@ -253,7 +291,19 @@ impl Controller {
         true
     }
 
-    fn abort(&mut self, q: &Joints, error: MotionError) {
+    fn abort(&mut self, q: &Joints, error: MotionError, joint: Option<usize>) {
+        let event = GuardEvent {
+            tick: self.tick,
+            error,
+            request: self.active.as_ref().map_or(0, |s| s.id),
+            joint: joint.map(|j| j as u8),
+            q: joint.map_or(f64::NAN, |j| q[j]),
+        };
+        if self.events.is_full() {
+            self.events.pop_front();
+            self.dropped_events += 1;
+        }
+        let _ = self.events.push_back(event);
         if let Some(seg) = self.active.take() {
             let id = seg.id;
             self.planner.retire(seg);
@@ -263,6 +313,16 @@ impl Controller {
             self.planner.retire(seg);
         }
         self.hold = *q;
+    }
+
+    /// The oldest guard trip not yet taken (allocation-free; for a logger).
+    pub fn take_event(&mut self) -> Option<GuardEvent> {
+        self.events.pop_front()
+    }
+
+    /// Guard trips dropped because they were not taken in time.
+    pub fn dropped_events(&self) -> u64 {
+        self.dropped_events
     }
 
     /// One control cycle for a fresh, validated-here state. Allocation-free.
@@ -325,9 +385,11 @@ impl Controller {
         // Guards, as the robot's reflexes.
         let moving = self.active.is_some();
         let mut fault = None;
+        let mut joint = None;
         for i in 0..JOINTS {
             if (s.q[i] - desired.0[i]).abs() > self.safety.tracking_error_max && moving {
                 fault = Some(MotionError::TrackingError);
+                joint = Some(i);
             }
             // Near a limit only motion further out trips: a motion back
             // inside must stay possible, or the arm could never leave. A
@@ -341,6 +403,7 @@ impl Controller {
                 (low && desired.0[i] < s.q[i] - tol) || (high && desired.0[i] > s.q[i] + tol);
             if outward || s.dq[i].abs() > limits::DQ_MAX[i] * self.safety.velocity_factor {
                 fault = Some(MotionError::LimitGuard);
+                joint = Some(i);
             }
         }
         if moving
@@ -350,7 +413,8 @@ impl Controller {
             self.watchdog_ticks += 1;
         }
         if let Some(e) = fault.filter(|_| moving) {
-            self.abort(&s.q, e);
+            let joint = joint.filter(|_| e != MotionError::Watchdog);
+            self.abort(&s.q, e, joint);
             desired = (self.hold, [0.0; JOINTS], [0.0; JOINTS]);
         }
 
@@ -368,7 +432,7 @@ impl Controller {
         if self.stale > self.safety.state_timeout_ticks {
             self.watchdog_ticks += 1;
             if self.active.is_some() || self.pending.is_some() {
-                self.abort(&s.q, MotionError::Watchdog);
+                self.abort(&s.q, MotionError::Watchdog, None);
             }
             let g = self.gravity.torque(&self.model, &s.q);
             let tau: Joints = core::array::from_fn(|i| g[i] - self.gains.damping[i] * s.dq[i]);
@@ -740,5 +804,56 @@ mod retarget_tests {
             (last.0[0] - (READY[0] - 0.5)).abs() < 1e-9,
             "ended at the new target"
         );
+    }
+}
+
+#[cfg(test)]
+mod guard_event_tests {
+    use super::*;
+    use duqim_shared::panda::READY;
+
+    #[test]
+    fn a_tracking_error_is_recorded_with_its_tick_request_and_joint() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        let mut s = JointState::at_rest(READY);
+        ctl.tick(&s);
+        let mut q = READY;
+        q[0] += 0.5;
+        ctl.request(&MotionRequest {
+            id: 7,
+            kind: MotionKind::JointTarget.code(),
+            _pad: 0,
+            q_target: q,
+            velocity_scale: 0.5,
+            acceleration_scale: 0.5,
+        })
+        .unwrap();
+        assert!(ctl.take_event().is_none());
+        // Joint 2 is held back 0.3 rad from where it should be: a collision.
+        let mut tripped_at = None;
+        for k in 1..2000u64 {
+            assert!(ctl.wait_for_due_plan(std::time::Duration::from_secs(5)));
+            s.seq = k;
+            s.q = ctl.desired().0;
+            if ctl.active.is_some() {
+                s.q[1] += 0.3;
+            }
+            ctl.tick(&s);
+            if let Some(e) = ctl.take_event() {
+                tripped_at = Some((k, e));
+                break;
+            }
+        }
+        let (k, e) = tripped_at.expect("no guard event");
+        assert_eq!(e.error, MotionError::TrackingError);
+        assert_eq!((e.request, e.joint), (7, Some(1)));
+        assert_eq!(e.tick, k + 1, "the tick it tripped on");
+        assert!(e.to_string().contains("joint 2"), "{e}");
+        assert!(ctl.take_event().is_none(), "one trip, one event");
+        assert_eq!(ctl.dropped_events(), 0);
     }
 }

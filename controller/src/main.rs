@@ -232,6 +232,57 @@ type Ports<'a> = (
     &'a iceoryx2::port::publisher::Publisher<services::Ipc, ControllerStatus, ()>,
 );
 
+/// Guard trips on their way to the logging thread.
+const GUARD_QUEUE: usize = 64;
+
+/// The thread that logs guard trips, fed through a lock-free queue so that
+/// the 1 kHz loop never waits on stderr. Dropping it drains and joins it.
+struct GuardLog {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl GuardLog {
+    fn start() -> (
+        heapless::spsc::Producer<'static, duqim_controller::controller::GuardEvent>,
+        Self,
+    ) {
+        use std::sync::atomic::Ordering;
+        // One queue per control loop, for the life of the process: leaked
+        // once at start so that both threads may hold an end of it.
+        let queue: &'static mut heapless::spsc::Queue<_, GUARD_QUEUE> =
+            Box::leak(Box::new(heapless::spsc::Queue::new()));
+        let (producer, mut consumer) = queue.split();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("guard-log".into())
+            .spawn(move || {
+                loop {
+                    let done = flag.load(Ordering::Acquire);
+                    while let Some(e) = consumer.dequeue() {
+                        eprintln!("duqim-controller: guard: {e}");
+                    }
+                    if done {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            })
+            .ok();
+        (producer, Self { stop, thread })
+    }
+}
+
+impl Drop for GuardLog {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 /// Wall time without a joint state, once they flowed, after which the
 /// controller gives up on its robot link (the simulator or robot is gone).
 const STATE_LOST: Duration = Duration::from_secs(2);
@@ -252,12 +303,21 @@ fn control_loop(
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
+    let (mut guard_events, _guard_log) = GuardLog::start();
+    // Hands the controller's guard trips to the logging thread (lock-free,
+    // bounded: a full queue drops the event rather than wait).
+    let mut forward = |ctl: &mut Controller| {
+        while let Some(e) = ctl.take_event() {
+            let _ = guard_events.enqueue(e);
+        }
+    };
     loop {
         if until.is_some_and(|t| Instant::now() >= t) {
             break;
         }
         let Some(state) = link.receive_state(Duration::from_millis(2))? else {
             ctl.stale_tick();
+            forward(ctl);
             if !services::keep_running(node, Duration::ZERO) {
                 break;
             }
@@ -277,13 +337,13 @@ fn control_loop(
             }
             continue;
         };
-        waited = Instant::now();
         let t0 = monotonic_ns();
         if lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
             eprintln!("duqim-controller: the trajectory planner did not answer within 5 s");
         }
         let cmd = ctl.tick(&state);
         let t1 = monotonic_ns();
+        forward(ctl);
         link.send_torque(&cmd)?;
         let sent = monotonic_ns();
         ticks += 1;
