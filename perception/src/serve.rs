@@ -363,7 +363,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
 fn refuse(report: &mut ServeReport, seq: u64, why: &dyn core::fmt::Display) {
     report.refused += 1;
     let why = why.to_string();
-    if report.refused == 1 || report.refused % 100 == 0 {
+    if report.refused == 1 || report.refused.is_multiple_of(100) {
         eprintln!(
             "duqim-perception: frame {seq} refused ({} so far): {why}",
             report.refused
