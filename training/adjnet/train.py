@@ -50,6 +50,8 @@ def parse_args(argv=None):
     p.add_argument("--enc-layers", type=int, default=2)
     p.add_argument("--dec-layers", type=int, default=3)
     p.add_argument("--paper-head", action="store_true", help="adjacency head on g(x_e) ∪ x_b only (eq. 5)")
+    p.add_argument("--init", type=Path, help="weights to start from when OUT has no checkpoint "
+                   "(a model.pt, or adjnet.warm_start's output from a committed ONNX model)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint-every", type=float, default=300.0, help="seconds")
@@ -156,6 +158,18 @@ def main(argv=None) -> int:
                 opt.load_state_dict(ck["optimizer"])
                 sched.load_state_dict(ck["scheduler"])
         print(f"resumed {ckpt_path}: stage {state['stage']} epoch {state['epoch']} batch {state['batch']}")
+    elif args.init:
+        if not args.init.is_file():
+            print(f"error: --init {args.init} not found (python -m adjnet.warm_start writes one from an ONNX model)",
+                  file=sys.stderr)
+            return 2
+        ck = torch.load(args.init, weights_only=False)
+        if ck["config"] != model.config:
+            print(f"error: --init {args.init} holds a model built with {ck['config']}, not {model.config}; "
+                  f"pass the matching --queries/--hidden/--enc-layers/--dec-layers/--paper-head", file=sys.stderr)
+            return 2
+        model.load_state_dict(ck["model"])
+        print(f"starting from {args.init}", flush=True)
     params = sum(p.numel() for p in model.parameters())
     print(f"Adj-Net {params / 1e6:.2f} M parameters; {len(ds)} training images ({steps_per_epoch} steps/epoch), "
           f"{len(vds)} validation; threads {args.threads}", flush=True)

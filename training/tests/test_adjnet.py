@@ -103,6 +103,40 @@ class ModelTest(unittest.TestCase):
             opt.step()
         self.assertLess(float(loss), first)
 
+    def test_warm_start_recovers_an_exported_model(self):
+        import onnx_export
+        from adjnet.warm_start import recover
+
+        torch.manual_seed(1)
+        config = dict(queries=8, hidden=32, enc_layers=1, dec_layers=2)
+        m = AdjNet(**config)
+        x = torch.rand(6, 3, INPUT_H, INPUT_W) * 255
+        m.train()
+        with torch.no_grad():
+            # A trained model's parameters all differ; fresh zeros and ones would be merged by the exporter.
+            for p in m.parameters():
+                p.add_(torch.randn_like(p) * 0.02)
+            for _ in range(3):
+                m(x)  # batch norm gathers running statistics that the export folds away
+        m.eval()
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "adjnet.onnx"
+            onnx_export.export(m, x[:2], path, ["image"], ["class_logits", "boxes", "adjacency"])
+            got, err = recover(path, x, config)
+        self.assertLess(err, 1e-4)
+        with torch.no_grad():
+            want, have = m(x[:2]), got.eval()(x[:2])
+        for a, b in zip(want, have):
+            self.assertLess(float((a - b).abs().max()), 1e-4)
+        # Training mode normalises by the batch: the calibrated batch norm keeps the first layer's output.
+        got.train()
+        with torch.no_grad():
+            xin = torch.nn.functional.avg_pool2d((x - got.mean) / got.std, 2)
+            y_train = got.backbone.body[0](xin)
+            got.eval()
+            y_eval = got.backbone.body[0](xin)
+        self.assertLess(float((y_train - y_eval).abs().max()), 1e-3)
+
 
 if __name__ == "__main__":
     unittest.main()
