@@ -43,14 +43,16 @@ def hungarian(logits: torch.Tensor, boxes: torch.Tensor, targets: list[dict], w:
     for b, t in enumerate(targets):
         n = len(t["labels"])
         if n == 0:
-            out.append((torch.empty(0, dtype=torch.long), torch.empty(0, dtype=torch.long)))
+            empty = torch.empty(0, dtype=torch.long, device=logits.device)
+            out.append((empty, empty))
             continue
         c_cls = -prob[b][:, t["labels"]]
         c_l1 = torch.cdist(boxes[b], t["boxes"], p=1)
         c_giou = -generalized_iou(cxcywh_to_xyxy(boxes[b]), cxcywh_to_xyxy(t["boxes"]))
         cost = w.cls * c_cls + w.l1 * c_l1 + w.giou * c_giou
         qi, ti = linear_sum_assignment(cost.cpu().numpy())
-        out.append((torch.as_tensor(qi, dtype=torch.long), torch.as_tensor(ti, dtype=torch.long)))
+        out.append((torch.as_tensor(qi, dtype=torch.long, device=logits.device),
+                    torch.as_tensor(ti, dtype=torch.long, device=logits.device)))
     return out
 
 
@@ -58,10 +60,10 @@ def detection_losses(out: dict, targets: list[dict], match, w: Weights, num_clas
     """Weighted cross-entropy (eq. 8, small no-object weight), L1 and GIoU over matched boxes."""
     logits, boxes = out["logits"], out["boxes"]
     bsz, q, _ = logits.shape
-    cls_target = torch.full((bsz, q), num_classes, dtype=torch.long)
+    cls_target = torch.full((bsz, q), num_classes, dtype=torch.long, device=logits.device)
     for b, (qi, ti) in enumerate(match):
         cls_target[b, qi] = targets[b]["labels"][ti]
-    weight = torch.ones(num_classes + 1)
+    weight = torch.ones(num_classes + 1, device=logits.device)
     weight[-1] = w.no_object
     l_cls = F.cross_entropy(logits.transpose(1, 2), cls_target, weight=weight)
     n_boxes = max(1, sum(len(qi) for qi, _ in match))
@@ -81,7 +83,7 @@ def adjacency_loss(adj_logits: torch.Tensor, targets: list[dict], match) -> torc
             continue
         pred = adj_logits[b][qi][:, qi]
         gt = targets[b]["rel"][ti][:, ti]
-        off = ~torch.eye(n, dtype=torch.bool)
+        off = ~torch.eye(n, dtype=torch.bool, device=pred.device)
         terms.append(F.binary_cross_entropy_with_logits(pred[off], gt[off], reduction="sum"))
         count += n * (n - 1)
     if not terms:

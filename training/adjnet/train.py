@@ -6,16 +6,25 @@ defined in optimiser steps, so a slow or noisy machine changes the wall time,
 never the schedule. The state (model, optimiser, schedule, stage, epoch,
 position in the epoch) is saved every `--checkpoint-every` seconds, at every
 epoch end and when `--stop-after` seconds have passed; running the same
-command again resumes from `OUT/checkpoint.pt`.
+command again resumes from `OUT/checkpoint.pt`, on this machine or another.
 
     python -m adjnet.train --data data/train-orderly --data data/train-random --out runs/adjnet
+    torchrun --nproc_per_node 2 -m adjnet.train --threads 1 ...     # data-parallel (DDP) on 2 CPU processes
+    torchrun --nproc_per_node 8 -m adjnet.train --device cuda ...   # on 8 GPUs (NCCL)
+
+Data-parallel runs split every batch of `--batch` images across the ranks, so the schedule (steps, batch, learning
+rate) is the same for any number of processes and a checkpoint resumes under any of them. Rank 0 alone writes
+checkpoints, logs and validation figures. Each rank prints a digest of its parameters at the end, so a run can
+show that the replicas stayed identical.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
+import os
 import random
 import sys
 import time
@@ -23,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
 
 from .data import VmrdDataset, collate, load_split
 from .loss import Weights, cxcywh_to_xyxy, generalized_iou, total_loss
@@ -52,7 +63,9 @@ def parse_args(argv=None):
     p.add_argument("--paper-head", action="store_true", help="adjacency head on g(x_e) ∪ x_b only (eq. 5)")
     p.add_argument("--init", type=Path, help="weights to start from when OUT has no checkpoint "
                    "(a model.pt, or adjnet.warm_start's output from a committed ONNX model)")
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=2, help="CPU threads per process")
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
+                   help="cuda: one GPU per process (LOCAL_RANK under torchrun)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint-every", type=float, default=300.0, help="seconds")
     p.add_argument("--stop-after", type=float, default=0.0, help="seconds; checkpoint and exit (0 = run to the end)")
@@ -69,6 +82,29 @@ def make_optimizer(model, stage: str, args, steps: int):
     return opt, sched
 
 
+class _Training(torch.nn.Module):
+    """`forward` = `AdjNet.forward_train`, so DistributedDataParallel's hooks see the training pass."""
+
+    def __init__(self, model: AdjNet):
+        super().__init__()
+        self.model = model
+
+    def forward(self, images):
+        return self.model.forward_train(images)
+
+
+def parameter_digest(model: torch.nn.Module) -> str:
+    """sha256 over every parameter's bytes, in order: equal digests mean identical replicas."""
+    h = hashlib.sha256()
+    for p in model.parameters():
+        h.update(p.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def to_device(images, targets, device):
+    return images.to(device), [{k: v.to(device) for k, v in t.items()} for t in targets]
+
+
 def save(path: Path, state: dict):
     tmp = path.with_suffix(".tmp")
     torch.save(state, tmp)
@@ -83,7 +119,8 @@ def validate(model, ds, limit: int, batch: int) -> dict:
     rel_ok = rel_n = 0
     for start in range(0, min(limit, len(ds)), batch):
         items = [ds[k] for k in range(start, min(start + batch, limit, len(ds)))]
-        images, targets = collate(items)
+        device = next(model.parameters()).device
+        images, targets = to_device(*collate(items), device)
         logits, boxes, adj = model(images)
         keep_p = 1 - logits.softmax(-1)[..., -1]
         for b, t in enumerate(targets):
@@ -115,6 +152,34 @@ def validate(model, ds, limit: int, batch: int) -> dict:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    if args.device == "cuda":
+        if not torch.cuda.is_available():
+            print("error: --device cuda but PyTorch sees no GPU (torch.cuda.is_available() is False); "
+                  "train with --device cpu or install a CUDA build of torch", file=sys.stderr)
+            return 2
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        torch.cuda.set_device(local)
+        device = torch.device("cuda", local)
+    else:
+        device = torch.device("cpu")
+    if world > 1:
+        dist.init_process_group("nccl" if args.device == "cuda" else "gloo")
+    try:
+        return _train(args, rank, world, device)
+    finally:
+        if world > 1:
+            dist.destroy_process_group()
+
+
+def _train(args, rank: int, world: int, device: torch.device) -> int:
+    lead = rank == 0
+
+    def say(*a, **k):
+        if lead:
+            print(*a, **k)
+
     torch.set_num_threads(args.threads)
     random.seed(args.seed)
     np.random.seed(args.seed)
@@ -124,6 +189,10 @@ def main(argv=None) -> int:
     val = [s for d in args.data for s in load_split(d, args.val_split)]
     if not train:
         print(f"error: no training images in {args.data} ({args.split})", file=sys.stderr)
+        return 2
+    if args.batch < world:
+        print(f"error: --batch {args.batch} is smaller than the {world} processes; each needs an image",
+              file=sys.stderr)
         return 2
     most = max(len(s.labels) for s in train)
     if args.queries < 2 * most:
@@ -145,40 +214,44 @@ def main(argv=None) -> int:
     state = {"stage": 0, "epoch": 0, "batch": 0, "step": 0, "elapsed": 0.0}
     opt = sched = None
     if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
+        ck = torch.load(ckpt_path, weights_only=False, map_location="cpu")
         if ck["config"] != model.config:
             print(f"error: {ckpt_path} was trained with {ck['config']}, not {model.config}; use another --out",
                   file=sys.stderr)
             return 2
         model.load_state_dict(ck["model"])
+        model.to(device)
         state = ck["state"]
         if state["stage"] < len(STAGES):
             opt, sched = make_optimizer(model, STAGES[state["stage"]], args, stage_steps(STAGES[state["stage"]]))
             if ck.get("optimizer"):
                 opt.load_state_dict(ck["optimizer"])
                 sched.load_state_dict(ck["scheduler"])
-        print(f"resumed {ckpt_path}: stage {state['stage']} epoch {state['epoch']} batch {state['batch']}")
+        say(f"resumed {ckpt_path}: stage {state['stage']} epoch {state['epoch']} batch {state['batch']}")
     elif args.init:
         if not args.init.is_file():
             print(f"error: --init {args.init} not found (python -m adjnet.warm_start writes one from an ONNX model)",
                   file=sys.stderr)
             return 2
-        ck = torch.load(args.init, weights_only=False)
+        ck = torch.load(args.init, weights_only=False, map_location="cpu")
         if ck["config"] != model.config:
             print(f"error: --init {args.init} holds a model built with {ck['config']}, not {model.config}; "
                   f"pass the matching --queries/--hidden/--enc-layers/--dec-layers/--paper-head", file=sys.stderr)
             return 2
         model.load_state_dict(ck["model"])
-        print(f"starting from {args.init}", flush=True)
+        say(f"starting from {args.init}", flush=True)
+    model.to(device)
     params = sum(p.numel() for p in model.parameters())
-    print(f"Adj-Net {params / 1e6:.2f} M parameters; {len(ds)} training images ({steps_per_epoch} steps/epoch), "
-          f"{len(vds)} validation; threads {args.threads}", flush=True)
-    log = (args.out / "log.jsonl").open("a")
+    say(f"Adj-Net {params / 1e6:.2f} M parameters; {len(ds)} training images ({steps_per_epoch} steps/epoch), "
+        f"{len(vds)} validation; {world} process(es) on {device}, threads {args.threads} each", flush=True)
+    log = (args.out / "log.jsonl").open("a") if lead else None
     t_start = time.monotonic()
     t_ckpt = t_start
     elapsed0 = state["elapsed"]
 
     def checkpoint():
+        if not lead:
+            return
         state["elapsed"] = elapsed0 + time.monotonic() - t_start
         save(ckpt_path, {"model": model.state_dict(), "config": model.config, "state": state,
                          "optimizer": opt.state_dict() if opt else None,
@@ -191,6 +264,10 @@ def main(argv=None) -> int:
         gamma = 0.0 if stage == "detector" else args.gamma_adj
         if opt is None:
             opt, sched = make_optimizer(model, stage, args, total_steps)
+        net = _Training(model)
+        if world > 1:
+            # Stage 1 leaves the adjacency head out of the loss: DDP must not wait for its gradients.
+            net = DistributedDataParallel(net, find_unused_parameters=gamma == 0.0)
         while state["step"] < total_steps:
             ds.epoch = state["epoch"]
             order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(args.seed * 1000 + state["epoch"]))
@@ -198,11 +275,22 @@ def main(argv=None) -> int:
             seen = 0
             while state["batch"] < steps_per_epoch and state["step"] < total_steps:
                 idx = order[state["batch"] * args.batch:(state["batch"] + 1) * args.batch].tolist()
-                images, targets = collate([ds[k] for k in idx])
-                outs = model.forward_train(images)
+                # Every rank draws the same order; rank r takes every world-th image of the batch (a short
+                # last batch repeats its first image where it has fewer images than ranks).
+                mine = idx[rank::world] or idx[:1]
+                images, targets = to_device(*collate([ds[k] for k in mine]), device)
+                outs = net(images)
                 loss, parts, _ = total_loss(outs, targets, w, 1, gamma)
-                if not torch.isfinite(loss):
-                    print(f"error: loss is {float(loss)} at {stage} step {state['step']}; "
+                now = time.monotonic()
+                # One collective decides for all ranks, so none is left waiting: a bad loss anywhere, or rank
+                # 0's clock running past --stop-after.
+                flags = torch.tensor([float(not torch.isfinite(loss)),
+                                      float(lead and args.stop_after > 0 and now - t_start > args.stop_after)],
+                                     device=device)
+                if world > 1:
+                    dist.all_reduce(flags, op=dist.ReduceOp.MAX)
+                if flags[0] > 0:
+                    print(f"error: loss is {float(loss)} at {stage} step {state['step']} (rank {rank}); "
                           f"resume from the last checkpoint with a lower learning rate", file=sys.stderr)
                     return 3
                 opt.zero_grad(set_to_none=True)
@@ -212,27 +300,27 @@ def main(argv=None) -> int:
                 sched.step()
                 state["batch"] += 1
                 state["step"] += 1
-                seen += len(idx)
+                seen += len(idx)  # images per second over all ranks
                 if state["step"] % args.log_every == 0:
                     rate = seen / max(1e-9, time.monotonic() - t_epoch)
-                    print(f"{stage} epoch {state['epoch']} step {state['step']}/{total_steps} loss {loss.item():.3f} "
+                    say(f"{stage} epoch {state['epoch']} step {state['step']}/{total_steps} loss {loss.item():.3f} "
                           + " ".join(f"{k} {v:.3f}" for k, v in parts.items())
                           + f" lr {sched.get_last_lr()[0]:.2e} {rate:.0f} img/s", flush=True)
-                now = time.monotonic()
                 if now - t_ckpt > args.checkpoint_every:
                     checkpoint()
                     t_ckpt = now
-                if args.stop_after and now - t_start > args.stop_after:
+                if flags[1] > 0:
                     checkpoint()
-                    print(f"stopped after {now - t_start:.0f} s; run the same command to resume", flush=True)
+                    say(f"stopped after {now - t_start:.0f} s; run the same command to resume", flush=True)
                     return 0
             if state["batch"] >= steps_per_epoch:
-                metrics = validate(model, vds, args.val_images, args.batch) if len(vds) else {}
-                rec = {"stage": stage, "epoch": state["epoch"], "step": state["step"],
-                       "elapsed_s": elapsed0 + time.monotonic() - t_start, **metrics}
-                log.write(json.dumps(rec) + "\n")
-                log.flush()
-                print("validation " + json.dumps(rec), flush=True)
+                if lead:
+                    metrics = validate(model, vds, args.val_images, args.batch) if len(vds) else {}
+                    rec = {"stage": stage, "epoch": state["epoch"], "step": state["step"],
+                           "elapsed_s": elapsed0 + time.monotonic() - t_start, **metrics}
+                    log.write(json.dumps(rec) + "\n")
+                    log.flush()
+                    print("validation " + json.dumps(rec), flush=True)
                 state["epoch"] += 1
                 state["batch"] = 0
                 checkpoint()
@@ -244,8 +332,11 @@ def main(argv=None) -> int:
         opt = sched = None
         checkpoint()
     state["elapsed"] = elapsed0 + time.monotonic() - t_start
-    torch.save({"model": model.state_dict(), "config": model.config, "state": state}, args.out / "model.pt")
-    print(f"done: {args.out / 'model.pt'} after {state['elapsed']:.0f} s of training", flush=True)
+    if lead:
+        cpu_state = {k: v.cpu() for k, v in model.state_dict().items()}
+        torch.save({"model": cpu_state, "config": model.config, "state": state}, args.out / "model.pt")
+        print(f"done: {args.out / 'model.pt'} after {state['elapsed']:.0f} s of training", flush=True)
+    print(f"rank {rank} of {world}: parameters sha256 {parameter_digest(model)}", flush=True)
     return 0
 
 
