@@ -15,14 +15,6 @@ pub enum ControllerError {
         /// What was wrong and what to do.
         reason: String,
     },
-    /// Shared-memory communication failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
     /// The robot sent no state in time.
     #[error(
         "no robot state for {ms} ms; is duqim-sim (or the robot) running with the same --prefix?"

@@ -8,7 +8,7 @@
 use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{GripperCommand, JointState, TorqueCommand};
-use duqim_shared::services::{self, Ipc};
+use duqim_shared::services::{self, Ipc, ipc};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -72,13 +72,6 @@ impl std::str::FromStr for LinkKind {
     }
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ControllerError {
-    move |e| ControllerError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
-
 /// The simulator over iceoryx2 shared memory.
 pub struct SimLink {
     state: Subscriber<Ipc, JointState, ()>,
@@ -88,17 +81,9 @@ pub struct SimLink {
 impl SimLink {
     /// Opens the robot services under `prefix` on `node`.
     pub fn open(node: &Node<Ipc>, prefix: &str) -> Result<Self> {
-        let state = services::open::<JointState>(node, prefix, &services::PANDA_STATE)?;
-        let torque = services::open::<TorqueCommand>(node, prefix, &services::TORQUE_COMMAND)?;
         Ok(Self {
-            state: state
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ipc("state subscriber")(&e))?,
-            torque: torque
-                .publisher_builder()
-                .create()
-                .map_err(|e| ipc("torque publisher")(&e))?,
+            state: services::subscriber(node, prefix, &services::PANDA_STATE)?,
+            torque: services::publisher(node, prefix, &services::TORQUE_COMMAND)?,
         })
     }
 }
@@ -109,7 +94,7 @@ impl RobotLink for SimLink {
         loop {
             // Only the newest state matters: answer it, drop what we missed.
             let mut newest = None;
-            while let Some(s) = self.state.receive().map_err(|e| ipc("state receive")(&e))? {
+            while let Some(s) = self.state.receive().map_err(ipc("state receive"))? {
                 newest = Some(*s.payload());
             }
             if newest.is_some() {
@@ -126,11 +111,11 @@ impl RobotLink for SimLink {
         let sample = self
             .torque
             .loan_uninit()
-            .map_err(|e| ipc("loan torque")(&e))?;
+            .map_err(ipc("loan torque"))?;
         sample
             .write_payload(*command)
             .send()
-            .map_err(|e| ipc("send torque")(&e))?;
+            .map_err(ipc("send torque"))?;
         Ok(())
     }
 

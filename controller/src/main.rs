@@ -15,7 +15,7 @@ use duqim_shared::msg::{
     ControllerStatus, GripperCommand, JointState, MotionRequest, MotionStatus,
 };
 use duqim_shared::panda::PandaModel;
-use duqim_shared::services;
+use duqim_shared::services::{self, ipc};
 
 #[derive(Parser)]
 #[command(
@@ -127,13 +127,6 @@ fn try_realtime() -> bool {
     }
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> ControllerError {
-    move |e| ControllerError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
-
 /// The control loop until a signal or `until`.
 fn control(
     prefix: &str,
@@ -169,30 +162,13 @@ fn control(
     let bridge = if link.publishes_state() {
         None
     } else {
-        let state_pub = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| ipc("state publisher")(&e))?;
-        let gripper_sub =
-            services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ipc("gripper command subscriber")(&e))?;
+        let state_pub = services::publisher(&node, prefix, &services::PANDA_STATE)?;
+        let gripper_sub = services::subscriber(&node, prefix, &services::GRIPPER_COMMAND)?;
         Some((state_pub, gripper_sub))
     };
-    let requests = services::open::<MotionRequest>(&node, prefix, &services::MOTION_REQUEST)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| ipc("motion request subscriber")(&e))?;
-    let status_pub = services::open::<MotionStatus>(&node, prefix, &services::MOTION_STATUS)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| ipc("motion status publisher")(&e))?;
-    let health_pub =
-        services::open::<ControllerStatus>(&node, prefix, &services::CONTROLLER_STATUS)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| ipc("controller status publisher")(&e))?;
+    let requests = services::subscriber(&node, prefix, &services::MOTION_REQUEST)?;
+    let status_pub = services::publisher(&node, prefix, &services::MOTION_STATUS)?;
+    let health_pub = services::publisher(&node, prefix, &services::CONTROLLER_STATUS)?;
     let gravity = if link.robot_compensates_gravity() {
         Gravity::Robot
     } else {
@@ -348,14 +324,14 @@ fn control_loop(
         let sent = monotonic_ns();
         ticks += 1;
         if let Some((state_pub, gripper_sub)) = bridge {
-            let sample = state_pub.loan_uninit().map_err(|e| ipc("loan state")(&e))?;
+            let sample = state_pub.loan_uninit().map_err(ipc("loan state"))?;
             sample
                 .write_payload(state)
                 .send()
-                .map_err(|e| ipc("send state")(&e))?;
+                .map_err(ipc("send state"))?;
             while let Some(c) = gripper_sub
                 .receive()
-                .map_err(|e| ipc("gripper command receive")(&e))?
+                .map_err(ipc("gripper command receive"))?
             {
                 if c.seq != last_gripper_seq {
                     last_gripper_seq = c.seq;
@@ -387,7 +363,7 @@ fn control_loop(
         // Outside the tick: requests, status, health, signals.
         while let Some(r) = requests
             .receive()
-            .map_err(|e| ipc("motion request receive")(&e))?
+            .map_err(ipc("motion request receive"))?
         {
             if let Err(e) = ctl.request(r.payload()) {
                 eprintln!("duqim-controller: {e}");
@@ -397,7 +373,7 @@ fn control_loop(
         if changed || ticks.is_multiple_of(100) {
             status_pub
                 .send_copy(status)
-                .map_err(|e| ipc("motion status send")(&e))?;
+                .map_err(ipc("motion status send"))?;
         }
         if ticks.is_multiple_of(1000) {
             let health = ControllerStatus {
@@ -412,7 +388,7 @@ fn control_loop(
             };
             health_pub
                 .send_copy(health)
-                .map_err(|e| ipc("controller status send")(&e))?;
+                .map_err(ipc("controller status send"))?;
             if !services::keep_running(node, Duration::ZERO) {
                 break;
             }

@@ -57,14 +57,6 @@ pub enum PerceptionError {
     /// A bad option value.
     #[error("invalid configuration: {0}")]
     Config(String),
-    /// Shared-memory communication failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
     /// An output file could not be written.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -81,10 +73,5 @@ pub enum PerceptionError {
 /// `Result` with [`PerceptionError`].
 pub type Result<T> = core::result::Result<T, PerceptionError>;
 
-/// Maps an iceoryx2 error into [`PerceptionError::Ipc`].
-pub(crate) fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PerceptionError {
-    move |e| PerceptionError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
+/// iceoryx2 errors become [`duqim_shared::Error::Ipc`] (then `Shared`).
+pub(crate) use duqim_shared::services::ipc;

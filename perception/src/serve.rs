@@ -220,29 +220,21 @@ fn publish_maps(
 /// Serves scene estimates until a signal, `max_frames` or the idle timeout.
 pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
     let node = services::node("duqim-perception")?;
-    let camera = services::open_camera(&node, &cfg.prefix)?
-        .subscriber_builder()
-        .create()
-        .map_err(ipc("camera subscriber"))?;
+    let camera = services::slice_subscriber(&node, &cfg.prefix, &services::CAMERA_FRAME)?;
     let truth_sub = if matches!(cfg.backend, Backend::Oracle(_)) {
         Some(
-            services::open::<GroundTruth>(&node, &cfg.prefix, &services::GROUND_TRUTH)?
-                .subscriber_builder()
-                .create()
-                .map_err(ipc("ground truth subscriber"))?,
+            services::subscriber(&node, &cfg.prefix, &services::GROUND_TRUTH)?,
         )
     } else {
         None
     };
-    let scene = services::open::<SceneEstimate>(&node, &cfg.prefix, &services::SCENE)?
-        .publisher_builder()
-        .create()
-        .map_err(ipc("scene publisher"))?;
+    let scene = services::publisher(&node, &cfg.prefix, &services::SCENE)?;
     let maps_pub = if matches!(cfg.grasps, GraspSource::Network { .. }) {
-        Some(services::grasp_map_publisher(&services::open_grasp_maps(
+        Some(services::slice_publisher(
             &node,
             &cfg.prefix,
-        )?)?)
+            &services::GRASP_MAPS,
+        )?)
     } else {
         None
     };

@@ -84,11 +84,7 @@ fn start_perception(prefix: &str, extra: &[&str]) -> Process {
 
 fn collect(prefix: &str, n: usize) -> Vec<SceneEstimate> {
     let node = services::node("test-scene").unwrap();
-    let sub = services::open::<SceneEstimate>(&node, prefix, &services::SCENE)
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let sub = services::subscriber(&node, prefix, &services::SCENE).unwrap();
     let mut out = Vec::new();
     let t = Instant::now();
     while out.len() < n && t.elapsed() < Duration::from_secs(40) {
@@ -117,11 +113,7 @@ fn the_oracle_serves_labelled_estimates_with_the_frames_camera_pose() {
         ],
     );
     let node = services::node("test-grasp-maps").unwrap();
-    let maps = services::open_grasp_maps(&node, &prefix)
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let maps = services::slice_subscriber(&node, &prefix, &services::GRASP_MAPS).unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let _sim = start_sim(&prefix);
     let got = collect(&prefix, 3);

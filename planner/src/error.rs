@@ -29,14 +29,6 @@ pub enum PlannerError {
         /// The controller's error.
         reason: String,
     },
-    /// Shared-memory communication failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
     /// A signal asked the planner to stop.
     #[error("stopped by a signal")]
     Interrupted,
@@ -56,10 +48,5 @@ pub enum PlannerError {
 /// `Result` with [`PlannerError`].
 pub type Result<T> = core::result::Result<T, PlannerError>;
 
-/// Maps an iceoryx2 error into [`PlannerError::Ipc`].
-pub(crate) fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PlannerError {
-    move |e| PlannerError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
+/// iceoryx2 errors become [`duqim_shared::Error::Ipc`] (then `Shared`).
+pub(crate) use duqim_shared::services::ipc;

@@ -56,30 +56,12 @@ impl Robot {
     /// Opens every port under `prefix`.
     pub fn open(prefix: &str) -> Result<Self> {
         let node = services::node("duqim-planner")?;
-        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?
-            .subscriber_builder()
-            .create()
-            .map_err(ipc("state subscriber"))?;
-        let requests = services::open::<MotionRequest>(&node, prefix, &services::MOTION_REQUEST)?
-            .publisher_builder()
-            .create()
-            .map_err(ipc("motion request publisher"))?;
-        let status = services::open::<MotionStatus>(&node, prefix, &services::MOTION_STATUS)?
-            .subscriber_builder()
-            .create()
-            .map_err(ipc("motion status subscriber"))?;
-        let gripper = services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?
-            .publisher_builder()
-            .create()
-            .map_err(ipc("gripper publisher"))?;
-        let camera = services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST)?
-            .publisher_builder()
-            .create()
-            .map_err(ipc("camera request publisher"))?;
-        let scenes = services::open::<SceneEstimate>(&node, prefix, &services::SCENE)?
-            .subscriber_builder()
-            .create()
-            .map_err(ipc("scene subscriber"))?;
+        let state = services::subscriber(&node, prefix, &services::PANDA_STATE)?;
+        let requests = services::publisher(&node, prefix, &services::MOTION_REQUEST)?;
+        let status = services::subscriber(&node, prefix, &services::MOTION_STATUS)?;
+        let gripper = services::publisher(&node, prefix, &services::GRIPPER_COMMAND)?;
+        let camera = services::publisher(&node, prefix, &services::CAMERA_REQUEST)?;
+        let scenes = services::subscriber(&node, prefix, &services::SCENE)?;
         Ok(Self {
             node,
             state,

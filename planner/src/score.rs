@@ -291,10 +291,7 @@ impl Scorer {
     /// Subscribes to ground truth under `prefix` and waits for a first message.
     pub fn open(prefix: &str, timeout: Duration) -> Result<Self> {
         let node = services::node("duqim-scorer")?;
-        let truth = services::open::<GroundTruth>(&node, prefix, &services::GROUND_TRUTH)?
-            .subscriber_builder()
-            .create()
-            .map_err(ipc("ground truth subscriber"))?;
+        let truth = services::subscriber(&node, prefix, &services::GROUND_TRUTH)?;
         let mut s = Self::with(node, Some(truth));
         let t = Instant::now();
         while s.refresh()?.is_none() {

@@ -65,11 +65,11 @@ pub enum Error {
     Association(&'static str),
     /// A shared-memory service could not be opened or used.
     #[error(
-        "iceoryx2 service {service}: {detail}; if a previous run crashed, its stale shared \
+        "iceoryx2 ({service}): {detail}; if a previous run crashed, its stale shared \
          memory is cleaned when the next node starts"
     )]
     Ipc {
-        /// The service name.
+        /// The service, or the operation on it (`"send state"`).
         service: &'static str,
         /// iceoryx2's own error.
         detail: String,

@@ -1,29 +1,58 @@
 //! Every iceoryx2 service of the system: versioned name, payload type and QoS.
 //!
-//! Processes open services only through [`open`] and [`open_camera`], so every
-//! side asks for the same QoS and type (iceoryx2 refuses to open a service with
-//! other settings). A layout change to a payload bumps the `v1` in its name.
-//! `prefix` namespaces a whole system (e.g. one per parallel experiment or
-//! test); production uses `""`.
+//! A [`ServiceSpec`] carries its payload type (and user header) as type
+//! parameters, so opening a service with the wrong type does not compile:
+//! `publisher(&node, prefix, &PANDA_STATE)` can only give a
+//! `Publisher<Ipc, JointState, ()>`. Processes open ports only through the
+//! helpers here, so every side asks for the same QoS (iceoryx2 refuses to
+//! open a service with other settings). A layout change to a payload bumps
+//! the `v1` in its name. `prefix` namespaces a whole system (e.g. one per
+//! parallel experiment or test); production uses `""`.
 
 use core::fmt::Debug;
+use core::marker::PhantomData;
 
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::error::{Error, Result};
-use crate::msg::{CameraFrameHeader, GraspMapHeader, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES};
+use crate::msg::{
+    CameraFrameHeader, CameraRequest, ControllerStatus, GraspMapHeader, GripperCommand,
+    GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES, MotionRequest, MotionStatus,
+    SceneEstimate, TorqueCommand,
+};
 
 /// The shared-memory service type every process uses.
 pub type Ipc = ipc::Service;
 
-/// One publish-subscribe service and its quality of service.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ServiceSpec {
+/// One publish-subscribe service: payload `P` (a type, or `[T]` for slices),
+/// user header `H`, and its quality of service.
+///
+/// The port's type follows from the spec:
+/// ```no_run
+/// use duqim_shared::msg::JointState;
+/// use duqim_shared::services::{self, Ipc, PANDA_STATE};
+/// let node = services::node("example")?;
+/// let state: iceoryx2::port::publisher::Publisher<Ipc, JointState, ()> =
+///     services::publisher(&node, "", &PANDA_STATE)?;
+/// # Ok::<(), duqim_shared::Error>(())
+/// ```
+/// and another payload type for the same service does not compile:
+/// ```compile_fail
+/// use duqim_shared::msg::TorqueCommand;
+/// use duqim_shared::services::{self, Ipc, PANDA_STATE};
+/// let node = services::node("example")?;
+/// let state: iceoryx2::port::publisher::Publisher<Ipc, TorqueCommand, ()> =
+///     services::publisher(&node, "", &PANDA_STATE)?;
+/// # Ok::<(), duqim_shared::Error>(())
+/// ```
+pub struct ServiceSpec<P: ?Sized, H = ()> {
     /// Versioned name, e.g. `duqim/v1/panda/state`.
     pub name: &'static str,
-    /// The payload's type name (its `ZeroCopySend::type_name`).
+    /// The payload's type name as iceoryx2 records it (`ZeroCopySend::type_name`),
+    /// for tools and documentation; the conformance test checks it against `P`.
     pub payload: &'static str,
     /// Samples a late subscriber receives on connecting.
     pub history: usize,
@@ -35,14 +64,66 @@ pub struct ServiceSpec {
     pub max_publishers: usize,
     /// Largest slice in elements, for slice payloads; 0 for fixed-size payloads.
     pub max_slice_len: usize,
+    types: PhantomData<fn(&P, &H)>,
 }
 
-const fn fixed(
+// Manual impls: derives would require `P: Clone`, which `[T]` is not.
+impl<P: ?Sized, H> Clone for ServiceSpec<P, H> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<P: ?Sized, H> Copy for ServiceSpec<P, H> {}
+
+impl<P: ?Sized, H> Debug for ServiceSpec<P, H> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("ServiceSpec")
+            .field("name", &self.name)
+            .field("payload", &self.payload)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A service's description without its types, for listing every service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceInfo {
+    /// Versioned name.
+    pub name: &'static str,
+    /// Payload type name.
+    pub payload: &'static str,
+    /// Samples a late subscriber receives on connecting.
+    pub history: usize,
+    /// Samples buffered per subscriber.
+    pub subscriber_buffer: usize,
+    /// Subscribers allowed.
+    pub max_subscribers: usize,
+    /// Publishers allowed.
+    pub max_publishers: usize,
+    /// Largest slice in elements (0: fixed size).
+    pub max_slice_len: usize,
+}
+
+impl<P: ?Sized, H> ServiceSpec<P, H> {
+    /// The untyped description.
+    pub const fn info(&self) -> ServiceInfo {
+        ServiceInfo {
+            name: self.name,
+            payload: self.payload,
+            history: self.history,
+            subscriber_buffer: self.subscriber_buffer,
+            max_subscribers: self.max_subscribers,
+            max_publishers: self.max_publishers,
+            max_slice_len: self.max_slice_len,
+        }
+    }
+}
+
+const fn fixed<T>(
     name: &'static str,
     payload: &'static str,
     history: usize,
     buffer: usize,
-) -> ServiceSpec {
+) -> ServiceSpec<T> {
     ServiceSpec {
         name,
         payload,
@@ -51,11 +132,12 @@ const fn fixed(
         max_subscribers: 8,
         max_publishers: 2,
         max_slice_len: 0,
+        types: PhantomData,
     }
 }
 
 /// Perception → planner: the grasp network's quality, angle and width maps of each frame.
-pub const GRASP_MAPS: ServiceSpec = ServiceSpec {
+pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = ServiceSpec {
     name: "duqim/v1/perception/grasp_maps",
     payload: "[f32] + duqim::v1::GraspMapHeader",
     history: 1,
@@ -63,26 +145,28 @@ pub const GRASP_MAPS: ServiceSpec = ServiceSpec {
     max_subscribers: 4,
     max_publishers: 1,
     max_slice_len: MAX_GRASP_MAP_VALUES,
+    types: PhantomData,
 };
 
 /// Joint and gripper state, every tick (1 kHz). Publisher: sim or robot link.
-pub const PANDA_STATE: ServiceSpec = fixed("duqim/v1/panda/state", "duqim::v1::JointState", 1, 4);
+pub const PANDA_STATE: ServiceSpec<JointState> =
+    fixed("duqim/v1/panda/state", "duqim::v1::JointState", 1, 4);
 /// Torques, one per state. Publisher: controller; subscriber: sim or robot link.
-pub const TORQUE_COMMAND: ServiceSpec = fixed(
+pub const TORQUE_COMMAND: ServiceSpec<TorqueCommand> = fixed(
     "duqim/v1/panda/torque_command",
     "duqim::v1::TorqueCommand",
     0,
     4,
 );
 /// Franka Hand commands. Publisher: planner; subscriber: sim or robot link.
-pub const GRIPPER_COMMAND: ServiceSpec = fixed(
+pub const GRIPPER_COMMAND: ServiceSpec<GripperCommand> = fixed(
     "duqim/v1/panda/gripper_command",
     "duqim::v1::GripperCommand",
     1,
     4,
 );
 /// RGB-D frames: [`CameraFrameHeader`] + `[u8]` slice. Publisher: sim or camera driver.
-pub const CAMERA_FRAME: ServiceSpec = ServiceSpec {
+pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = ServiceSpec {
     name: "duqim/v1/camera/frame",
     payload: "[u8] + duqim::v1::CameraFrameHeader",
     history: 1,
@@ -90,38 +174,39 @@ pub const CAMERA_FRAME: ServiceSpec = ServiceSpec {
     max_subscribers: 4,
     max_publishers: 1,
     max_slice_len: MAX_FRAME_BYTES,
+    types: PhantomData,
 };
 /// "Take a picture now". Publisher: planner.
-pub const CAMERA_REQUEST: ServiceSpec =
+pub const CAMERA_REQUEST: ServiceSpec<CameraRequest> =
     fixed("duqim/v1/camera/request", "duqim::v1::CameraRequest", 0, 4);
 /// Scene estimates. Publisher: perception; subscriber: planner.
-pub const SCENE: ServiceSpec = fixed(
+pub const SCENE: ServiceSpec<SceneEstimate> = fixed(
     "duqim/v1/perception/scene",
     "duqim::v1::SceneEstimate",
     1,
     4,
 );
 /// Simulator ground truth. Subscribers: the scorer and the oracle only.
-pub const GROUND_TRUTH: ServiceSpec =
+pub const GROUND_TRUTH: ServiceSpec<GroundTruth> =
     fixed("duqim/v1/sim/ground_truth", "duqim::v1::GroundTruth", 1, 4);
 /// Motion requests. Publisher: planner; subscriber: controller. While a motion
 /// runs, the planner re-sends its request (same id) at ≥ 2 Hz as a heartbeat;
 /// without it the controller's watchdog stops the motion after 1 s.
-pub const MOTION_REQUEST: ServiceSpec = fixed(
+pub const MOTION_REQUEST: ServiceSpec<MotionRequest> = fixed(
     "duqim/v1/controller/motion_request",
     "duqim::v1::MotionRequest",
     0,
     8,
 );
 /// Motion outcomes. Publisher: controller; subscriber: planner.
-pub const MOTION_STATUS: ServiceSpec = fixed(
+pub const MOTION_STATUS: ServiceSpec<MotionStatus> = fixed(
     "duqim/v1/controller/motion_status",
     "duqim::v1::MotionStatus",
     1,
     16,
 );
 /// Controller health at 1 Hz. Publisher: controller.
-pub const CONTROLLER_STATUS: ServiceSpec = fixed(
+pub const CONTROLLER_STATUS: ServiceSpec<ControllerStatus> = fixed(
     "duqim/v1/controller/status",
     "duqim::v1::ControllerStatus",
     1,
@@ -129,71 +214,86 @@ pub const CONTROLLER_STATUS: ServiceSpec = fixed(
 );
 
 /// Every service, for tools and tests.
-pub const ALL: &[ServiceSpec] = &[
-    PANDA_STATE,
-    TORQUE_COMMAND,
-    GRIPPER_COMMAND,
-    CAMERA_FRAME,
-    CAMERA_REQUEST,
-    SCENE,
-    GRASP_MAPS,
-    GROUND_TRUTH,
-    MOTION_REQUEST,
-    MOTION_STATUS,
-    CONTROLLER_STATUS,
+pub const ALL: &[ServiceInfo] = &[
+    PANDA_STATE.info(),
+    TORQUE_COMMAND.info(),
+    GRIPPER_COMMAND.info(),
+    CAMERA_FRAME.info(),
+    CAMERA_REQUEST.info(),
+    SCENE.info(),
+    GRASP_MAPS.info(),
+    GROUND_TRUTH.info(),
+    MOTION_REQUEST.info(),
+    MOTION_STATUS.info(),
+    CONTROLLER_STATUS.info(),
 ];
 
-fn ipc_error(spec: &ServiceSpec, what: impl Debug) -> Error {
-    Error::Ipc {
-        service: spec.name,
-        detail: format!("{what:?}"),
+/// The one adapter from an iceoryx2 error to [`Error::Ipc`]: `what` names the
+/// operation (`"send state"`, `"torque subscriber"`).
+pub fn ipc<E: Debug>(what: &'static str) -> impl Fn(E) -> Error {
+    move |e| Error::Ipc {
+        service: what,
+        detail: format!("{e:?}"),
     }
 }
 
-fn service_name(prefix: &str, spec: &ServiceSpec) -> Result<ServiceName> {
-    let full = format!("{prefix}{}", spec.name);
-    ServiceName::new(&full).map_err(|e| ipc_error(spec, e))
+fn service_name(prefix: &str, name: &'static str) -> Result<ServiceName> {
+    let full = format!("{prefix}{name}");
+    ServiceName::new(&full).map_err(ipc(name))
 }
 
-/// Opens (or creates) a fixed-size service with `spec`'s QoS. `T` must be the
-/// spec's payload type; a mismatch is an error, not a silent second service.
+/// Opens (or creates) a fixed-size service with `spec`'s QoS; keep the
+/// factory where a process needs more than one port or asks about its peers.
 pub fn open<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     prefix: &str,
-    spec: &ServiceSpec,
+    spec: &ServiceSpec<T>,
 ) -> Result<PortFactory<Ipc, T, ()>> {
-    // SAFETY: `type_name` is a plain accessor generated by the derive.
-    let type_name = unsafe { <T as ZeroCopySend>::type_name() };
-    if spec.max_slice_len != 0 || type_name != spec.payload {
-        return Err(Error::Ipc {
-            service: spec.name,
-            detail: format!(
-                "payload type {type_name} does not match the spec's {}",
-                spec.payload
-            ),
-        });
-    }
-    node.service_builder(&service_name(prefix, spec)?)
+    node.service_builder(&service_name(prefix, spec.name)?)
         .publish_subscribe::<T>()
         .history_size(spec.history)
         .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
         .max_subscribers(spec.max_subscribers)
         .max_publishers(spec.max_publishers)
         .open_or_create()
-        .map_err(|e| ipc_error(spec, e))
+        .map_err(ipc(spec.name))
+}
+
+/// A publisher on the fixed-size service `spec`.
+pub fn publisher<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    prefix: &str,
+    spec: &ServiceSpec<T>,
+) -> Result<Publisher<Ipc, T, ()>> {
+    open(node, prefix, spec)?
+        .publisher_builder()
+        .create()
+        .map_err(ipc(spec.name))
+}
+
+/// A subscriber on the fixed-size service `spec`.
+pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    prefix: &str,
+    spec: &ServiceSpec<T>,
+) -> Result<Subscriber<Ipc, T, ()>> {
+    open(node, prefix, spec)?
+        .subscriber_builder()
+        .create()
+        .map_err(ipc(spec.name))
 }
 
 /// Opens (or creates) a slice service: `[T]` slices with an `H` user header.
-fn open_slice<T, H>(
+pub fn open_slice<T, H>(
     node: &Node<Ipc>,
     prefix: &str,
-    spec: &ServiceSpec,
+    spec: &ServiceSpec<[T], H>,
 ) -> Result<PortFactory<Ipc, [T], H>>
 where
     T: Debug + ZeroCopySend + 'static,
     H: Debug + ZeroCopySend + 'static,
 {
-    node.service_builder(&service_name(prefix, spec)?)
+    node.service_builder(&service_name(prefix, spec.name)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>()
         .history_size(spec.history)
@@ -201,56 +301,42 @@ where
         .max_subscribers(spec.max_subscribers)
         .max_publishers(spec.max_publishers)
         .open_or_create()
-        .map_err(|e| ipc_error(spec, e))
+        .map_err(ipc(spec.name))
 }
 
 /// A slice publisher whose every slice is preallocated for the largest
 /// payload of `spec`, so publishing never allocates.
-fn slice_publisher<T, H>(
-    service: &PortFactory<Ipc, [T], H>,
-    spec: &ServiceSpec,
+pub fn slice_publisher<T, H>(
+    node: &Node<Ipc>,
+    prefix: &str,
+    spec: &ServiceSpec<[T], H>,
 ) -> Result<Publisher<Ipc, [T], H>>
 where
     T: Debug + ZeroCopySend + 'static,
     H: Debug + ZeroCopySend + 'static,
 {
-    service
+    open_slice(node, prefix, spec)?
         .publisher_builder()
         .initial_max_slice_len(spec.max_slice_len)
         .allocation_strategy(AllocationStrategy::Static)
         .create()
-        .map_err(|e| ipc_error(spec, e))
+        .map_err(ipc(spec.name))
 }
 
-/// Opens (or creates) the camera frame service: `[u8]` slices with a [`CameraFrameHeader`].
-pub fn open_camera(
+/// A subscriber on the slice service `spec`.
+pub fn slice_subscriber<T, H>(
     node: &Node<Ipc>,
     prefix: &str,
-) -> Result<PortFactory<Ipc, [u8], CameraFrameHeader>> {
-    open_slice(node, prefix, &CAMERA_FRAME)
-}
-
-/// A camera publisher whose every slice is preallocated for the largest frame,
-/// so publishing never allocates.
-pub fn camera_publisher(
-    service: &PortFactory<Ipc, [u8], CameraFrameHeader>,
-) -> Result<Publisher<Ipc, [u8], CameraFrameHeader>> {
-    slice_publisher(service, &CAMERA_FRAME)
-}
-
-/// Opens (or creates) the grasp map service: `[f32]` slices with a [`GraspMapHeader`].
-pub fn open_grasp_maps(
-    node: &Node<Ipc>,
-    prefix: &str,
-) -> Result<PortFactory<Ipc, [f32], GraspMapHeader>> {
-    open_slice(node, prefix, &GRASP_MAPS)
-}
-
-/// A grasp map publisher with slices preallocated for the largest maps.
-pub fn grasp_map_publisher(
-    service: &PortFactory<Ipc, [f32], GraspMapHeader>,
-) -> Result<Publisher<Ipc, [f32], GraspMapHeader>> {
-    slice_publisher(service, &GRASP_MAPS)
+    spec: &ServiceSpec<[T], H>,
+) -> Result<Subscriber<Ipc, [T], H>>
+where
+    T: Debug + ZeroCopySend + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
+    open_slice(node, prefix, spec)?
+        .subscriber_builder()
+        .create()
+        .map_err(ipc(spec.name))
 }
 
 /// A node named `name` (e.g. `duqim-sim`), with iceoryx2's logging at
@@ -272,10 +358,7 @@ pub fn node(name: &str) -> Result<Node<Ipc>> {
         .name(&node_name)
         .config(&Config::default())
         .create::<Ipc>()
-        .map_err(|e| Error::Ipc {
-            service: "node",
-            detail: format!("{e:?}"),
-        })
+        .map_err(ipc("node"))
 }
 
 /// See [`node`]: SIGTERM when the supervisor named by `DUQIM_PARENT_PID` dies.
@@ -329,12 +412,14 @@ mod tests {
     fn round_trip<T: Debug + ZeroCopySend + Copy + PartialEq + 'static>(
         node: &Node<Ipc>,
         prefix: &str,
-        spec: &ServiceSpec,
+        spec: &ServiceSpec<T>,
         value: T,
     ) {
-        let service = open::<T>(node, prefix, spec).unwrap();
-        let subscriber = service.subscriber_builder().create().unwrap();
-        let publisher = service.publisher_builder().create().unwrap();
+        // The documented payload name is the type's own.
+        // SAFETY: `type_name` is a plain accessor generated by the derive.
+        assert_eq!(unsafe { <T as ZeroCopySend>::type_name() }, spec.payload);
+        let subscriber = subscriber(node, prefix, spec).unwrap();
+        let publisher = publisher(node, prefix, spec).unwrap();
         let sample = publisher.loan_uninit().unwrap().write_payload(value);
         sample.send().unwrap();
         let got = subscriber.receive().unwrap().expect("a sample");
@@ -425,18 +510,24 @@ mod tests {
     }
 
     #[test]
-    fn the_wrong_payload_type_is_refused() {
+    fn a_peer_with_other_settings_is_refused() {
+        // Types are checked by the compiler (`publisher(&node, p, &PANDA_STATE)`
+        // is a `Publisher<Ipc, JointState, ()>`); a process built with another
+        // payload or QoS under the same name is refused by iceoryx2 at run time.
         let node = node("duqim-shared-wrong-type").unwrap();
-        let err = open::<TorqueCommand>(&node, &prefix("wrong"), &PANDA_STATE).unwrap_err();
-        assert!(err.to_string().contains("does not match"), "{err}");
+        let p = prefix("wrong");
+        let _state = open(&node, &p, &PANDA_STATE).unwrap();
+        let other: ServiceSpec<TorqueCommand> = fixed(PANDA_STATE.name, "duqim::v1::TorqueCommand", 1, 4);
+        let err = open(&node, &p, &other).unwrap_err();
+        assert!(err.to_string().contains(PANDA_STATE.name), "{err}");
     }
 
     #[test]
     fn full_grasp_maps_cross_zero_copy() {
         let node = node("duqim-shared-grasp-maps").unwrap();
-        let service = open_grasp_maps(&node, &prefix("grasp")).unwrap();
-        let subscriber = service.subscriber_builder().create().unwrap();
-        let publisher = grasp_map_publisher(&service).unwrap();
+        let p = prefix("grasp");
+        let subscriber = slice_subscriber(&node, &p, &GRASP_MAPS).unwrap();
+        let publisher = slice_publisher(&node, &p, &GRASP_MAPS).unwrap();
         let (w, h) = (MAX_IMAGE_WIDTH, MAX_IMAGE_HEIGHT);
         let header = GraspMapHeader {
             seq: 4,
@@ -467,9 +558,9 @@ mod tests {
     #[test]
     fn a_full_camera_frame_crosses_zero_copy() {
         let node = node("duqim-shared-camera").unwrap();
-        let service = open_camera(&node, &prefix("camera")).unwrap();
-        let subscriber = service.subscriber_builder().create().unwrap();
-        let publisher = camera_publisher(&service).unwrap();
+        let p = prefix("camera");
+        let subscriber = slice_subscriber(&node, &p, &CAMERA_FRAME).unwrap();
+        let publisher = slice_publisher(&node, &p, &CAMERA_FRAME).unwrap();
         let (w, h) = (MAX_IMAGE_WIDTH, MAX_IMAGE_HEIGHT);
         let layout = FrameLayout::rgbd(w as usize, h as usize);
         let mut sample = publisher.loan_slice_uninit(layout.len()).unwrap();

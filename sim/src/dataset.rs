@@ -36,7 +36,7 @@ use rayon::prelude::*;
 use crate::camera::{CameraConfig, Frame, look_at, render_snapshot};
 use crate::error::{Result, SimError};
 use crate::grasp_labels::{GraspLabels, LabelScope, grasp_labels};
-use crate::scene::{BIN, Family, default_catalogue, generate};
+use crate::scene::{BIN, Family, ObjectFamily, generate};
 use crate::world::World;
 
 /// What to generate.
@@ -44,6 +44,10 @@ use crate::world::World;
 pub struct DatasetConfig {
     /// Scene family.
     pub family: Family,
+    /// Object families the scenes draw from (`default_catalogue()`, or a scene file's `[[catalogue]]`).
+    pub catalogue: Vec<ObjectFamily>,
+    /// Fewest and most objects per scene (`family.default_counts()`, or a scene file's).
+    pub counts: (usize, usize),
     /// Number of scenes.
     pub scenes: usize,
     /// Views per scene.
@@ -261,12 +265,7 @@ fn rects(labels: &GraspLabels) -> Vec<serde_json::Value> {
 /// Renders and writes one scene's views; returns their annotations.
 fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
     let seed = cfg.seed + k as u64;
-    let scene = generate(
-        cfg.family,
-        seed,
-        &default_catalogue(),
-        cfg.family.default_counts(),
-    )?;
+    let scene = generate(cfg.family, seed, &cfg.catalogue, cfg.counts)?;
     let mut world = World::new(&scene)?;
     let truth = world.ground_truth();
     let snapshot = world.snapshot();
@@ -409,6 +408,8 @@ mod tests {
         let _ = std::fs::remove_dir_all(&out);
         let cfg = DatasetConfig {
             family: Family::Orderly,
+            catalogue: crate::scene::default_catalogue(),
+            counts: Family::Orderly.default_counts(),
             scenes: 3,
             views: 2,
             seed: 100,

@@ -35,14 +35,6 @@ pub enum SimError {
         /// What went wrong, naming the body.
         what: String,
     },
-    /// Shared-memory communication failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// iceoryx2's error.
-        detail: String,
-    },
     /// An error from the shared contracts.
     #[error(transparent)]
     Shared(#[from] duqim_shared::Error),

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use duqim_shared::panda::{PandaModel, READY};
 use duqim_sim::camera::CameraConfig;
-use duqim_sim::scene::{Family, SceneFile, default_catalogue, generate};
+use duqim_sim::scene::{Family, Generator, SceneFile, default_catalogue, generate};
 use duqim_sim::server::{Clock, ServerConfig, serve};
 use duqim_sim::world::World;
 use duqim_sim::{Result, SimError};
@@ -33,17 +33,23 @@ enum Command {
 #[derive(Args)]
 struct DatasetArgs {
     /// Scene family.
-    #[arg(long, value_parser = ["orderly", "random", "isolated", "hierarchy"])]
-    family: String,
+    #[arg(long, value_parser = ["orderly", "random", "isolated", "hierarchy"],
+          required_unless_present = "scene", conflicts_with = "scene")]
+    family: Option<String>,
+    /// A generated scene file (TOML: `family`, optional `[[catalogue]]`,
+    /// `min_objects`, `max_objects`, `seed`) to draw the scenes from instead.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     /// Number of scenes.
     #[arg(long)]
     scenes: usize,
     /// Views per scene.
     #[arg(long, default_value_t = 4)]
     views: usize,
-    /// Seed of the first scene (scene k uses seed + k).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    /// Seed of the first scene (scene k uses seed + k); default: the scene
+    /// file's `seed`, else 0.
+    #[arg(long)]
+    seed: Option<u64>,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -156,11 +162,33 @@ fn run(args: &RunArgs) -> Result<()> {
 }
 
 fn dataset(args: &DatasetArgs) -> Result<()> {
+    let (generator, file_seed) = match (&args.scene, &args.family) {
+        (Some(path), _) => {
+            let file = SceneFile::load(path)?;
+            (file.generator()?, file.seed)
+        }
+        (None, Some(name)) => {
+            let family: Family = name.parse()?;
+            let generator = Generator {
+                family,
+                catalogue: default_catalogue(),
+                counts: family.default_counts(),
+            };
+            (generator, 0)
+        }
+        (None, None) => {
+            return Err(SimError::ImpossibleScene(
+                "give --family NAME or --scene FILE.toml".into(),
+            ));
+        }
+    };
     let cfg = duqim_sim::dataset::DatasetConfig {
-        family: args.family.parse()?,
+        family: generator.family,
+        catalogue: generator.catalogue,
+        counts: generator.counts,
         scenes: args.scenes,
         views: args.views,
-        seed: args.seed,
+        seed: args.seed.unwrap_or(file_seed),
         out: args.out.clone(),
         test_fraction: args.test_fraction,
         camera: CameraConfig::d435_like(args.width, args.height),

@@ -25,7 +25,7 @@ use duqim_shared::msg::{
     RobotMode, TorqueCommand,
 };
 use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
-use duqim_shared::services::{self, Ipc};
+use duqim_shared::services::{self, Ipc, ipc};
 use glam::DAffine3;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -97,12 +97,6 @@ pub struct ServeReport {
     pub rejected_commands: u64,
 }
 
-fn ipc(what: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> SimError {
-    move |e| SimError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
-}
 
 struct Ports {
     node: Node<Ipc>,
@@ -117,34 +111,13 @@ struct Ports {
 impl Ports {
     fn open(prefix: &str) -> Result<Self> {
         let node = services::node("duqim-sim")?;
-        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE)?;
-        let truth = services::open::<GroundTruth>(&node, prefix, &services::GROUND_TRUTH)?;
-        let torque = services::open::<TorqueCommand>(&node, prefix, &services::TORQUE_COMMAND)?;
-        let gripper = services::open::<GripperCommand>(&node, prefix, &services::GRIPPER_COMMAND)?;
-        let request = services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST)?;
-        let camera = services::open_camera(&node, prefix)?;
         Ok(Self {
-            state: state
-                .publisher_builder()
-                .create()
-                .map_err(|e| ipc("state publisher")(&e))?,
-            truth: truth
-                .publisher_builder()
-                .create()
-                .map_err(|e| ipc("truth publisher")(&e))?,
-            camera: services::camera_publisher(&camera)?,
-            torque: torque
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ipc("torque subscriber")(&e))?,
-            gripper: gripper
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ipc("gripper subscriber")(&e))?,
-            camera_request: request
-                .subscriber_builder()
-                .create()
-                .map_err(|e| ipc("camera request subscriber")(&e))?,
+            state: services::publisher(&node, prefix, &services::PANDA_STATE)?,
+            truth: services::publisher(&node, prefix, &services::GROUND_TRUTH)?,
+            camera: services::slice_publisher(&node, prefix, &services::CAMERA_FRAME)?,
+            torque: services::subscriber(&node, prefix, &services::TORQUE_COMMAND)?,
+            gripper: services::subscriber(&node, prefix, &services::GRIPPER_COMMAND)?,
+            camera_request: services::subscriber(&node, prefix, &services::CAMERA_REQUEST)?,
             node,
         })
     }
@@ -158,11 +131,11 @@ impl Ports {
         let sample = self
             .state
             .loan_uninit()
-            .map_err(|e| ipc("loan state")(&e))?;
+            .map_err(ipc("loan state"))?;
         sample
             .write_payload(*s)
             .send()
-            .map_err(|e| ipc("send state")(&e))?;
+            .map_err(ipc("send state"))?;
         Ok(())
     }
 
@@ -170,11 +143,11 @@ impl Ports {
         let sample = self
             .truth
             .loan_uninit()
-            .map_err(|e| ipc("loan ground truth")(&e))?;
+            .map_err(ipc("loan ground truth"))?;
         sample
             .write_payload(*t)
             .send()
-            .map_err(|e| ipc("send ground truth")(&e))?;
+            .map_err(ipc("send ground truth"))?;
         Ok(())
     }
 
@@ -183,7 +156,7 @@ impl Ports {
         let mut sample = self
             .camera
             .loan_slice_uninit(layout.len())
-            .map_err(|e| ipc("loan camera frame")(&e))?;
+            .map_err(ipc("loan camera frame"))?;
         *sample.user_header_mut() = *header;
         let buf = sample.payload_mut();
         for (d, &s) in buf[layout.rgb.clone()].iter_mut().zip(&frame.rgb) {
@@ -203,7 +176,7 @@ impl Ports {
         // SAFETY: every byte of the slice was written above (RGB, padding, depth
         // cover 0..layout.len() exactly).
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|e| ipc("send camera frame")(&e))?;
+        sample.send().map_err(ipc("send camera frame"))?;
         Ok(())
     }
 }
@@ -285,7 +258,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                         ports
                             .state
                             .update_connections()
-                            .map_err(|e| ipc("state connections")(&e))?;
+                            .map_err(ipc("state connections"))?;
                         std::thread::yield_now();
                     }
                     core::hint::spin_loop();
@@ -335,7 +308,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         while let Some(s) = ports
             .gripper
             .receive()
-            .map_err(|e| ipc("gripper receive")(&e))?
+            .map_err(ipc("gripper receive"))?
         {
             let c = *s.payload();
             if c.seq != last_gripper_seq {
@@ -349,7 +322,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         while ports
             .camera_request
             .receive()
-            .map_err(|e| ipc("camera request receive")(&e))?
+            .map_err(ipc("camera request receive"))?
             .is_some()
         {
             wants_frame = true;
@@ -429,7 +402,7 @@ fn newest_answer(
     report: &mut ServeReport,
 ) -> Result<Option<TorqueCommand>> {
     let mut answer = None;
-    while let Some(s) = sub.receive().map_err(|e| ipc("torque receive")(&e))? {
+    while let Some(s) = sub.receive().map_err(ipc("torque receive"))? {
         let c = *s.payload();
         if c.state_seq != seq {
             continue;

@@ -64,19 +64,12 @@ struct Controller {
 impl Controller {
     fn new(prefix: &str) -> Self {
         let node = services::node("test-controller").unwrap();
-        let state = services::open::<JointState>(&node, prefix, &services::PANDA_STATE).unwrap();
-        let torque =
-            services::open::<TorqueCommand>(&node, prefix, &services::TORQUE_COMMAND).unwrap();
-        let request =
-            services::open::<CameraRequest>(&node, prefix, &services::CAMERA_REQUEST).unwrap();
-        let camera = services::open_camera(&node, prefix).unwrap();
-        let truth = services::open::<GroundTruth>(&node, prefix, &services::GROUND_TRUTH).unwrap();
         Self {
-            state: state.subscriber_builder().create().unwrap(),
-            torque: torque.publisher_builder().create().unwrap(),
-            request: request.publisher_builder().create().unwrap(),
-            camera: camera.subscriber_builder().create().unwrap(),
-            truth: truth.subscriber_builder().create().unwrap(),
+            state: services::subscriber(&node, prefix, &services::PANDA_STATE).unwrap(),
+            torque: services::publisher(&node, prefix, &services::TORQUE_COMMAND).unwrap(),
+            request: services::publisher(&node, prefix, &services::CAMERA_REQUEST).unwrap(),
+            camera: services::slice_subscriber(&node, prefix, &services::CAMERA_FRAME).unwrap(),
+            truth: services::subscriber(&node, prefix, &services::GROUND_TRUTH).unwrap(),
             _node: node,
             model: PandaModel::default(),
         }

@@ -218,6 +218,20 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
             false,
             Role::Support,
         )),
+        // A pencil case, remote or glasses case: long and narrow enough that
+        // a hand closes across it easily, so a grasp-quality-only policy
+        // finds it as attractive as what rests on its end.
+        only_hierarchy(fam(
+            "case",
+            ShapeKind::Box,
+            [0.09, 0.020, 0.014],
+            [0.12, 0.026, 0.024],
+            450.0,
+            &[[30, 30, 35], [90, 140, 60], [170, 60, 120]],
+            &[Plain, Noise, Stripes],
+            false,
+            Role::Support,
+        )),
         // A spatula or ruler: a thin strip that bridges or leans.
         only_hierarchy(fam(
             "spatula",

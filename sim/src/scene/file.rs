@@ -57,6 +57,17 @@ pub struct SceneFile {
     pub objects: Vec<ExplicitObject>,
 }
 
+/// A generated scene file's request to the generator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Generator {
+    /// The family's templates.
+    pub family: Family,
+    /// Object families to draw from (validated).
+    pub catalogue: Vec<ObjectFamily>,
+    /// Fewest and most objects.
+    pub counts: (usize, usize),
+}
+
 /// One hand-placed object.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -113,20 +124,44 @@ impl SceneFile {
             (None, true) => Err(SimError::ImpossibleScene(
                 "the scene file has neither `family` nor any `[[objects]]`".into(),
             )),
-            (Some(family), true) => {
-                let catalogue = match &self.catalogue {
-                    Some(c) => c.clone(),
-                    None => super::default_catalogue(),
-                };
-                for f in &catalogue {
-                    validate_family(f).map_err(SimError::ImpossibleScene)?;
-                }
-                let (lo, hi) = family.default_counts();
-                let range = (self.min_objects.unwrap_or(lo), self.max_objects.unwrap_or(hi));
-                generate(family, self.seed, &catalogue, range)
+            (Some(_), true) => {
+                let g = self.generator()?;
+                generate(g.family, self.seed, &g.catalogue, g.counts)
             }
             (None, false) => self.build_explicit(),
         }
+    }
+
+    /// What a generated scene file asks the generator for (family, checked
+    /// catalogue, object counts), so a data set can draw many scenes of it.
+    pub fn generator(&self) -> Result<Generator> {
+        let Some(family) = self.family else {
+            return Err(SimError::ImpossibleScene(
+                "the scene file lists `[[objects]]` (one hand-built layout); give `family = \"...\"` \
+                 and a `[[catalogue]]` for scenes drawn from it"
+                    .into(),
+            ));
+        };
+        if !self.objects.is_empty() {
+            return Err(SimError::ImpossibleScene(
+                "a scene file gives either `family` (generated) or `[[objects]]` (hand-built), not both".into(),
+            ));
+        }
+        let catalogue = match &self.catalogue {
+            Some(c) => c.clone(),
+            None => super::default_catalogue(),
+        };
+        for f in &catalogue {
+            validate_family(f).map_err(SimError::ImpossibleScene)?;
+        }
+        let (lo, hi) = family.default_counts();
+        // `generate` checks the counts (and names the limits) when it runs.
+        let counts = (self.min_objects.unwrap_or(lo), self.max_objects.unwrap_or(hi));
+        Ok(Generator {
+            family,
+            catalogue,
+            counts,
+        })
     }
 
     fn build_explicit(&self) -> Result<Scene> {

@@ -793,7 +793,7 @@ mod tests {
                 let s = generate(family, seed, &cat, family.default_counts()).unwrap();
                 for o in &s.objects {
                     assert!(
-                        !["book", "spatula", "cup"].contains(&o.spec.family.as_str()),
+                        !["book", "case", "spatula", "cup"].contains(&o.spec.family.as_str()),
                         "{family:?} {seed}: {}",
                         o.spec.family
                     );

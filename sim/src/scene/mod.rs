@@ -9,7 +9,7 @@ mod file;
 pub(crate) mod generate;
 
 pub use catalogue::{ObjectFamily, Texture, default_catalogue};
-pub use file::{ExplicitObject, SceneFile};
+pub use file::{ExplicitObject, Generator, SceneFile};
 pub use generate::{Family, generate};
 
 use duqim_shared::msg::ShapeKind;
