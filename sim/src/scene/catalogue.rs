@@ -220,7 +220,9 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
         )),
         // A pencil case, remote or glasses case: long and narrow enough that
         // a hand closes across it easily, so a grasp-quality-only policy
-        // finds it as attractive as what rests on its end.
+        // finds it as attractive as what rests on its end. Chosen on seeds
+        // 900–929 (oracle, GR-ConvNet-faithful baseline): its order error
+        // went from 16.0 % to 21.4 % of actions with the case in the family.
         only_hierarchy(fam(
             "case",
             ShapeKind::Box,

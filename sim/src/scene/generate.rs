@@ -167,8 +167,11 @@ pub fn generate(
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let n = rng.random_range(lo..=hi);
-    // Placement is by rejection sampling; retry with fresh draws a few times.
-    for _ in 0..50 {
+    // Placement is by rejection sampling; retry with fresh draws. A scene
+    // that places within fewer attempts is the same for any limit (the draws
+    // come in the same order), so raising the limit only rescues seeds that
+    // failed; long hierarchy supports need more tries in a full bin.
+    for _ in 0..500 {
         let attempt = match family {
             Family::Orderly => orderly(&mut rng, n, &supports, &tops),
             Family::Random => random_pile(&mut rng, n, &supports, &tops),
