@@ -4,14 +4,14 @@
 # `duqim-perception eval` on it and writes results/adjnet_eval.json.
 #
 #   scripts/eval_adjnet.sh [--model models/adjnet.onnx] [--scenes 25] [--threads 1]
-#                          [--threshold 0.7] [--nms 0.5] [--families "orderly random"]
+#                          [--threshold 0.9] [--nms 0.5] [--families "orderly random"]
 #                          [--json results/adjnet_eval.json]
 #
 # Test seeds: orderly 900000+, random 950000+, hierarchy 920000+.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.7; nms=0.5
+model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.9; nms=0.5
 families="orderly random"; json=results/adjnet_eval.json
 while [[ $# -gt 0 ]]; do
   case "$1" in

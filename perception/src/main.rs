@@ -49,8 +49,9 @@ enum Command {
         /// The ONNX model (Adj-Net backend).
         #[arg(long, default_value = "models/adjnet.onnx")]
         model: PathBuf,
-        /// Keep detections with P(object) at least this.
-        #[arg(long, default_value_t = 0.7)]
+        /// Keep detections with P(object) at least this (chosen on the
+        /// validation split for models/adjnet.onnx; see its card).
+        #[arg(long, default_value_t = 0.9)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
         #[arg(long, default_value_t = 0.5)]
@@ -100,8 +101,8 @@ enum Command {
         /// The ONNX model.
         #[arg(long, default_value = "models/adjnet.onnx")]
         model: PathBuf,
-        /// P(object) threshold.
-        #[arg(long, default_value_t = 0.7)]
+        /// P(object) threshold (the card's, chosen on the validation split).
+        #[arg(long, default_value_t = 0.9)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
         #[arg(long, default_value_t = 0.5)]
