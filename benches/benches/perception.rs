@@ -3,6 +3,10 @@
 //! Adj-Net's outputs, grasps from the network's maps and the depth-based
 //! grasp detector on a rendered random pile. Needs the onnxruntime library
 //! (`training/setup_venv.sh`; scripts/test.sh sets ORT_DYLIB_PATH).
+//!
+//! `DUQIM_BENCH_ADJNET_BASELINE=FILE.onnx` also times another Adj-Net (an
+//! earlier model) in the same run, so the two figures share the machine's
+//! conditions: `git show REV:models/adjnet.onnx > /tmp/old.onnx`.
 
 use std::path::PathBuf;
 
@@ -22,6 +26,18 @@ fn perception(c: &mut Criterion) {
             model.infer(&rgb, k.width, k.height).unwrap();
         })
     });
+    if let Some(other) = std::env::var_os("DUQIM_BENCH_ADJNET_BASELINE") {
+        let mut baseline = AdjNet::load(std::path::Path::new(&other), 1)
+            .unwrap_or_else(|e| panic!("DUQIM_BENCH_ADJNET_BASELINE: {e}"));
+        c.bench_function(
+            "adjnet inference 320x240, baseline model (ort, 1 thread)",
+            |b| {
+                b.iter(|| {
+                    baseline.infer(&rgb, k.width, k.height).unwrap();
+                })
+            },
+        );
+    }
     let raw = model.infer(&rgb, k.width, k.height).unwrap().clone();
     c.bench_function("adjnet decode (threshold 0.5, NMS 0.7)", |b| {
         b.iter(|| decode(&raw, &k, 0.5, 0.7, k.width as f32, k.height as f32).unwrap())

@@ -108,10 +108,7 @@ impl RobotLink for SimLink {
     }
 
     fn send_torque(&mut self, command: &TorqueCommand) -> Result<()> {
-        let sample = self
-            .torque
-            .loan_uninit()
-            .map_err(ipc("loan torque"))?;
+        let sample = self.torque.loan_uninit().map_err(ipc("loan torque"))?;
         sample
             .write_payload(*command)
             .send()

@@ -361,10 +361,7 @@ fn control_loop(
             last_state_ns = state.stamp_ns;
         }
         // Outside the tick: requests, status, health, signals.
-        while let Some(r) = requests
-            .receive()
-            .map_err(ipc("motion request receive"))?
-        {
+        while let Some(r) = requests.receive().map_err(ipc("motion request receive"))? {
             if let Err(e) = ctl.request(r.payload()) {
                 eprintln!("duqim-controller: {e}");
             }

@@ -222,9 +222,11 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
     let node = services::node("duqim-perception")?;
     let camera = services::slice_subscriber(&node, &cfg.prefix, &services::CAMERA_FRAME)?;
     let truth_sub = if matches!(cfg.backend, Backend::Oracle(_)) {
-        Some(
-            services::subscriber(&node, &cfg.prefix, &services::GROUND_TRUTH)?,
-        )
+        Some(services::subscriber(
+            &node,
+            &cfg.prefix,
+            &services::GROUND_TRUTH,
+        )?)
     } else {
         None
     };

@@ -517,7 +517,8 @@ mod tests {
         let node = node("duqim-shared-wrong-type").unwrap();
         let p = prefix("wrong");
         let _state = open(&node, &p, &PANDA_STATE).unwrap();
-        let other: ServiceSpec<TorqueCommand> = fixed(PANDA_STATE.name, "duqim::v1::TorqueCommand", 1, 4);
+        let other: ServiceSpec<TorqueCommand> =
+            fixed(PANDA_STATE.name, "duqim::v1::TorqueCommand", 1, 4);
         let err = open(&node, &p, &other).unwrap_err();
         assert!(err.to_string().contains(PANDA_STATE.name), "{err}");
     }

@@ -51,7 +51,10 @@ fn process_crates_import_only_the_shared_crate() {
                 "{krate} imports {name}: process crates talk only through duqim-shared's services"
             );
         }
-        assert!(deps.contains("duqim-shared"), "{krate} should use duqim-shared");
+        assert!(
+            deps.contains("duqim-shared"),
+            "{krate} should use duqim-shared"
+        );
     }
     assert!(
         !dependencies("shared").contains("duqim-"),

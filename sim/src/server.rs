@@ -97,7 +97,6 @@ pub struct ServeReport {
     pub rejected_commands: u64,
 }
 
-
 struct Ports {
     node: Node<Ipc>,
     state: Publisher<Ipc, JointState, ()>,
@@ -128,22 +127,13 @@ impl Ports {
     }
 
     fn publish_state(&self, s: &JointState) -> Result<()> {
-        let sample = self
-            .state
-            .loan_uninit()
-            .map_err(ipc("loan state"))?;
-        sample
-            .write_payload(*s)
-            .send()
-            .map_err(ipc("send state"))?;
+        let sample = self.state.loan_uninit().map_err(ipc("loan state"))?;
+        sample.write_payload(*s).send().map_err(ipc("send state"))?;
         Ok(())
     }
 
     fn publish_truth(&self, t: &GroundTruth) -> Result<()> {
-        let sample = self
-            .truth
-            .loan_uninit()
-            .map_err(ipc("loan ground truth"))?;
+        let sample = self.truth.loan_uninit().map_err(ipc("loan ground truth"))?;
         sample
             .write_payload(*t)
             .send()
@@ -305,11 +295,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         world.set_torques(&tau)?;
 
         // Gripper: the newest new command.
-        while let Some(s) = ports
-            .gripper
-            .receive()
-            .map_err(ipc("gripper receive"))?
-        {
+        while let Some(s) = ports.gripper.receive().map_err(ipc("gripper receive"))? {
             let c = *s.payload();
             if c.seq != last_gripper_seq {
                 last_gripper_seq = c.seq;

@@ -156,7 +156,10 @@ impl SceneFile {
         }
         let (lo, hi) = family.default_counts();
         // `generate` checks the counts (and names the limits) when it runs.
-        let counts = (self.min_objects.unwrap_or(lo), self.max_objects.unwrap_or(hi));
+        let counts = (
+            self.min_objects.unwrap_or(lo),
+            self.max_objects.unwrap_or(hi),
+        );
         Ok(Generator {
             family,
             catalogue,
