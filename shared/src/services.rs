@@ -49,21 +49,8 @@ pub type Ipc = ipc::Service;
 /// # Ok::<(), duqim_shared::Error>(())
 /// ```
 pub struct ServiceSpec<P: ?Sized, H = ()> {
-    /// Versioned name, e.g. `duqim/v1/panda/state`.
-    pub name: &'static str,
-    /// The payload's type name as iceoryx2 records it (`ZeroCopySend::type_name`),
-    /// for tools and documentation; the conformance test checks it against `P`.
-    pub payload: &'static str,
-    /// Samples a late subscriber receives on connecting.
-    pub history: usize,
-    /// Samples buffered per subscriber before the oldest is overwritten.
-    pub subscriber_buffer: usize,
-    /// Subscribers allowed.
-    pub max_subscribers: usize,
-    /// Publishers allowed.
-    pub max_publishers: usize,
-    /// Largest slice in elements, for slice payloads; 0 for fixed-size payloads.
-    pub max_slice_len: usize,
+    /// Name and quality of service.
+    pub info: ServiceInfo,
     types: PhantomData<fn(&P, &H)>,
 }
 
@@ -78,8 +65,7 @@ impl<P: ?Sized, H> Copy for ServiceSpec<P, H> {}
 impl<P: ?Sized, H> Debug for ServiceSpec<P, H> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("ServiceSpec")
-            .field("name", &self.name)
-            .field("payload", &self.payload)
+            .field("info", &self.info)
             .finish_non_exhaustive()
     }
 }
@@ -87,34 +73,35 @@ impl<P: ?Sized, H> Debug for ServiceSpec<P, H> {
 /// A service's description without its types, for listing every service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServiceInfo {
-    /// Versioned name.
+    /// Versioned name, e.g. `duqim/v1/panda/state`.
     pub name: &'static str,
-    /// Payload type name.
+    /// The payload's type name as iceoryx2 records it (`ZeroCopySend::type_name`),
+    /// for tools and documentation; the conformance test checks it against the type.
     pub payload: &'static str,
     /// Samples a late subscriber receives on connecting.
     pub history: usize,
-    /// Samples buffered per subscriber.
+    /// Samples buffered per subscriber before the oldest is overwritten.
     pub subscriber_buffer: usize,
     /// Subscribers allowed.
     pub max_subscribers: usize,
     /// Publishers allowed.
     pub max_publishers: usize,
-    /// Largest slice in elements (0: fixed size).
+    /// Largest slice in elements, for slice payloads; 0 for fixed-size payloads.
     pub max_slice_len: usize,
 }
 
 impl<P: ?Sized, H> ServiceSpec<P, H> {
+    /// The spec of a service with payload `P` and header `H`.
+    pub const fn new(info: ServiceInfo) -> Self {
+        Self {
+            info,
+            types: PhantomData,
+        }
+    }
+
     /// The untyped description.
     pub const fn info(&self) -> ServiceInfo {
-        ServiceInfo {
-            name: self.name,
-            payload: self.payload,
-            history: self.history,
-            subscriber_buffer: self.subscriber_buffer,
-            max_subscribers: self.max_subscribers,
-            max_publishers: self.max_publishers,
-            max_slice_len: self.max_slice_len,
-        }
+        self.info
     }
 }
 
@@ -124,7 +111,7 @@ const fn fixed<T>(
     history: usize,
     buffer: usize,
 ) -> ServiceSpec<T> {
-    ServiceSpec {
+    ServiceSpec::new(ServiceInfo {
         name,
         payload,
         history,
@@ -132,12 +119,11 @@ const fn fixed<T>(
         max_subscribers: 8,
         max_publishers: 2,
         max_slice_len: 0,
-        types: PhantomData,
-    }
+    })
 }
 
 /// Perception → planner: the grasp network's quality, angle and width maps of each frame.
-pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = ServiceSpec {
+pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = ServiceSpec::new(ServiceInfo {
     name: "duqim/v1/perception/grasp_maps",
     payload: "[f32] + duqim::v1::GraspMapHeader",
     history: 1,
@@ -145,8 +131,7 @@ pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = ServiceSpec {
     max_subscribers: 4,
     max_publishers: 1,
     max_slice_len: MAX_GRASP_MAP_VALUES,
-    types: PhantomData,
-};
+});
 
 /// Joint and gripper state, every tick (1 kHz). Publisher: sim or robot link.
 pub const PANDA_STATE: ServiceSpec<JointState> =
@@ -166,7 +151,7 @@ pub const GRIPPER_COMMAND: ServiceSpec<GripperCommand> = fixed(
     4,
 );
 /// RGB-D frames: [`CameraFrameHeader`] + `[u8]` slice. Publisher: sim or camera driver.
-pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = ServiceSpec {
+pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = ServiceSpec::new(ServiceInfo {
     name: "duqim/v1/camera/frame",
     payload: "[u8] + duqim::v1::CameraFrameHeader",
     history: 1,
@@ -174,8 +159,7 @@ pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = ServiceSpec {
     max_subscribers: 4,
     max_publishers: 1,
     max_slice_len: MAX_FRAME_BYTES,
-    types: PhantomData,
-};
+});
 /// "Take a picture now". Publisher: planner.
 pub const CAMERA_REQUEST: ServiceSpec<CameraRequest> =
     fixed("duqim/v1/camera/request", "duqim::v1::CameraRequest", 0, 4);
@@ -249,14 +233,14 @@ pub fn open<T: Debug + ZeroCopySend + 'static>(
     prefix: &str,
     spec: &ServiceSpec<T>,
 ) -> Result<PortFactory<Ipc, T, ()>> {
-    node.service_builder(&service_name(prefix, spec.name)?)
+    node.service_builder(&service_name(prefix, spec.info.name)?)
         .publish_subscribe::<T>()
-        .history_size(spec.history)
-        .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
-        .max_subscribers(spec.max_subscribers)
-        .max_publishers(spec.max_publishers)
+        .history_size(spec.info.history)
+        .subscriber_max_buffer_size(spec.info.subscriber_buffer.max(spec.info.history))
+        .max_subscribers(spec.info.max_subscribers)
+        .max_publishers(spec.info.max_publishers)
         .open_or_create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// A publisher on the fixed-size service `spec`.
@@ -268,7 +252,7 @@ pub fn publisher<T: Debug + ZeroCopySend + 'static>(
     open(node, prefix, spec)?
         .publisher_builder()
         .create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// A subscriber on the fixed-size service `spec`.
@@ -280,7 +264,7 @@ pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
     open(node, prefix, spec)?
         .subscriber_builder()
         .create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// Opens (or creates) a slice service: `[T]` slices with an `H` user header.
@@ -293,15 +277,15 @@ where
     T: Debug + ZeroCopySend + 'static,
     H: Debug + ZeroCopySend + 'static,
 {
-    node.service_builder(&service_name(prefix, spec.name)?)
+    node.service_builder(&service_name(prefix, spec.info.name)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>()
-        .history_size(spec.history)
-        .subscriber_max_buffer_size(spec.subscriber_buffer.max(spec.history))
-        .max_subscribers(spec.max_subscribers)
-        .max_publishers(spec.max_publishers)
+        .history_size(spec.info.history)
+        .subscriber_max_buffer_size(spec.info.subscriber_buffer.max(spec.info.history))
+        .max_subscribers(spec.info.max_subscribers)
+        .max_publishers(spec.info.max_publishers)
         .open_or_create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// A slice publisher whose every slice is preallocated for the largest
@@ -317,10 +301,10 @@ where
 {
     open_slice(node, prefix, spec)?
         .publisher_builder()
-        .initial_max_slice_len(spec.max_slice_len)
+        .initial_max_slice_len(spec.info.max_slice_len)
         .allocation_strategy(AllocationStrategy::Static)
         .create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// A subscriber on the slice service `spec`.
@@ -336,7 +320,7 @@ where
     open_slice(node, prefix, spec)?
         .subscriber_builder()
         .create()
-        .map_err(ipc(spec.name))
+        .map_err(ipc(spec.info.name))
 }
 
 /// A node named `name` (e.g. `duqim-sim`), with iceoryx2's logging at
@@ -417,13 +401,16 @@ mod tests {
     ) {
         // The documented payload name is the type's own.
         // SAFETY: `type_name` is a plain accessor generated by the derive.
-        assert_eq!(unsafe { <T as ZeroCopySend>::type_name() }, spec.payload);
+        assert_eq!(
+            unsafe { <T as ZeroCopySend>::type_name() },
+            spec.info.payload
+        );
         let subscriber = subscriber(node, prefix, spec).unwrap();
         let publisher = publisher(node, prefix, spec).unwrap();
         let sample = publisher.loan_uninit().unwrap().write_payload(value);
         sample.send().unwrap();
         let got = subscriber.receive().unwrap().expect("a sample");
-        assert_eq!(*got.payload(), value, "{}", spec.name);
+        assert_eq!(*got.payload(), value, "{}", spec.info.name);
     }
 
     #[test]
@@ -518,9 +505,9 @@ mod tests {
         let p = prefix("wrong");
         let _state = open(&node, &p, &PANDA_STATE).unwrap();
         let other: ServiceSpec<TorqueCommand> =
-            fixed(PANDA_STATE.name, "duqim::v1::TorqueCommand", 1, 4);
+            fixed(PANDA_STATE.info.name, "duqim::v1::TorqueCommand", 1, 4);
         let err = open(&node, &p, &other).unwrap_err();
-        assert!(err.to_string().contains(PANDA_STATE.name), "{err}");
+        assert!(err.to_string().contains(PANDA_STATE.info.name), "{err}");
     }
 
     #[test]
