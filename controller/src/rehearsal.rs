@@ -41,9 +41,28 @@ pub struct ScenarioReport {
     pub detail: String,
 }
 
-/// Pass criteria (rad, rates).
-const HOLD_TRACKING_MAX: f64 = 0.02;
-const MOTION_TRACKING_MAX: f64 = 0.05;
+/// Pass criteria on the tracking error (rad): its largest value and its RMS.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    max: f64,
+    rms: f64,
+}
+
+/// Holding still: nothing should move at all.
+const HOLD: Limits = Limits {
+    max: 0.02,
+    rms: 0.02,
+};
+/// The motion. franka-sim steps its physics on its own thread of a non-RT
+/// machine, so the largest error is set by that thread's worst hiccup (0.015 to
+/// 0.047 rad over runs on one idle machine, 2026-12-13/15) rather than by the
+/// law; the RMS (0.004 to 0.013 rad) is the figure of the law. The max limit
+/// still catches what a broken law does (a wrong sign or unit diverges past
+/// 0.3 rad within a second).
+const MOTION: Limits = Limits {
+    max: 0.10,
+    rms: 0.025,
+};
 const SUCCESS_RATE_MIN: f64 = 0.95;
 
 /// One desired sample of the motion scenario, for replaying elsewhere.
@@ -101,7 +120,7 @@ impl Run<'_> {
     fn report(
         &self,
         scenario: &'static str,
-        limit: f64,
+        limit: Limits,
         mut detail: String,
         ok: bool,
     ) -> ScenarioReport {
@@ -110,9 +129,19 @@ impl Run<'_> {
         let mean = (now.success_rate_sum - self.start.success_rate_sum) / counted as f64;
         let rms = (self.sum_sq / self.n.max(1) as f64).sqrt();
         let lost = now.lost - self.start.lost;
-        let passed = ok && self.max_err <= limit && mean >= SUCCESS_RATE_MIN && self.cycles > 0;
-        if self.max_err > limit {
-            detail.push_str(&format!("; tracking {:.4} rad above {limit}", self.max_err));
+        let passed = ok
+            && self.max_err <= limit.max
+            && rms <= limit.rms
+            && mean >= SUCCESS_RATE_MIN
+            && self.cycles > 0;
+        if self.max_err > limit.max {
+            detail.push_str(&format!(
+                "; tracking {:.4} rad above {}",
+                self.max_err, limit.max
+            ));
+        }
+        if rms > limit.rms {
+            detail.push_str(&format!("; RMS tracking {rms:.4} rad above {}", limit.rms));
         }
         if mean < SUCCESS_RATE_MIN {
             detail.push_str(&format!(
@@ -207,7 +236,7 @@ pub fn rehearse(
     let start_q = run.last.map(|s| s.q).unwrap_or_default();
     out.push(run.report(
         "hold",
-        HOLD_TRACKING_MAX,
+        HOLD,
         format!("held {hold_s} s at the start pose"),
         true,
     ));
@@ -238,7 +267,7 @@ pub fn rehearse(
     if ok {
         detail.push_str("out to 7 joint offsets of 0.2–0.4 rad and back, finished");
     }
-    out.push(run.report("motion", MOTION_TRACKING_MAX, detail, ok));
+    out.push(run.report("motion", MOTION, detail, ok));
     if let Some(path) = trajectory_csv {
         write_trajectory(path, &start_q, &run.trajectory)?;
     }
@@ -289,7 +318,7 @@ pub fn rehearse(
             ok = false;
             detail.push(format!("{failures} gripper command(s) or reads failed"));
         }
-        out.push(run.report("gripper", HOLD_TRACKING_MAX, detail.join(", "), ok));
+        out.push(run.report("gripper", HOLD, detail.join(", "), ok));
     }
     Ok(out)
 }

@@ -21,7 +21,11 @@ K = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]
 D = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0]
 TAU_MAX = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
 STEP = 0.9 * 1000.0 * 1e-3  # N m per 1 ms cycle
-HOLD_LIMIT, MOTION_LIMIT, SUCCESS_MIN = 0.02, 0.05, 0.95
+# The same pass criteria as duqim-controller's rehearsal (controller/src/rehearsal.rs):
+# (largest error, RMS error) in rad. On the motion the largest error is set by
+# franka-sim's physics thread's worst hiccup on a non-RT machine, the RMS by the
+# law; the max limit still catches a diverging client.
+HOLD_LIMIT, MOTION_LIMIT, SUCCESS_MIN = (0.02, 0.02), (0.10, 0.025), 0.95
 
 
 def load(path):
@@ -43,9 +47,11 @@ class Run:
         self.last = None
         self.tau = None
 
-    def cycle(self, q_d, dq_d):
+    def read(self):
         state, period = self.control.readOnce()
-        ms = round(period.to_sec() * 1000.0)
+        return state, round(period.to_sec() * 1000.0)
+
+    def write(self, state, q_d, dq_d):
         if self.tau is None:
             self.tau = list(state.tau_J_d)
         tau = []
@@ -57,31 +63,40 @@ class Run:
         self.tau = tau
         self.control.writeOnce(franka.Torques(tau))
         self.last = state
-        return state, ms
 
 
 def scenario(run, name, refs, limit):
-    err_max, sum_sq, n, lost, rates = 0.0, 0.0, 0, 0, []
-    for k, (q_d, dq_d) in enumerate(refs):
-        state, ms = run.cycle(q_d, dq_d)
-        if k > 0:
+    """Tracks refs, indexed by the robot's clock as libfranka's own examples do
+    (a skipped cycle skips a reference sample instead of lagging behind it)."""
+    err_max, sum_sq, n, lost, rates, cycles, k = 0.0, 0.0, 0, 0, [], 0, 0
+    while True:
+        # Every state read is answered by one command, as FCI requires.
+        state, ms = run.read()
+        if cycles > 0:
             lost += max(0, ms - 1)
             rates.append(state.control_command_success_rate)
+            k = min(len(refs) - 1, k + max(1, ms))
+        q_d, dq_d = refs[k]
+        run.write(state, q_d, dq_d)
+        cycles += 1
         for i in range(7):
             e = abs(q_d[i] - state.q[i])
             err_max = max(err_max, e)
             sum_sq += e * e
             n += 1
+        if k == len(refs) - 1:
+            break
     mean = sum(rates) / max(1, len(rates))
+    rms = math.sqrt(sum_sq / max(1, n))
     return {
         "scenario": name,
-        "cycles": len(refs),
+        "cycles": cycles,
         "max_tracking_rad": err_max,
-        "rms_tracking_rad": math.sqrt(sum_sq / max(1, n)),
+        "rms_tracking_rad": rms,
         "min_success_rate": min(rates, default=0.0),
         "mean_success_rate": mean,
         "lost_packets": lost,
-        "passed": err_max <= limit and mean >= SUCCESS_MIN,
+        "passed": err_max <= limit[0] and rms <= limit[1] and mean >= SUCCESS_MIN,
         "detail": "pylibfranka " + franka.__version__ if hasattr(franka, "__version__") else "pylibfranka",
     }
 
