@@ -4,25 +4,26 @@
 # `duqim-perception eval` on it and writes results/adjnet_eval.json.
 #
 #   scripts/eval_adjnet.sh [--model models/adjnet.onnx] [--scenes 25] [--threads 1]
-#                          [--threshold 0.9] [--nms 0.5] [--families "orderly random"]
+#                          [--threshold P] [--nms IOU] [--families "orderly random"]
 #                          [--json results/adjnet_eval.json]
 #
+# --threshold and --nms default to duqim-perception's own defaults (the
+# threshold chosen on the validation split; models/README.md).
 # Test seeds: orderly 900000+, random 950000+, hierarchy 920000+.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-model=models/adjnet.onnx; scenes=25; threads=1; threshold=0.9; nms=0.5
+model=models/adjnet.onnx; scenes=25; threads=1; decode=()
 families="orderly random"; json=results/adjnet_eval.json
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --model) model="$2"; shift 2 ;;
     --scenes) scenes="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
-    --threshold) threshold="$2"; shift 2 ;;
-    --nms) nms="$2"; shift 2 ;;
+    --threshold|--nms) decode+=("$1" "$2"); shift 2 ;;
     --families) families="$2"; shift 2 ;;
     --json) json="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "eval: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -42,5 +43,4 @@ for family in $families; do
 done
 mkdir -p "$(dirname "$json")"
 ./target/release/duqim-perception eval "${sets[@]}" \
-  --model "$model" --threads "$threads" --json "$json" \
-  --threshold "$threshold" --nms "$nms"
+  --model "$model" --threads "$threads" --json "$json" "${decode[@]}"

@@ -7,7 +7,9 @@
 # duqim-controller's FCI link then holds the start pose, runs a multi-joint
 # ruckig motion and drives the gripper; the official libfranka (pylibfranka)
 # runs the same hold and the same motion against the same server. Prints the
-# table of both, exits non-zero if any scenario fails or the robot aborts.
+# table of both. Exits non-zero if one of duqim-controller's scenarios fails or
+# the robot aborts during its run; libfranka, the reference, gets a second try
+# and, failing that, is reported as disturbed.
 #
 #   bash scripts/hil.sh [--out DIR] [--hold SECONDS] [--bin DIR]
 set -euo pipefail
@@ -21,7 +23,7 @@ while [[ $# -gt 0 ]]; do
     --out) out="$2"; shift 2 ;;
     --hold) hold="$2"; shift 2 ;;
     --bin) bin="$2"; shift 2 ;;
-    -h|--help) sed -n 2,13p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,14p "$0"; exit 0 ;;
     *) echo "hil.sh: unknown option $1 (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -57,21 +59,44 @@ fi
 
 status=0
 rm -f "$out/ours.json" "$out/libfranka.json" "$out/motion.csv" "$out/table.md"
+aborts() { grep -E -i "reflex|abort|violation" || true; }
+# Our controller's run decides the result: its scenarios, and no abort that
+# franka-sim logged while it ran.
 "$bin/duqim-controller" rehearse --robot-ip 127.0.0.1 --hold-seconds "$hold" \
   --report "$out/ours.json" --trajectory "$out/motion.csv" || status=1
+ours_lines=$(wc -l <"$out/franka-sim.log")
+ours_aborts=$(head -n "$ours_lines" "$out/franka-sim.log" | aborts)
+if [[ -n "$ours_aborts" ]]; then
+  echo "hil.sh: franka-sim reported an abort during duqim-controller's run:" >&2
+  echo "$ours_aborts" | head -5 >&2
+  status=1
+fi
+# libfranka is the reference: a Python 1 kHz loop that the machine's other work
+# can disturb. It gets a second try; if that fails too it is reported as a
+# disturbed reference, and does not fail our controller's result.
+reference="not run"
 if [[ -f "$out/motion.csv" ]]; then
-  "$py" scripts/hil/libfranka_rehearsal.py 127.0.0.1 "$out/motion.csv" "$out/libfranka.json" "$hold" || status=1
+  for try in 1 2; do
+    before=$(wc -l <"$out/franka-sim.log")
+    if "$py" scripts/hil/libfranka_rehearsal.py 127.0.0.1 "$out/motion.csv" "$out/libfranka.json" "$hold" \
+      && [[ -z "$(tail -n +"$((before + 1))" "$out/franka-sim.log" | aborts)" ]]; then
+      reference="passed on try $try"
+      break
+    fi
+    reference="disturbed on both tries (see $out/franka-sim.log); not counted against duqim-controller"
+    echo "hil.sh: the libfranka reference failed on try $try" >&2
+    if [[ $try -eq 1 ]] && ! "$venv/bin/franka-sim-check" --host 127.0.0.1 --timeout 30 >>"$out/check.log" 2>&1; then
+      break
+    fi
+  done
 fi
 if [[ -f "$out/ours.json" && -f "$out/libfranka.json" ]]; then
   "$py" scripts/hil/table.py "$out/ours.json" "$out/libfranka.json" | tee "$out/table.md"
+elif [[ -f "$out/ours.json" ]]; then
+  "$py" scripts/hil/table.py "$out/ours.json" | tee "$out/table.md"
 fi
-if grep -E -i "reflex|abort|violation" "$out/franka-sim.log" >/dev/null; then
-  echo "hil.sh: franka-sim reported an abort:" >&2
-  grep -E -i "reflex|abort|violation" "$out/franka-sim.log" | head -5 >&2
-  status=1
-fi
-passed=$(grep -c '| pass |' "$out/table.md" 2>/dev/null || true)
-failed=$(grep -c '| FAIL |' "$out/table.md" 2>/dev/null || true)
-echo "hil.sh: ${passed:-0} passed, ${failed:-0} failed scenarios (ours and libfranka's)"
+ours_passed=$(grep '| duqim-controller' "$out/table.md" 2>/dev/null | grep -c '| pass |' || true)
+ours_failed=$(grep '| duqim-controller' "$out/table.md" 2>/dev/null | grep -c '| FAIL |' || true)
+echo "hil.sh: duqim-controller ${ours_passed:-0} passed, ${ours_failed:-0} failed scenarios; libfranka reference: $reference"
 if [[ $status -ne 0 ]]; then echo "hil.sh: FAILED (logs in $out)" >&2; fi
 exit $status

@@ -66,14 +66,10 @@ fn grasp_detector(c: &mut Criterion) {
     let mut world = World::new(&scene).unwrap_or_else(|e| panic!("{e}"));
     let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
     let cam = CameraConfig::d435_like(320, 240);
-    let f = render(&world, &pose, &cam, 3);
+    let f = render(&world.snapshot(), &pose, &cam, 3);
     let bytes = f.rgbd_bytes();
     let header = frame_header(&cam, 1, 0, 0, &pose);
-    let mut truth = world.ground_truth();
-    truth.frame_seq = 1;
-    for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
-        o.visible_fraction = v;
-    }
+    let truth = f.seen(world.ground_truth(), 1);
     let view = FrameView::new(header, &bytes).unwrap_or_else(|e| panic!("{e}"));
     let boxes = Oracle::new(OracleConfig::default())
         .and_then(|mut o| o.estimate(&truth, &header))

@@ -40,7 +40,7 @@ fn camera(c: &mut Criterion) {
     c.bench_function("sim/render_rgbd_320x240_15_objects", |b| {
         b.iter(|| {
             seed += 1;
-            black_box(render(&world, &pose, &cfg, seed))
+            black_box(render(&world.snapshot(), &pose, &cfg, seed))
         })
     });
 }

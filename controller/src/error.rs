@@ -1,5 +1,6 @@
 //! The controller's one error type.
 
+use duqim_shared::exit::{self, ExitStatus};
 use duqim_shared::msg::MotionError;
 
 /// Everything that can go wrong in `duqim-controller`.
@@ -34,9 +35,18 @@ pub enum ControllerError {
     /// The robot may not be driven now; the message says why and what to do.
     #[error("robot not ready: {0}")]
     RobotNotReady(String),
-    /// A child process (the latency benchmark's simulator) failed.
+    /// A child process (the latency benchmark's simulator) or a thread of ours
+    /// failed, or a rehearsal scenario did not pass.
     #[error("{0}")]
     Process(String),
+    /// A file could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// An error from the shared contracts.
     #[error(transparent)]
     Shared(#[from] duqim_shared::Error),
@@ -45,5 +55,38 @@ pub enum ControllerError {
     Config(String),
 }
 
+impl ExitStatus for ControllerError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Config(_) => exit::USAGE,
+            Self::NoState { .. } => exit::PEER,
+            Self::Shared(e) => e.exit_code(),
+            Self::Refused { .. }
+            | Self::Fci { .. }
+            | Self::RobotNotReady(_)
+            | Self::Process(_)
+            | Self::Io { .. } => exit::FAILED,
+        }
+    }
+}
+
 /// `Result` with [`ControllerError`].
 pub type Result<T> = core::result::Result<T, ControllerError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_shared_table() {
+        assert_eq!(ControllerError::Config("x".into()).exit_code(), 2);
+        assert_eq!(ControllerError::NoState { ms: 1 }.exit_code(), 3);
+        assert_eq!(ControllerError::Process("x".into()).exit_code(), 1);
+        let io = ControllerError::Io {
+            path: "/x".into(),
+            source: std::io::Error::other("x"),
+        };
+        assert_eq!(io.exit_code(), 1);
+        assert!(io.to_string().contains("/x"), "{io}");
+    }
+}

@@ -7,6 +7,7 @@
 //! - [`controller`]: the tick, motion requests, guards and watchdogs.
 //! - [`link`]: the robot link, chosen at start-up: the simulator over
 //!   iceoryx2, or (feature `fci`) [`fci`], a Franka over FCI with franka-rs.
+//! - [`node`]: the process loop: ports, tick, requests, status, the bridge.
 //! - [`rehearsal`] (feature `fci`): the hardware-in-the-loop scenarios.
 //! - [`stats`]: tick-time and latency histograms.
 
@@ -16,6 +17,7 @@ pub mod error;
 pub mod fci;
 pub mod law;
 pub mod link;
+pub mod node;
 #[cfg(feature = "fci")]
 pub mod rehearsal;
 pub mod stats;

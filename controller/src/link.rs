@@ -48,28 +48,12 @@ pub trait RobotLink {
 }
 
 /// Which link to build (the `--robot` option).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum LinkKind {
     /// `duqim-sim` over iceoryx2.
     Sim,
     /// A Franka over the Franka Control Interface.
     Fci,
-}
-
-impl std::str::FromStr for LinkKind {
-    type Err = ControllerError;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "sim" => Ok(Self::Sim),
-            "fci" if cfg!(feature = "fci") => Ok(Self::Fci),
-            "fci" => Err(ControllerError::Process(
-                "this duqim-controller was built without the fci feature; rebuild with --features fci".into(),
-            )),
-            other => Err(ControllerError::Process(format!(
-                "unknown robot link \"{other}\"; available: sim, fci"
-            ))),
-        }
-    }
 }
 
 /// The simulator over iceoryx2 shared memory.

@@ -5,17 +5,12 @@ use std::process::{Command as Process, ExitCode};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
-use duqim_controller::controller::{Controller, SafetyConfig};
-use duqim_controller::law::{Gains, Gravity};
 use duqim_controller::link::{LinkKind, RobotLink, SimLink};
+use duqim_controller::node::{self, NodeConfig};
 use duqim_controller::stats::LoopStats;
 use duqim_controller::{ControllerError, Result};
-use duqim_shared::clock::monotonic_ns;
-use duqim_shared::msg::{
-    ControllerStatus, GripperCommand, JointState, MotionRequest, MotionStatus,
-};
-use duqim_shared::panda::PandaModel;
-use duqim_shared::services::{self, ipc};
+use duqim_shared::exit::ExitStatus;
+use duqim_shared::services;
 
 #[derive(Parser)]
 #[command(
@@ -34,8 +29,8 @@ enum Command {
     Run {
         /// The robot link: `sim` (duqim-sim over iceoryx2) or `fci` (a Franka,
         /// or franka-sim, over the Franka Control Interface).
-        #[arg(long, default_value = "sim")]
-        robot: String,
+        #[arg(long, value_enum, default_value_t = LinkKind::Sim)]
+        robot: LinkKind,
         #[command(flatten)]
         fci: FciArgs,
         /// Service name prefix (must match the simulator's).
@@ -127,7 +122,7 @@ fn try_realtime() -> bool {
     }
 }
 
-/// The control loop until a signal or `until`.
+/// The control loop on the chosen link until a signal or `until`.
 fn control(
     prefix: &str,
     link_kind: LinkKind,
@@ -137,14 +132,13 @@ fn control(
     until: Option<Instant>,
     stats: &mut LoopStats,
 ) -> Result<u64> {
-    // `realtime` only marks the health message: whether SCHED_FIFO is on.
     let node = services::node("duqim-controller")?;
     let mut link: Box<dyn RobotLink> = match link_kind {
         LinkKind::Sim => Box::new(SimLink::open(&node, prefix)?),
         #[cfg(feature = "fci")]
         LinkKind::Fci => {
             let args =
-                fci.ok_or_else(|| ControllerError::Process("--robot fci needs --robot-ip".into()))?;
+                fci.ok_or_else(|| ControllerError::Config("--robot fci needs --robot-ip".into()))?;
             Box::new(duqim_controller::fci::FciLink::connect(
                 &args.config(realtime),
             )?)
@@ -152,246 +146,21 @@ fn control(
         #[cfg(not(feature = "fci"))]
         LinkKind::Fci => {
             let _ = fci;
-            return Err(ControllerError::Process(
+            return Err(ControllerError::Config(
                 "built without the fci feature; rebuild with --features fci".into(),
             ));
         }
     };
-    // A real robot publishes nothing on our buses: the controller passes its
-    // states on to the planner, and the planner's gripper commands to it.
-    let bridge = if link.publishes_state() {
-        None
-    } else {
-        let state_pub = services::publisher(&node, prefix, &services::PANDA_STATE)?;
-        let gripper_sub = services::subscriber(&node, prefix, &services::GRIPPER_COMMAND)?;
-        Some((state_pub, gripper_sub))
-    };
-    let requests = services::subscriber(&node, prefix, &services::MOTION_REQUEST)?;
-    let status_pub = services::publisher(&node, prefix, &services::MOTION_STATUS)?;
-    let health_pub = services::publisher(&node, prefix, &services::CONTROLLER_STATUS)?;
-    let gravity = if link.robot_compensates_gravity() {
-        Gravity::Robot
-    } else {
-        Gravity::Controller
-    };
-    let mut ctl = Controller::new(
-        PandaModel::default(),
-        Gains::default(),
-        SafetyConfig::default(),
-    )
-    .with_gravity(gravity);
-    eprintln!("duqim-controller: ready (robot link: {})", link.name());
-    let result = control_loop(
-        &node,
-        &mut *link,
-        &mut ctl,
-        bridge.as_ref(),
+    let cfg = NodeConfig {
+        prefix: prefix.to_owned(),
+        realtime,
         lockstep,
         until,
-        realtime,
-        stats,
-        (&requests, &status_pub, &health_pub),
-    );
+    };
+    let result = node::run(&node, &mut *link, &cfg, stats);
     let closed = link.close();
     let ticks = result?;
     closed?;
-    Ok(ticks)
-}
-
-type Bridge = (
-    iceoryx2::port::publisher::Publisher<services::Ipc, JointState, ()>,
-    iceoryx2::port::subscriber::Subscriber<services::Ipc, GripperCommand, ()>,
-);
-type Ports<'a> = (
-    &'a iceoryx2::port::subscriber::Subscriber<services::Ipc, MotionRequest, ()>,
-    &'a iceoryx2::port::publisher::Publisher<services::Ipc, MotionStatus, ()>,
-    &'a iceoryx2::port::publisher::Publisher<services::Ipc, ControllerStatus, ()>,
-);
-
-/// Guard trips on their way to the logging thread.
-const GUARD_QUEUE: usize = 64;
-
-/// The thread that logs guard trips, fed through a lock-free queue so that
-/// the 1 kHz loop never waits on stderr. Dropping it drains and joins it.
-struct GuardLog {
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl GuardLog {
-    fn start() -> (
-        heapless::spsc::Producer<'static, duqim_controller::controller::GuardEvent>,
-        Self,
-    ) {
-        use std::sync::atomic::Ordering;
-        // One queue per control loop, for the life of the process: leaked
-        // once at start so that both threads may hold an end of it.
-        let queue: &'static mut heapless::spsc::Queue<_, GUARD_QUEUE> =
-            Box::leak(Box::new(heapless::spsc::Queue::new()));
-        let (producer, mut consumer) = queue.split();
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("guard-log".into())
-            .spawn(move || {
-                loop {
-                    let done = flag.load(Ordering::Acquire);
-                    while let Some(e) = consumer.dequeue() {
-                        eprintln!("duqim-controller: guard: {e}");
-                    }
-                    if done {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-            })
-            .ok();
-        (producer, Self { stop, thread })
-    }
-}
-
-impl Drop for GuardLog {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-/// Wall time without a joint state, once they flowed, after which the
-/// controller gives up on its robot link (the simulator or robot is gone).
-const STATE_LOST: Duration = Duration::from_secs(2);
-
-#[allow(clippy::too_many_arguments)]
-fn control_loop(
-    node: &iceoryx2::node::Node<services::Ipc>,
-    link: &mut dyn RobotLink,
-    ctl: &mut Controller,
-    bridge: Option<&Bridge>,
-    lockstep: bool,
-    until: Option<Instant>,
-    realtime: bool,
-    stats: &mut LoopStats,
-    (requests, status_pub, health_pub): Ports<'_>,
-) -> Result<u64> {
-    let mut last_gripper_seq = 0u64;
-    let mut ticks = 0u64;
-    let mut last_state_ns = 0u64;
-    let mut waited = Instant::now();
-    let (mut guard_events, _guard_log) = GuardLog::start();
-    // Hands the controller's guard trips to the logging thread (lock-free,
-    // bounded: a full queue drops the event rather than wait).
-    let mut forward = |ctl: &mut Controller| {
-        while let Some(e) = ctl.take_event() {
-            let _ = guard_events.enqueue(e);
-        }
-    };
-    loop {
-        if until.is_some_and(|t| Instant::now() >= t) {
-            break;
-        }
-        let Some(state) = link.receive_state(Duration::from_millis(2))? else {
-            ctl.stale_tick();
-            forward(ctl);
-            if !services::keep_running(node, Duration::ZERO) {
-                break;
-            }
-            if ticks == 0 && waited.elapsed() > Duration::from_secs(30) {
-                return Err(ControllerError::NoState { ms: 30_000 });
-            }
-            // States stopped after they had flowed: the robot (or the
-            // simulator) is gone. The stale ticks above already hold the arm.
-            if ticks > 0 && waited.elapsed() > STATE_LOST {
-                eprintln!(
-                    "duqim-controller: no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
-                    STATE_LOST.as_millis()
-                );
-                return Err(ControllerError::NoState {
-                    ms: STATE_LOST.as_millis() as u64,
-                });
-            }
-            continue;
-        };
-        let t0 = monotonic_ns();
-        if lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
-            eprintln!("duqim-controller: the trajectory planner did not answer within 5 s");
-        }
-        let cmd = ctl.tick(&state);
-        let t1 = monotonic_ns();
-        forward(ctl);
-        link.send_torque(&cmd)?;
-        let sent = monotonic_ns();
-        ticks += 1;
-        if let Some((state_pub, gripper_sub)) = bridge {
-            let sample = state_pub.loan_uninit().map_err(ipc("loan state"))?;
-            sample
-                .write_payload(state)
-                .send()
-                .map_err(ipc("send state"))?;
-            while let Some(c) = gripper_sub
-                .receive()
-                .map_err(ipc("gripper command receive"))?
-            {
-                if c.seq != last_gripper_seq {
-                    last_gripper_seq = c.seq;
-                    if let Err(e) = link.gripper(c.payload()) {
-                        eprintln!("duqim-controller: gripper command {}: {e}", c.seq);
-                    }
-                }
-            }
-        }
-        LoopStats::record(&mut stats.compute, t1 - t0);
-        // Stamps share CLOCK_MONOTONIC only in realtime mode (lockstep stamps
-        // are simulated time, far from the monotonic clock).
-        if let Some(latency) = sent
-            .checked_sub(state.stamp_ns)
-            .filter(|&l| l < 1_000_000_000)
-        {
-            LoopStats::record(&mut stats.latency, latency);
-            if latency > 1_000_000 {
-                stats.missed_deadlines += 1;
-            }
-            if last_state_ns != 0 {
-                LoopStats::record(
-                    &mut stats.jitter,
-                    (state.stamp_ns.abs_diff(last_state_ns)).abs_diff(1_000_000),
-                );
-            }
-            last_state_ns = state.stamp_ns;
-        }
-        // Outside the tick: requests, status, health, signals.
-        while let Some(r) = requests.receive().map_err(ipc("motion request receive"))? {
-            if let Err(e) = ctl.request(r.payload()) {
-                eprintln!("duqim-controller: {e}");
-            }
-        }
-        let (status, changed) = ctl.take_status();
-        if changed || ticks.is_multiple_of(100) {
-            status_pub
-                .send_copy(status)
-                .map_err(ipc("motion status send"))?;
-        }
-        if ticks.is_multiple_of(1000) {
-            let health = ControllerStatus {
-                stamp_ns: sent,
-                ticks,
-                missed_deadlines: stats.missed_deadlines,
-                watchdog_ticks: ctl.watchdog_ticks(),
-                tick_ns: LoopStats::summary(&stats.compute),
-                latency_ns: LoopStats::summary(&stats.latency),
-                realtime: u8::from(realtime),
-                _pad: [0; 7],
-            };
-            health_pub
-                .send_copy(health)
-                .map_err(ipc("controller status send"))?;
-            if !services::keep_running(node, Duration::ZERO) {
-                break;
-            }
-        }
-        waited = Instant::now();
-    }
     Ok(ticks)
 }
 
@@ -421,7 +190,7 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
         ])
         .spawn()
         .map_err(|e| {
-            ControllerError::Process(format!(
+            ControllerError::Config(format!(
                 "cannot start {}: {e}; build it with cargo build --release -p duqim-sim",
                 sim.display()
             ))
@@ -464,7 +233,7 @@ fn rehearse(
 ) -> Result<()> {
     use duqim_controller::fci::FciLink;
     if !(hold_s.is_finite() && (0.0..=600.0).contains(&hold_s)) {
-        return Err(ControllerError::Process(format!(
+        return Err(ControllerError::Config(format!(
             "--hold-seconds {hold_s} must be between 0 and 600"
         )));
     }
@@ -480,8 +249,10 @@ fn rehearse(
             ""
         }
     );
+    use duqim_controller::controller::{Controller, SafetyConfig};
+    use duqim_controller::law::{Gains, Gravity};
     let mut ctl = Controller::new(
-        PandaModel::default(),
+        duqim_shared::panda::PandaModel::default(),
         Gains::default(),
         SafetyConfig::default(),
     )
@@ -500,8 +271,9 @@ fn rehearse(
     if let Some(path) = report {
         let text = serde_json::to_string_pretty(&reports)
             .map_err(|e| ControllerError::Process(format!("cannot encode the report: {e}")))?;
-        std::fs::write(path, text).map_err(|e| {
-            ControllerError::Process(format!("cannot write {}: {e}", path.display()))
+        std::fs::write(path, text).map_err(|source| ControllerError::Io {
+            path: path.to_owned(),
+            source,
         })?;
     }
     if reports.iter().all(|r| r.passed) {
@@ -521,7 +293,7 @@ fn rehearse(
     _: Option<&std::path::Path>,
     _: bool,
 ) -> Result<()> {
-    Err(ControllerError::Process(
+    Err(ControllerError::Config(
         "built without the fci feature; rebuild with --features fci".into(),
     ))
 }
@@ -536,9 +308,9 @@ fn main() -> ExitCode {
             rt,
             lockstep,
         } => (|| {
-            let kind: LinkKind = robot.parse()?;
+            let kind = robot;
             if kind == LinkKind::Fci && lockstep {
-                return Err(ControllerError::Process(
+                return Err(ControllerError::Config(
                     "--lockstep is for the simulator only; a real robot runs in real time".into(),
                 ));
             }
@@ -579,13 +351,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("duqim-controller: {e}");
-            // The same codes as every binary: 2 bad usage, 1 the job failed.
-            match e {
-                ControllerError::Config(_) => ExitCode::from(2),
-                // A peer died or never answered.
-                ControllerError::NoState { .. } => ExitCode::from(3),
-                _ => ExitCode::FAILURE,
-            }
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -324,8 +324,9 @@ pub fn rehearse(
 }
 
 fn write_trajectory(path: &Path, start: &Joints, samples: &[Sample]) -> Result<()> {
-    let io = |e: std::io::Error| {
-        ControllerError::Process(format!("cannot write {}: {e}", path.display()))
+    let io = |source: std::io::Error| ControllerError::Io {
+        path: path.to_owned(),
+        source,
     };
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
     let names: Vec<String> = (1..=JOINTS)

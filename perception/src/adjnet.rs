@@ -231,6 +231,15 @@ fn softmax(row: &[f32], out: &mut Vec<f32>) {
     out.iter_mut().for_each(|x| *x /= s);
 }
 
+/// P(object) a detection needs, the default of `duqim-perception run` and
+/// `eval` and of `config/launch.conf`: chosen on the validation split for the
+/// committed `models/adjnet.onnx` (the best F1 of OR and OP; its card in
+/// `models/README.md`).
+pub const OBJECT_THRESHOLD: f32 = 0.9;
+
+/// IoU above which a detection overlapping a better one is dropped (1: off).
+pub const NMS_IOU: f32 = 0.5;
+
 /// Keeps queries with P(object) ≥ `threshold` (at most [`MAX_OBJECTS`], best
 /// first), drops any whose box overlaps a better one by IoU > `nms_iou`
 /// (1 keeps all: a well-trained set predictor has no duplicates, a young one

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use duqim_shared::exit::{self, ExitStatus};
+
 /// Everything that can go wrong in `duqim-perception`.
 #[derive(Debug, thiserror::Error)]
 pub enum PerceptionError {
@@ -58,8 +60,8 @@ pub enum PerceptionError {
     #[error("invalid configuration: {0}")]
     Config(String),
     /// An output file could not be written.
-    #[error("cannot write {path}: {source}")]
-    Write {
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
         /// The file.
         path: PathBuf,
         /// The I/O error.
@@ -70,8 +72,40 @@ pub enum PerceptionError {
     Shared(#[from] duqim_shared::Error),
 }
 
+impl ExitStatus for PerceptionError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            // A file, a library or an option to fix before anything runs.
+            Self::Config(_)
+            | Self::Data { .. }
+            | Self::Model { .. }
+            | Self::ModelContract { .. }
+            | Self::RuntimeMissing { .. } => exit::USAGE,
+            Self::Shared(e) => e.exit_code(),
+            Self::RuntimeLoad { .. } | Self::Inference(_) | Self::Frame(_) | Self::Io { .. } => {
+                exit::FAILED
+            }
+        }
+    }
+}
+
 /// `Result` with [`PerceptionError`].
 pub type Result<T> = core::result::Result<T, PerceptionError>;
 
 /// iceoryx2 errors become [`duqim_shared::Error::Ipc`] (then `Shared`).
 pub(crate) use duqim_shared::services::ipc;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_shared_table() {
+        assert_eq!(PerceptionError::Config("x".into()).exit_code(), 2);
+        let missing = PerceptionError::RuntimeMissing {
+            searched: "here".into(),
+        };
+        assert_eq!(missing.exit_code(), 2);
+        assert_eq!(PerceptionError::Inference("x".into()).exit_code(), 1);
+    }
+}

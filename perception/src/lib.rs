@@ -4,21 +4,21 @@
 //!   PyPI wheel by [`runtime`]): contract checks, preprocessing, decoding.
 //! - [`oracle`]: the labelled ground-truth backend with configurable noise.
 //! - [`grasp_net`]: the GR-ConvNet-style grasp network and grasps from its maps.
-//! - [`grasp`]: analytic top-down grasps from depth, and the hand-fit check both use.
+//! - [`grasp`]: the height map, the hand-fit check both grasp detectors use, and
+//!   analytic top-down grasps from depth.
+//! - [`position`]: a base-frame point for each detected object.
 //! - [`serve`]: the iceoryx2 process loop.
-//! - [`metrics`], [`dataset`], [`eval`]: VMRN metrics on a VMRD-layout data set;
-//!   [`grasp_eval`]: the rectangle metric of the grasp network.
+//! - [`eval`]: VMRN metrics on a VMRD-layout data set, and the grasp network's
+//!   rectangle metric.
 
 pub mod adjnet;
-pub mod dataset;
 pub mod error;
 pub mod eval;
 pub mod frame;
 pub mod grasp;
-pub mod grasp_eval;
 pub mod grasp_net;
-pub mod metrics;
 pub mod oracle;
+pub mod position;
 pub mod runtime;
 pub mod serve;
 

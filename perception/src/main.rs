@@ -4,14 +4,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use duqim_perception::adjnet::AdjNet;
+use duqim_perception::adjnet::{self, AdjNet};
+use duqim_perception::eval::grasp::{self as grasp_eval, GraspEvalConfig, LabelScope};
 use duqim_perception::eval::{self, EvalConfig};
 use duqim_perception::grasp::GraspConfig;
-use duqim_perception::grasp_eval::{self, GraspEvalConfig, LabelScope};
 use duqim_perception::grasp_net::{GraspNet, MapGraspConfig};
 use duqim_perception::oracle::{Oracle, OracleConfig};
 use duqim_perception::serve::{Backend, GraspSource, ServeConfig, serve};
 use duqim_perception::{PerceptionError, Result};
+use duqim_shared::exit::ExitStatus;
 
 #[derive(Parser)]
 #[command(
@@ -51,10 +52,10 @@ enum Command {
         model: PathBuf,
         /// Keep detections with P(object) at least this (chosen on the
         /// validation split for models/adjnet.onnx; see its card).
-        #[arg(long, default_value_t = 0.9)]
+        #[arg(long, default_value_t = adjnet::OBJECT_THRESHOLD)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = adjnet::NMS_IOU)]
         nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
@@ -102,10 +103,10 @@ enum Command {
         #[arg(long, default_value = "models/adjnet.onnx")]
         model: PathBuf,
         /// P(object) threshold (the card's, chosen on the validation split).
-        #[arg(long, default_value_t = 0.9)]
+        #[arg(long, default_value_t = adjnet::OBJECT_THRESHOLD)]
         threshold: f32,
         /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = adjnet::NMS_IOU)]
         nms: f32,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 1)]
@@ -304,14 +305,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("duqim-perception: error: {e}");
-            match e {
-                PerceptionError::Config(_)
-                | PerceptionError::Data { .. }
-                | PerceptionError::Model { .. }
-                | PerceptionError::ModelContract { .. }
-                | PerceptionError::RuntimeMissing { .. } => ExitCode::from(2),
-                _ => ExitCode::FAILURE,
-            }
+            ExitCode::from(e.exit_code())
         }
     }
 }

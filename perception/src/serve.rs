@@ -24,9 +24,10 @@ use iceoryx2::port::publisher::Publisher;
 use crate::adjnet::{AdjNet, decode};
 use crate::error::{PerceptionError, Result, ipc};
 use crate::frame::FrameView;
-use crate::grasp::{GraspConfig, HeightMap, grasps, object_position};
+use crate::grasp::{GraspConfig, HeightMap, grasps};
 use crate::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
 use crate::oracle::Oracle;
+use crate::position::object_position;
 
 /// What turns a frame into boxes and a matrix.
 #[derive(Debug)]

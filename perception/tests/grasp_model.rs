@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use duqim_perception::PerceptionError;
-use duqim_perception::dataset::read_frame;
+use duqim_perception::eval::dataset::read_frame;
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp_net::{GraspNet, fill_input};
 use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncoding, Pose};

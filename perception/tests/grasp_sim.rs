@@ -41,14 +41,10 @@ position = [0.5, 0.0, 0.021]
 fn rendered(scene: &str, pose: DAffine3) -> Rendered {
     let mut world = World::from_toml(scene, "grasp").unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
-    let f = render(&world, &pose, &cfg, 3);
+    let f = render(&world.snapshot(), &pose, &cfg, 3);
     let bytes = f.rgbd_bytes();
     let header = frame_header(&cfg, 1, 0, 0, &pose);
-    let mut truth = world.ground_truth();
-    truth.frame_seq = 1;
-    for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
-        o.visible_fraction = v;
-    }
+    let truth = f.seen(world.ground_truth(), 1);
     Rendered {
         header,
         bytes,
@@ -261,7 +257,7 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
         let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
         let mut world = World::from_toml(SCENE, "grasp").unwrap();
         let cam = CameraConfig::d435_like(320, 240);
-        let f = render(&world, &pose, &cam, 3);
+        let f = render(&world.snapshot(), &pose, &cam, 3);
         let labels = grasp_labels(
             &world.snapshot(),
             &pose,
@@ -280,11 +276,7 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
         }
         let bytes = f.rgbd_bytes();
         let header = frame_header(&cam, 1, 0, 0, &pose);
-        let mut truth = world.ground_truth();
-        truth.frame_seq = 1;
-        for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
-            o.visible_fraction = v;
-        }
+        let truth = f.seen(world.ground_truth(), 1);
         let view = FrameView::new(header, &bytes).unwrap();
         let seen = Oracle::new(OracleConfig::default())
             .unwrap()
@@ -339,7 +331,7 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
 /// position, so nothing is pushed or associated there; a real object keeps its own.
 #[test]
 fn detections_of_the_bin_itself_have_no_object_position() {
-    use duqim_perception::grasp::object_position;
+    use duqim_perception::position::object_position;
     use duqim_shared::msg::BoundingBox;
 
     let pose = look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0));

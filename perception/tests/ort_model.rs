@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use duqim_perception::PerceptionError;
 use duqim_perception::adjnet::{AdjNet, Contract, decode, fill_input};
-use duqim_perception::dataset::read_rgb;
+use duqim_perception::eval::dataset::read_rgb;
 
 fn parity_dir() -> PathBuf {
     let dir = std::env::var("DUQIM_PARITY_DIR")

@@ -15,7 +15,7 @@ use duqim_shared::adjacency::Adjacency;
 use duqim_shared::msg::GraspCandidate;
 
 /// Which policy decides.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Policy {
     /// DUQIM-Net: hierarchy-aware, multi-view; Alg. 1's H_max over all objects.
@@ -31,20 +31,6 @@ impl Policy {
     /// Whether the policy reasons about the hierarchy (takes views, records H_max).
     pub fn is_duqim(self) -> bool {
         matches!(self, Self::Duqim | Self::DuqimTarget)
-    }
-}
-
-impl std::str::FromStr for Policy {
-    type Err = crate::error::PlannerError;
-    fn from_str(s: &str) -> crate::error::Result<Self> {
-        match s {
-            "duqim" => Ok(Self::Duqim),
-            "duqim-target" => Ok(Self::DuqimTarget),
-            "baseline" => Ok(Self::Baseline),
-            other => Err(crate::error::PlannerError::Config(format!(
-                "unknown policy {other:?}; use duqim, duqim-target or baseline"
-            ))),
-        }
     }
 }
 

@@ -1,5 +1,7 @@
 //! The planner's one error type.
 
+use duqim_shared::exit::{self, ExitStatus};
+
 /// Everything that can go wrong in `duqim-planner`.
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
@@ -33,10 +35,10 @@ pub enum PlannerError {
     #[error("stopped by a signal")]
     Interrupted,
     /// An output file could not be written.
-    #[error("cannot write {path}: {source}")]
-    Write {
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// The I/O error.
         source: std::io::Error,
     },
@@ -45,8 +47,39 @@ pub enum PlannerError {
     Shared(#[from] duqim_shared::Error),
 }
 
+impl ExitStatus for PlannerError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Config(_) => exit::USAGE,
+            // Another process never answered (the message names it).
+            Self::Timeout { .. } => exit::PEER,
+            Self::Interrupted => exit::INTERRUPTED,
+            Self::Shared(e) => e.exit_code(),
+            Self::Unreachable(_) | Self::Motion { .. } | Self::Io { .. } => exit::FAILED,
+        }
+    }
+}
+
 /// `Result` with [`PlannerError`].
 pub type Result<T> = core::result::Result<T, PlannerError>;
 
 /// iceoryx2 errors become [`duqim_shared::Error::Ipc`] (then `Shared`).
 pub(crate) use duqim_shared::services::ipc;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_shared_table() {
+        assert_eq!(PlannerError::Config("x".into()).exit_code(), 2);
+        let timeout = PlannerError::Timeout {
+            what: "a state",
+            seconds: 1.0,
+            process: "duqim-sim",
+        };
+        assert_eq!(timeout.exit_code(), 3);
+        assert_eq!(PlannerError::Interrupted.exit_code(), 130);
+        assert_eq!(PlannerError::Unreachable("x".into()).exit_code(), 1);
+    }
+}

@@ -5,7 +5,8 @@
 //! - [`association`]: matching objects across views before fusion (eq. 4).
 //! - [`workcell`]: the cell's geometry and IK for the fixed poses.
 //! - [`robot`]: motions, hand, camera and scene estimates over iceoryx2.
-//! - [`episode`]: one bin-clearing episode.
+//! - [`episode`]: one bin-clearing episode (the loop that decides).
+//! - [`skills`]: what the arm does: grasp, push, recover.
 //! - [`score`]: the SCORER (ground truth, for the figures only).
 //! - [`table`]: Table III from many episodes.
 //! - [`latency`]: the live frame → estimate → decision latency probe.
@@ -17,6 +18,7 @@ pub mod error;
 pub mod latency;
 pub mod robot;
 pub mod score;
+pub mod skills;
 pub mod table;
 pub mod views;
 pub mod workcell;

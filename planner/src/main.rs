@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 use duqim_planner::decision::{DecisionConfig, Policy};
 use duqim_planner::episode::{EpisodeConfig, run_episode};
 use duqim_planner::{PlannerError, Result};
+use duqim_shared::exit::ExitStatus;
 
 #[derive(Parser)]
 #[command(
@@ -25,22 +26,22 @@ enum Command {
     Run {
         /// `duqim` (Alg. 1: H_max over all objects), `duqim-target` (the
         /// chosen object's entropy only) or `baseline` (grasp quality only).
-        #[arg(long, default_value = "duqim")]
+        #[arg(long, value_enum, default_value_t = Policy::Duqim)]
         policy: Policy,
         /// Service-name prefix.
         #[arg(long, default_value = "")]
         prefix: String,
         /// Entropy threshold H_th (nats).
-        #[arg(long, default_value_t = 0.45)]
+        #[arg(long, default_value_t = DecisionConfig::default().h_th)]
         h_th: f32,
         /// P(¬ε) at which an object counts as safe to grasp.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = DecisionConfig::default().safe_threshold)]
         safe_threshold: f32,
         /// Extra views per decision before grasping regardless.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = DecisionConfig::default().max_views)]
         max_views: usize,
         /// Actions after which the episode ends.
-        #[arg(long, default_value_t = 80)]
+        #[arg(long, default_value_t = EpisodeConfig::default().max_actions)]
         max_actions: usize,
         /// Seconds to wait for another process before giving up.
         #[arg(long, default_value_t = 60.0)]
@@ -66,7 +67,7 @@ enum Command {
         #[arg(long, default_value_t = 300)]
         frames: usize,
         /// Policy whose decision is timed.
-        #[arg(long, default_value = "duqim")]
+        #[arg(long, value_enum, default_value_t = Policy::Duqim)]
         policy: Policy,
         /// Seconds to wait for another process before giving up.
         #[arg(long, default_value_t = 60.0)]
@@ -112,9 +113,9 @@ fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<(
             "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}",
             runs.display()
         );
-        std::fs::write(path, doc).map_err(|e| PlannerError::Write {
-            path: path.display().to_string(),
-            source: e,
+        std::fs::write(path, doc).map_err(|source| PlannerError::Io {
+            path: path.to_owned(),
+            source,
         })?;
     }
     Ok(())
@@ -193,9 +194,9 @@ fn episode(command: Command) -> Result<()> {
         v["labels"] = serde_json::json!(label);
         let text =
             serde_json::to_string_pretty(&v).map_err(|e| PlannerError::Config(e.to_string()))?;
-        std::fs::write(&path, text + "\n").map_err(|e| PlannerError::Write {
-            path: path.display().to_string(),
-            source: e,
+        std::fs::write(&path, text + "\n").map_err(|source| PlannerError::Io {
+            path: path.clone(),
+            source,
         })?;
     }
     Ok(())
@@ -206,11 +207,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("duqim-planner: error: {e}");
-            match e {
-                PlannerError::Config(_) => ExitCode::from(2),
-                PlannerError::Interrupted => ExitCode::from(130),
-                _ => ExitCode::FAILURE,
-            }
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -211,10 +211,8 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<Key, Cell>> {
     }
     let mut cells: BTreeMap<Key, Cell> = BTreeMap::new();
     for f in files {
-        let text = std::fs::read_to_string(&f).map_err(|e| PlannerError::Write {
-            path: f.display().to_string(),
-            source: e,
-        })?;
+        let text = std::fs::read_to_string(&f)
+            .map_err(|e| PlannerError::Config(format!("cannot read {}: {e}", f.display())))?;
         let v: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| PlannerError::Config(format!("{}: {e}", f.display())))?;
         let label = |key: &str| -> Option<String> {

@@ -2,8 +2,8 @@
 //! association of rendered views, and fusion after association.
 
 use duqim_perception::frame::FrameView;
-use duqim_perception::grasp::object_position;
 use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
+use duqim_perception::position::object_position;
 use duqim_planner::association::associate;
 use duqim_planner::views::candidate_views;
 use duqim_planner::workcell::Workcell;
@@ -52,13 +52,10 @@ struct Seen {
 
 fn look(world: &World, truth_world: &mut World, pose: DAffine3, seed: u64) -> Seen {
     let cfg = CameraConfig::d435_like(320, 240);
-    let f = render(world, &pose, &cfg, seed);
+    let f = render(&world.snapshot(), &pose, &cfg, seed);
     let bytes = f.rgbd_bytes();
     let header = frame_header(&cfg, seed, 0, 0, &pose);
-    let mut truth = truth_world.ground_truth();
-    for (o, &v) in truth.objects.iter_mut().zip(&f.visible_fraction) {
-        o.visible_fraction = v;
-    }
+    let truth = f.seen(truth_world.ground_truth(), 0);
     let view = Oracle::new(OracleConfig {
         min_visible: 0.3,
         ..OracleConfig::default()

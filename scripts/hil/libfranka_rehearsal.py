@@ -109,6 +109,11 @@ def main():
     refs = load(trajectory)
     robot = franka.Robot(address, franka.RealtimeConfig.kIgnore)
     state = robot.read_once()
+    if state.robot_mode == franka.RobotMode.Reflex:
+        # A second try after a disturbed first one: clear the reflex as an
+        # operator would, then start from where the robot stands.
+        robot.automatic_error_recovery()
+        state = robot.read_once()
     if state.robot_mode != franka.RobotMode.Idle:
         raise SystemExit(f"robot not idle ({state.robot_mode}); refusing to start")
     control = robot.start_torque_control()

@@ -10,6 +10,7 @@
 //! - [`grasp`]: top-down grasps between the image and the base frame (grasp maps).
 //! - [`panda`]: the Franka Emika Panda model (kinematics, dynamics, limits, IK).
 //! - [`workcell`]: the bin and the drop-off box.
+//! - [`exit`]: the exit codes every binary uses.
 //! - [`report`]: the percentiles and table rows every latency figure is reported with.
 //!
 //! Conventions, everywhere: SI units and radians; the base frame is `panda_link0`
@@ -20,6 +21,7 @@
 pub mod adjacency;
 pub mod clock;
 pub mod error;
+pub mod exit;
 pub mod grasp;
 pub mod msg;
 pub mod panda;

@@ -31,24 +31,25 @@ impl Container {
     pub fn rim_z(&self) -> f64 {
         self.centre.z + self.wall_height
     }
+
+    /// Whether a top-down grasp centred at `centre` (base-frame xy), closing
+    /// along the unit horizontal `closing` and opened `opening` (m), keeps both
+    /// pads' outer faces [`PAD_WALL_CLEARANCE`] inside the walls. Perception
+    /// proposes only such grasps and the planner checks again before it moves.
+    pub fn pads_inside(&self, centre: DVec2, closing: DVec2, opening: f64) -> bool {
+        let span = 0.5 * opening + crate::panda::limits::FINGER_PAD_THICKNESS;
+        [-1.0, 1.0].into_iter().all(|side| {
+            self.contains_xy(
+                (centre + closing * side * span).extend(0.0),
+                PAD_WALL_CLEARANCE,
+            )
+        })
+    }
 }
 
 /// Least gap (m) between a finger pad's outer face and a bin wall for a
 /// grasp to be tried (perception proposes, the planner checks again).
 pub const PAD_WALL_CLEARANCE: f64 = 0.003;
-
-/// Whether a top-down grasp centred at `centre` (base-frame xy), closing
-/// along the unit horizontal `closing` and opened `opening` (m), keeps both
-/// pads' outer faces [`PAD_WALL_CLEARANCE`] inside the [`BIN`]'s walls.
-pub fn pads_inside_bin(centre: DVec2, closing: DVec2, opening: f64) -> bool {
-    let span = 0.5 * opening + crate::panda::limits::FINGER_PAD_THICKNESS;
-    [-1.0, 1.0].into_iter().all(|side| {
-        BIN.contains_xy(
-            (centre + closing * side * span).extend(0.0),
-            PAD_WALL_CLEARANCE,
-        )
-    })
-}
 
 /// The bin the experiments clear, in front of the robot on the table (z = 0).
 pub const BIN: Container = Container {
@@ -85,10 +86,10 @@ mod tests {
     #[test]
     fn pads_must_stay_clear_of_the_walls() {
         let c = BIN.centre.truncate();
-        assert!(pads_inside_bin(c, DVec2::X, 0.08));
+        assert!(BIN.pads_inside(c, DVec2::X, 0.08));
         // 20 mm from the +x wall: closing along x puts a pad through it, along y not.
         let near = c + DVec2::new(BIN.half_inner[0] - 0.02, 0.0);
-        assert!(!pads_inside_bin(near, DVec2::X, 0.04));
-        assert!(pads_inside_bin(near, DVec2::Y, 0.04));
+        assert!(!BIN.pads_inside(near, DVec2::X, 0.04));
+        assert!(BIN.pads_inside(near, DVec2::Y, 0.04));
     }
 }

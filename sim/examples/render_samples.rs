@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let scene = generate(family, seed, &cat, family.default_counts())?;
         let world = World::new(&scene)?;
         for (name, pose) in &views {
-            let frame = render(&world, pose, &cfg, seed);
+            let frame = render(&world.snapshot(), pose, &cfg, seed);
             let path = out.join(format!("{}_{seed}_{name}.png", family.name()));
             write_png(&frame, &path)?;
             println!("{} ({} objects)", path.display(), scene.objects.len());

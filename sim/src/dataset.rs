@@ -33,7 +33,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::camera::{CameraConfig, Frame, look_at, render_snapshot};
+use crate::camera::{CameraConfig, Frame, look_at, render};
 use crate::error::{Result, SimError};
 use crate::grasp_labels::{GraspLabels, LabelScope, grasp_labels};
 use crate::scene::{BIN, Family, ObjectFamily, generate};
@@ -237,8 +237,8 @@ fn write_grasp_png(labels: &GraspLabels, path: &Path) -> std::io::Result<()> {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
-    move |source| SimError::SceneIo {
-        path: path.display().to_string(),
+    move |source| SimError::Io {
+        path: path.to_owned(),
         source,
     }
 }
@@ -282,7 +282,7 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
         let pose = view_pose(&mut rng).ok_or_else(|| {
             SimError::ImpossibleScene("no reachable camera view into the bin".into())
         })?;
-        let frame = render_snapshot(&snapshot, &pose, &cfg.camera, seed * 1000 + v as u64);
+        let frame = render(&snapshot, &pose, &cfg.camera, seed * 1000 + v as u64);
         let id = format!("{}_{seed:06}_{v:02}", cfg.family.name());
         let view = ViewAnnotation {
             id: id.clone(),
@@ -333,12 +333,12 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
 /// Generates the whole data set; scenes render in parallel.
 pub fn generate_dataset(cfg: &DatasetConfig) -> Result<Vec<ViewAnnotation>> {
     if cfg.scenes == 0 || cfg.views == 0 {
-        return Err(SimError::ImpossibleScene(
+        return Err(SimError::Config(
             "--scenes and --views must be at least 1".into(),
         ));
     }
     if !(0.0..=1.0).contains(&cfg.test_fraction) {
-        return Err(SimError::ImpossibleScene(format!(
+        return Err(SimError::Config(format!(
             "--test-fraction {} must be in [0, 1]",
             cfg.test_fraction
         )));

@@ -29,9 +29,10 @@ use duqim_shared::panda::limits::{
 use duqim_shared::workcell;
 use glam::{DAffine3, DVec2, DVec3, Vec3A};
 
-use crate::camera::trace::Shape;
-use crate::camera::{CameraConfig, Frame, Snapshot};
+use crate::camera::{CameraConfig, Frame};
+use crate::world::Snapshot;
 use crate::world::environment::Tag;
+use crate::world::snapshot::Shape;
 
 /// Faces within this tilt of vertical are contact faces (a friction cone of μ ≈ 0.36).
 const MAX_FACE_TILT_DEG: f64 = 20.0;
@@ -295,7 +296,7 @@ fn fits(rays: Rays, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     let walls = rays.only.is_none();
-    if walls && !workcell::pads_inside_bin(c, d, opening) {
+    if walls && !workcell::BIN.pads_inside(c, d, opening) {
         return false;
     }
     let mut under: f64 = f64::NEG_INFINITY;

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use duqim_shared::exit::ExitStatus;
 use duqim_shared::panda::{PandaModel, READY};
 use duqim_sim::camera::CameraConfig;
 use duqim_sim::scene::{Family, Generator, SceneFile, default_catalogue, generate};
@@ -33,9 +34,13 @@ enum Command {
 #[derive(Args)]
 struct DatasetArgs {
     /// Scene family.
-    #[arg(long, value_parser = ["orderly", "random", "isolated", "hierarchy"],
-          required_unless_present = "scene", conflicts_with = "scene")]
-    family: Option<String>,
+    #[arg(
+        long,
+        value_enum,
+        required_unless_present = "scene",
+        conflicts_with = "scene"
+    )]
+    family: Option<Family>,
     /// A generated scene file (TOML: `family`, optional `[[catalogue]]`,
     /// `min_objects`, `max_objects`, `seed`) to draw the scenes from instead.
     #[arg(long)]
@@ -70,8 +75,8 @@ struct SceneArgs {
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Scene family to generate.
-    #[arg(long, default_value = "orderly", value_parser = ["orderly", "random", "isolated", "hierarchy"])]
-    family: String,
+    #[arg(long, value_enum, default_value_t = Family::Orderly)]
+    family: Family,
     /// Generator seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -109,7 +114,7 @@ fn build_world(args: &SceneArgs) -> Result<World> {
     let scene = match &args.scene {
         Some(path) => SceneFile::load(path)?.build()?,
         None => {
-            let family: Family = args.family.parse()?;
+            let family = args.family;
             generate(
                 family,
                 args.seed,
@@ -125,7 +130,7 @@ fn build_world(args: &SceneArgs) -> Result<World> {
 
 fn run(args: &RunArgs) -> Result<()> {
     if !(16..=640).contains(&args.width) || !(16..=480).contains(&args.height) {
-        return Err(SimError::ImpossibleScene(format!(
+        return Err(SimError::Config(format!(
             "image {}×{} must be within 16×16 ..= 640×480",
             args.width, args.height
         )));
@@ -167,8 +172,8 @@ fn dataset(args: &DatasetArgs) -> Result<()> {
             let file = SceneFile::load(path)?;
             (file.generator()?, file.seed)
         }
-        (None, Some(name)) => {
-            let family: Family = name.parse()?;
+        (None, Some(family)) => {
+            let family = *family;
             let generator = Generator {
                 family,
                 catalogue: default_catalogue(),
@@ -177,7 +182,7 @@ fn dataset(args: &DatasetArgs) -> Result<()> {
             (generator, 0)
         }
         (None, None) => {
-            return Err(SimError::ImpossibleScene(
+            return Err(SimError::Config(
                 "give --family NAME or --scene FILE.toml".into(),
             ));
         }
@@ -217,21 +222,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(
-            e @ (SimError::SceneIo { .. }
-            | SimError::SceneFormat { .. }
-            | SimError::ImpossibleScene(_)),
-        ) => {
-            eprintln!("duqim-sim: {e}");
-            ExitCode::from(2)
-        }
-        Err(e @ SimError::PeerGone(_)) => {
-            eprintln!("duqim-sim: {e}");
-            ExitCode::from(3)
-        }
         Err(e) => {
             eprintln!("duqim-sim: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

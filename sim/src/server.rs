@@ -329,15 +329,19 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
             );
             match cfg.clock {
                 Clock::Lockstep => {
-                    let frame = camera::render(&world, &pose_of(&header), &cfg.camera, frame_seq);
+                    let frame = camera::render(
+                        &world.snapshot(),
+                        &pose_of(&header),
+                        &cfg.camera,
+                        frame_seq,
+                    );
                     publish_frame_and_truth(&ports, &mut world, &header, &frame, &mut report)?;
                 }
                 Clock::Realtime if !rendering => {
                     let (snap, cam, tx) = (world.snapshot(), cfg.camera, frame_tx.clone());
                     rendering = true;
                     std::thread::spawn(move || {
-                        let frame =
-                            camera::render_snapshot(&snap, &pose_of(&header), &cam, header.seq);
+                        let frame = camera::render(&snap, &pose_of(&header), &cam, header.seq);
                         let _ = tx.send((header, frame));
                     });
                 }
@@ -373,12 +377,7 @@ fn publish_frame_and_truth(
 ) -> Result<()> {
     ports.publish_frame(header, frame)?;
     report.frames += 1;
-    let mut truth = world.ground_truth();
-    truth.frame_seq = header.seq;
-    for (o, &v) in truth.objects.iter_mut().zip(&frame.visible_fraction) {
-        o.visible_fraction = v;
-    }
-    ports.publish_truth(&truth)
+    ports.publish_truth(&frame.seen(world.ground_truth(), header.seq))
 }
 
 /// The newest command that answers state `seq`; stale and malformed ones are dropped.

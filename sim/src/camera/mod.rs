@@ -7,16 +7,15 @@
 //! Rows render in parallel on every core; noise is a hash of (seed, pixel), so
 //! the same seed gives the same bytes whatever the thread count.
 
-use duqim_shared::msg::Intrinsics;
+use duqim_shared::msg::{GroundTruth, Intrinsics};
 use glam::{Affine3A, DAffine3, Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::scene::Texture;
-use crate::world::World;
+use crate::world::Snapshot;
 use crate::world::environment::Tag;
 
 pub(crate) mod trace;
-pub use trace::Snapshot;
 
 /// Camera parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,6 +141,16 @@ fn linear_to_srgb(c: f32) -> u8 {
 pub use duqim_shared::msg::look_at;
 
 impl Frame {
+    /// `truth` as of this frame: stamped with `frame_seq` and each object's
+    /// visible fraction in it (what the scorer and the oracle label with).
+    pub fn seen(&self, mut truth: GroundTruth, frame_seq: u64) -> GroundTruth {
+        truth.frame_seq = frame_seq;
+        for (o, &v) in truth.objects.iter_mut().zip(&self.visible_fraction) {
+            o.visible_fraction = v;
+        }
+        truth
+    }
+
     /// The frame as the camera service's slice (`FrameLayout::rgbd`): RGB,
     /// padding, little-endian f32 depth. For tools and tests; the server
     /// writes the same layout straight into shared memory.
@@ -170,18 +179,10 @@ fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
     .normalize()
 }
 
-/// Renders what a camera at `camera_pose` (`base_T_optical`) sees; deterministic for `seed`.
-pub fn render(world: &World, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
-    render_snapshot(&world.snapshot(), camera_pose, cfg, seed)
-}
-
-/// Renders a geometry [`Snapshot`] (which may be taken on another thread).
-pub fn render_snapshot(
-    snap: &Snapshot,
-    camera_pose: &DAffine3,
-    cfg: &CameraConfig,
-    seed: u64,
-) -> Frame {
+/// Renders what a camera at `camera_pose` (`base_T_optical`) sees of a
+/// [`Snapshot`] of the world (which may be taken on another thread);
+/// deterministic for `seed`.
+pub fn render(snap: &Snapshot, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
     let (w, h) = (cfg.width as usize, cfg.height as usize);
     let pose = Affine3A::from_mat3_translation(
         camera_pose.matrix3.as_mat3(),
@@ -260,7 +261,7 @@ fn visibility(snap: &Snapshot, pose: &Affine3A, cfg: &CameraConfig, labels: &[u8
     let k = cfg.intrinsics;
     let inverse = pose.inverse();
     let mut fractions = vec![0.0; snap.appearance.len()];
-    let objects: Vec<(usize, &trace::Primitive)> = snap
+    let objects: Vec<(usize, &crate::world::snapshot::Primitive)> = snap
         .primitives
         .iter()
         .filter_map(|p| match p.tag {

@@ -1,6 +1,8 @@
 use super::*;
 use glam::DVec3;
 
+use crate::world::World;
+
 fn world() -> World {
     crate::testing::stack_world()
 }
@@ -17,7 +19,7 @@ fn masks_agree_with_visible_fractions() {
         top_down(),
         look_at(DVec3::new(0.2, -0.3, 0.45), DVec3::new(0.5, 0.0, 0.05)),
     ] {
-        let f = render(&w, &pose, &cfg, 1);
+        let f = render(&w.snapshot(), &pose, &cfg, 1);
         for i in 0..w.objects().len() {
             let pixels = f.labels.iter().filter(|&&l| l == i as u8 + 1).count();
             assert_eq!(
@@ -30,7 +32,7 @@ fn masks_agree_with_visible_fractions() {
         }
     }
     // From above, the can hides most of the box top, the box part of the board.
-    let f = render(&w, &top_down(), &cfg, 1);
+    let f = render(&w.snapshot(), &top_down(), &cfg, 1);
     assert!(
         f.visible_fraction[2] > 0.99,
         "can {}",
@@ -52,7 +54,7 @@ fn masks_agree_with_visible_fractions() {
 fn looking_away_sees_nothing() {
     let w = world();
     let away = look_at(DVec3::new(0.5, 0.0, 0.6), DVec3::new(0.5, 0.0, 2.0));
-    let f = render(&w, &away, &CameraConfig::default(), 1);
+    let f = render(&w.snapshot(), &away, &CameraConfig::default(), 1);
     assert!(f.labels.iter().all(|&l| l == 0));
     assert!(f.visible_fraction.iter().all(|&v| v == 0.0));
     assert!(f.depth.iter().all(|&d| d == 0.0));
@@ -62,16 +64,20 @@ fn looking_away_sees_nothing() {
 fn depth_is_metric_and_rendering_is_deterministic() {
     let w = world();
     let mut cfg = CameraConfig::default();
-    let f = render(&w, &top_down(), &cfg, 7);
-    assert_eq!(f, render(&w, &top_down(), &cfg, 7), "same seed, same bytes");
+    let f = render(&w.snapshot(), &top_down(), &cfg, 7);
+    assert_eq!(
+        f,
+        render(&w.snapshot(), &top_down(), &cfg, 7),
+        "same seed, same bytes"
+    );
     assert_ne!(
         f.rgb,
-        render(&w, &top_down(), &cfg, 8).rgb,
+        render(&w.snapshot(), &top_down(), &cfg, 8).rgb,
         "noise follows the seed"
     );
     // The can's top face is at z ≈ 0.128 + settle; the camera at 0.6 looks straight down.
     cfg.depth_noise = 0.0;
-    let f = render(&w, &top_down(), &cfg, 7);
+    let f = render(&w.snapshot(), &top_down(), &cfg, 7);
     let k = cfg.intrinsics;
     let can = w.object_position(2).unwrap();
     // Project the can's top centre into the image.
@@ -95,7 +101,7 @@ fn shading_and_shadows_make_stacking_visible() {
         rgb_noise: 0.0,
         ..Default::default()
     };
-    let f = render(&w, &top_down(), &cfg, 1);
+    let f = render(&w.snapshot(), &top_down(), &cfg, 1);
     let lum = |x: f64, y: f64, z: f64| {
         let p = top_down().inverse().transform_point3(DVec3::new(x, y, z));
         let (u, v) = cfg.intrinsics.project(p).unwrap();

@@ -1,38 +1,12 @@
-//! A snapshot of the scene's geometry and analytic ray intersection.
+//! Analytic ray intersection with a [`Snapshot`] of the scene.
 //!
-//! Every collider becomes a primitive (cuboid, cylinder, capsule) with its
-//! world pose and bounding sphere. Rays are tested analytically in each
-//! primitive's frame, after a bounding-sphere reject: for the few dozen
-//! primitives of a bin scene this is several times faster than a general
-//! BVH ray cast with GJK for round shapes, and the snapshot is `Send`, so a
-//! frame can render on another thread while physics goes on.
+//! Rays are tested analytically in each primitive's frame, after a
+//! bounding-sphere reject: for the few dozen primitives of a bin scene this is
+//! several times faster than a general BVH ray cast with GJK for round shapes.
 
-use glam::{Affine3A, Vec3, Vec3A};
-use rapier3d::prelude::*;
+use glam::Vec3A;
 
-use crate::world::environment::Tag;
-
-/// Primitive shapes, in their local frames.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Shape {
-    /// Half extents.
-    Cuboid(Vec3A),
-    /// Along local y: radius, half height.
-    Cylinder { radius: f32, half_height: f32 },
-    /// Segment a–b, radius.
-    Capsule { a: Vec3A, b: Vec3A, radius: f32 },
-}
-
-/// One primitive of the snapshot.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Primitive {
-    pub shape: Shape,
-    pub to_world: Affine3A,
-    pub to_local: Affine3A,
-    pub centre: Vec3A,
-    pub radius2: f32,
-    pub tag: Tag,
-}
+use crate::world::snapshot::{Primitive, Shape, Snapshot};
 
 /// What a ray hit.
 #[derive(Debug, Clone, Copy)]
@@ -45,70 +19,7 @@ pub(crate) struct Hit {
     pub index: usize,
 }
 
-/// The scene's geometry at one instant.
-#[derive(Debug, Clone, Default)]
-pub struct Snapshot {
-    pub(crate) primitives: Vec<Primitive>,
-    /// Per scene object: linear colour and texture.
-    pub(crate) appearance: Vec<(Vec3, crate::scene::Texture)>,
-}
-
 impl Snapshot {
-    /// Captures every collider of `world` whose shape is a cuboid, cylinder or capsule.
-    pub(crate) fn capture(
-        world: &PhysicsWorld,
-        appearance: Vec<(Vec3, crate::scene::Texture)>,
-    ) -> Self {
-        let mut primitives = Vec::with_capacity(world.colliders.len());
-        for (_, c) in world.colliders.iter() {
-            if !c.is_enabled() {
-                continue;
-            }
-            let s = c.shape();
-            let shape = if let Some(b) = s.as_cuboid() {
-                Shape::Cuboid(b.half_extents.into())
-            } else if let Some(cy) = s.as_cylinder() {
-                Shape::Cylinder {
-                    radius: cy.radius,
-                    half_height: cy.half_height,
-                }
-            } else if let Some(cap) = s.as_capsule() {
-                Shape::Capsule {
-                    a: cap.segment.a.into(),
-                    b: cap.segment.b.into(),
-                    radius: cap.radius,
-                }
-            } else {
-                continue;
-            };
-            let pose = c.position();
-            let to_world = Affine3A::from_rotation_translation(pose.rotation, pose.translation);
-            let (centre, radius) = match shape {
-                Shape::Cuboid(h) => (Vec3A::ZERO, h.length()),
-                Shape::Cylinder {
-                    radius,
-                    half_height,
-                } => (
-                    Vec3A::ZERO,
-                    (radius * radius + half_height * half_height).sqrt(),
-                ),
-                Shape::Capsule { a, b, radius } => ((a + b) * 0.5, (b - a).length() * 0.5 + radius),
-            };
-            primitives.push(Primitive {
-                shape,
-                to_world,
-                to_local: to_world.inverse(),
-                centre: to_world.transform_point3a(centre),
-                radius2: radius * radius,
-                tag: crate::world::environment::tag(c.user_data),
-            });
-        }
-        Self {
-            primitives,
-            appearance,
-        }
-    }
-
     /// The nearest hit along the unit direction `dir` within `max_t`.
     pub(crate) fn nearest(&self, origin: Vec3A, dir: Vec3A, max_t: f32) -> Option<Hit> {
         self.nearest_where(origin, dir, max_t, |_| true)
@@ -271,6 +182,8 @@ fn capsule(a: Vec3A, b: Vec3A, r: f32, o: Vec3A, d: Vec3A, max_t: f32) -> Option
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3;
+    use rapier3d::prelude::Ray;
 
     /// Signed distance to the surface (positive outside).
     fn distance_to_surface(shape: &Shape, p: Vec3A) -> f32 {

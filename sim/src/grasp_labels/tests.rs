@@ -12,7 +12,7 @@ fn labelled_in(scene: &str, eye: DVec3, scope: LabelScope) -> (GraspLabels, Fram
     let world = World::from_toml(scene, "labels").unwrap();
     let cfg = CameraConfig::d435_like(320, 240);
     let pose = look_at(eye, DVec3::new(0.5, 0.0, 0.0));
-    let frame = render(&world, &pose, &cfg, 1);
+    let frame = render(&world.snapshot(), &pose, &cfg, 1);
     let n = world.objects().len();
     (
         grasp_labels(&world.snapshot(), &pose, &cfg, &frame, n, scope),

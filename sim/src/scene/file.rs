@@ -34,7 +34,7 @@ use serde::Deserialize;
 
 use super::catalogue::{ObjectFamily, Texture, de_shape, validate_family};
 use super::generate::{Family, generate};
-use super::{BIN, ObjectSpec, PlacedObject, Scene};
+use super::{BIN, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
 use crate::error::{Result, SimError};
 
 /// A scene file as written.
@@ -230,21 +230,6 @@ impl SceneFile {
     }
 }
 
-/// Volume of a shape with these half extents (m³).
-pub(crate) fn volume(shape: ShapeKind, h: Vec3) -> f32 {
-    match shape {
-        ShapeKind::Box | ShapeKind::Plate => 8.0 * h.x * h.y * h.z,
-        ShapeKind::Cylinder => std::f32::consts::PI * h.x * h.x * 2.0 * h.z,
-        // A capsule: cylinder of length 2·(h − r) plus a sphere.
-        ShapeKind::Tube => {
-            let r = h.x;
-            let half_len = (h.z - r).max(0.0);
-            std::f32::consts::PI * r * r * 2.0 * half_len
-                + 4.0 / 3.0 * std::f32::consts::PI * r.powi(3)
-        }
-    }
-}
-
 /// The lowercase name of a shape.
 pub(crate) fn shape_name(shape: ShapeKind) -> &'static str {
     match shape {
@@ -252,16 +237,6 @@ pub(crate) fn shape_name(shape: ShapeKind) -> &'static str {
         ShapeKind::Cylinder => "cylinder",
         ShapeKind::Plate => "plate",
         ShapeKind::Tube => "tube",
-    }
-}
-
-/// sRGB byte to linear intensity.
-pub(crate) fn srgb_to_linear(c: u8) -> f32 {
-    let c = f32::from(c) / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
     }
 }
 

@@ -8,12 +8,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 use super::catalogue::{ObjectFamily, Role};
-use super::file::{srgb_to_linear, volume};
-use super::{BIN, ObjectSpec, PlacedObject, Scene};
+use super::{BIN, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
 use crate::error::{Result, SimError};
 
 /// The experiment families.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Family {
     /// 3–6 objects in deliberate stacks: a tube on a box on a board, two boxes
@@ -54,16 +53,13 @@ impl Family {
 
 impl std::str::FromStr for Family {
     type Err = SimError;
+    /// The names `--family` takes (clap's `ValueEnum`), for tools that read one.
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "orderly" => Ok(Family::Orderly),
-            "random" => Ok(Family::Random),
-            "isolated" => Ok(Family::Isolated),
-            "hierarchy" => Ok(Family::Hierarchy),
-            other => Err(SimError::ImpossibleScene(format!(
-                "unknown family \"{other}\"; expected orderly, random, isolated or hierarchy"
-            ))),
-        }
+        <Self as clap::ValueEnum>::from_str(s, false).map_err(|_| {
+            SimError::Config(format!(
+                "unknown family \"{s}\"; expected orderly, random, isolated or hierarchy"
+            ))
+        })
     }
 }
 

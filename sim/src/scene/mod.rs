@@ -136,3 +136,28 @@ impl Scene {
         self
     }
 }
+
+/// Volume of a shape with these half extents (m³).
+pub(crate) fn volume(shape: ShapeKind, h: Vec3) -> f32 {
+    match shape {
+        ShapeKind::Box | ShapeKind::Plate => 8.0 * h.x * h.y * h.z,
+        ShapeKind::Cylinder => std::f32::consts::PI * h.x * h.x * 2.0 * h.z,
+        // A capsule: cylinder of length 2·(h − r) plus a sphere.
+        ShapeKind::Tube => {
+            let r = h.x;
+            let half_len = (h.z - r).max(0.0);
+            std::f32::consts::PI * r * r * 2.0 * half_len
+                + 4.0 / 3.0 * std::f32::consts::PI * r.powi(3)
+        }
+    }
+}
+
+/// sRGB byte to linear intensity.
+pub(crate) fn srgb_to_linear(c: u8) -> f32 {
+    let c = f32::from(c) / 255.0;
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}

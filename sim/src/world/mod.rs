@@ -6,9 +6,11 @@
 mod arm;
 pub(crate) mod environment;
 mod hand;
+pub(crate) mod snapshot;
 mod truth;
 
 pub use arm::{ARMATURE, VISCOUS_FRICTION};
+pub use snapshot::Snapshot;
 pub use truth::SUPPORT_NORMAL_MIN_Z;
 
 use duqim_shared::MAX_OBJECTS;
@@ -378,13 +380,13 @@ impl World {
     }
 
     /// The geometry and object appearance now, for the camera.
-    pub fn snapshot(&self) -> crate::camera::Snapshot {
+    pub fn snapshot(&self) -> Snapshot {
         let appearance = self
             .objects
             .iter()
             .map(|o| (Vec3::from_array(o.spec.colour), o.spec.texture))
             .collect();
-        crate::camera::Snapshot::capture(&self.physics, appearance)
+        Snapshot::capture(&self.physics, appearance)
     }
 
     /// Ticks stepped so far.

@@ -1,4 +1,13 @@
-//! `duqim-perception eval`: VMRN metrics, calibration and latency of a model on a data set.
+//! Evaluation on VMRD-layout data sets, apart from the serving path.
+//!
+//! This file: `duqim-perception eval`, VMRN metrics, calibration and latency of
+//! an Adj-Net model. [`metrics`]: the metrics themselves (one IoU, the wire
+//! box's); [`dataset`]: reading the sets; [`grasp`]: the grasp network's
+//! rectangle metric (`duqim-perception grasp-eval`).
+
+pub mod dataset;
+pub mod grasp;
+pub mod metrics;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -7,9 +16,8 @@ use hdrhistogram::Histogram;
 use serde_json::json;
 
 use crate::adjnet::{AdjNet, decode};
-use crate::dataset;
 use crate::error::{PerceptionError, Result};
-use crate::metrics::{
+use metrics::{
     DetectedImage, EntropyTotals, RelationTotals, Report, image_entropy, match_greedy, score_image,
 };
 
@@ -185,11 +193,11 @@ pub fn table(r: &EvalResult) -> String {
 
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| PerceptionError::Write {
+    let text = serde_json::to_string_pretty(value).map_err(|e| PerceptionError::Io {
         path: path.to_path_buf(),
         source: std::io::Error::other(e),
     })?;
-    std::fs::write(path, text + "\n").map_err(|e| PerceptionError::Write {
+    std::fs::write(path, text + "\n").map_err(|e| PerceptionError::Io {
         path: path.to_path_buf(),
         source: e,
     })

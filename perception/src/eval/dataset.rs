@@ -6,8 +6,8 @@ use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncodin
 use glam::{DAffine3, DQuat, DVec3};
 use serde_json::Value;
 
+use super::metrics::TruthImage;
 use crate::error::{PerceptionError, Result};
-use crate::metrics::TruthImage;
 
 /// One annotated image of a split.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,6 +12,7 @@
 use std::collections::BTreeMap;
 
 use duqim_shared::adjacency::{Adjacency, Relation, relation};
+use duqim_shared::msg::BoundingBox;
 use serde::Serialize;
 
 /// One image's ground truth.
@@ -36,14 +37,17 @@ pub struct DetectedImage {
     pub adj: Vec<Vec<f32>>,
 }
 
-/// IoU of two `[x_min, y_min, x_max, y_max]` boxes.
+/// IoU of two `[x_min, y_min, x_max, y_max]` boxes (the data set's form), by
+/// the one definition the wire type has ([`BoundingBox::iou`]).
 pub fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
-    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = iw * ih;
-    let area = |x: &[f32; 4]| (x[2] - x[0]).max(0.0) * (x[3] - x[1]).max(0.0);
-    let union = area(a) + area(b) - inter;
-    if union > 0.0 { inter / union } else { 0.0 }
+    let as_box = |c: &[f32; 4]| BoundingBox {
+        x_min: c[0],
+        y_min: c[1],
+        x_max: c[2],
+        y_max: c[3],
+        score: 0.0,
+    };
+    as_box(a).iou(&as_box(b))
 }
 
 /// For each detection (in order), the ground-truth object it matches: same

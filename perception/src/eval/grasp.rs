@@ -18,7 +18,7 @@ use duqim_shared::panda::limits::FINGER_PAD_WIDTH;
 use hdrhistogram::Histogram;
 use serde_json::{Value, json};
 
-use crate::dataset;
+use super::dataset;
 use crate::error::{PerceptionError, Result};
 use crate::frame::FrameView;
 use crate::grasp::{GraspConfig, HeightMap, candidates_in_box};

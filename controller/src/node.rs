@@ -1,0 +1,289 @@
+//! The controller as a process node: its ports, and the loop that receives a
+//! state, ticks, sends the torque and, outside the tick, serves motion
+//! requests, status, health, the gripper bridge and signals. `main.rs` picks
+//! the robot link and calls [`run`]; the same loop drives the simulator and a
+//! real Franka.
+
+use std::time::{Duration, Instant};
+
+use duqim_shared::clock::monotonic_ns;
+use duqim_shared::msg::{
+    ControllerStatus, GripperCommand, JointState, MotionRequest, MotionStatus,
+};
+use duqim_shared::panda::PandaModel;
+use duqim_shared::services::{self, Ipc, ipc};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+
+use crate::controller::{Controller, GuardEvent, SafetyConfig};
+use crate::law::{Gains, Gravity};
+use crate::link::RobotLink;
+use crate::stats::LoopStats;
+use crate::{ControllerError, Result};
+
+/// How the loop runs.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// Service-name prefix.
+    pub prefix: String,
+    /// Marks the health message: whether SCHED_FIFO is on.
+    pub realtime: bool,
+    /// Lockstep with the simulator: wait (bounded) for a due plan before a tick.
+    pub lockstep: bool,
+    /// Stop at this instant (the latency tool); `None` runs until a signal.
+    pub until: Option<Instant>,
+}
+
+/// A real robot publishes nothing on our buses: the controller passes its
+/// states on to the planner, and the planner's gripper commands to it.
+struct Bridge {
+    states: Publisher<Ipc, JointState, ()>,
+    gripper: Subscriber<Ipc, GripperCommand, ()>,
+    last_gripper_seq: u64,
+}
+
+/// The node's ports.
+struct Ports {
+    requests: Subscriber<Ipc, MotionRequest, ()>,
+    status: Publisher<Ipc, MotionStatus, ()>,
+    health: Publisher<Ipc, ControllerStatus, ()>,
+    bridge: Option<Bridge>,
+}
+
+impl Ports {
+    fn open(node: &iceoryx2::node::Node<Ipc>, prefix: &str, bridged: bool) -> Result<Self> {
+        let bridge = if bridged {
+            Some(Bridge {
+                states: services::publisher(node, prefix, &services::PANDA_STATE)?,
+                gripper: services::subscriber(node, prefix, &services::GRIPPER_COMMAND)?,
+                last_gripper_seq: 0,
+            })
+        } else {
+            None
+        };
+        Ok(Self {
+            requests: services::subscriber(node, prefix, &services::MOTION_REQUEST)?,
+            status: services::publisher(node, prefix, &services::MOTION_STATUS)?,
+            health: services::publisher(node, prefix, &services::CONTROLLER_STATUS)?,
+            bridge,
+        })
+    }
+}
+
+impl Bridge {
+    /// The state out to the planner, the planner's new gripper commands in.
+    fn pass(&mut self, state: JointState, link: &mut dyn RobotLink) -> Result<()> {
+        let sample = self.states.loan_uninit().map_err(ipc("loan state"))?;
+        sample
+            .write_payload(state)
+            .send()
+            .map_err(ipc("send state"))?;
+        while let Some(c) = self
+            .gripper
+            .receive()
+            .map_err(ipc("gripper command receive"))?
+        {
+            if c.seq != self.last_gripper_seq {
+                self.last_gripper_seq = c.seq;
+                if let Err(e) = link.gripper(c.payload()) {
+                    eprintln!("duqim-controller: gripper command {}: {e}", c.seq);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Runs the controller on `link` until a signal, `cfg.until`, or a lost link;
+/// returns the ticks run. Closes nothing: the caller owns the link.
+pub fn run(
+    node: &iceoryx2::node::Node<Ipc>,
+    link: &mut dyn RobotLink,
+    cfg: &NodeConfig,
+    stats: &mut LoopStats,
+) -> Result<u64> {
+    let mut ports = Ports::open(node, &cfg.prefix, !link.publishes_state())?;
+    let gravity = if link.robot_compensates_gravity() {
+        Gravity::Robot
+    } else {
+        Gravity::Controller
+    };
+    let mut ctl = Controller::new(
+        PandaModel::default(),
+        Gains::default(),
+        SafetyConfig::default(),
+    )
+    .with_gravity(gravity);
+    eprintln!("duqim-controller: ready (robot link: {})", link.name());
+    control_loop(node, link, &mut ctl, cfg, stats, &mut ports)
+}
+
+/// Guard trips on their way to the logging thread.
+const GUARD_QUEUE: usize = 64;
+
+/// The thread that logs guard trips, fed through a lock-free queue so that
+/// the 1 kHz loop never waits on stderr. Dropping it drains and joins it.
+struct GuardLog {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl GuardLog {
+    fn start() -> (heapless::spsc::Producer<'static, GuardEvent>, Self) {
+        use std::sync::atomic::Ordering;
+        // One queue per control loop, for the life of the process: leaked
+        // once at start so that both threads may hold an end of it.
+        let queue: &'static mut heapless::spsc::Queue<_, GUARD_QUEUE> =
+            Box::leak(Box::new(heapless::spsc::Queue::new()));
+        let (producer, mut consumer) = queue.split();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("guard-log".into())
+            .spawn(move || {
+                loop {
+                    let done = flag.load(Ordering::Acquire);
+                    while let Some(e) = consumer.dequeue() {
+                        eprintln!("duqim-controller: guard: {e}");
+                    }
+                    if done {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            })
+            .ok();
+        (producer, Self { stop, thread })
+    }
+}
+
+impl Drop for GuardLog {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Wall time without a joint state, once they flowed, after which the
+/// controller gives up on its robot link (the simulator or robot is gone).
+const STATE_LOST: Duration = Duration::from_secs(2);
+
+fn control_loop(
+    node: &iceoryx2::node::Node<Ipc>,
+    link: &mut dyn RobotLink,
+    ctl: &mut Controller,
+    cfg: &NodeConfig,
+    stats: &mut LoopStats,
+    ports: &mut Ports,
+) -> Result<u64> {
+    let mut ticks = 0u64;
+    let mut last_state_ns = 0u64;
+    let mut waited = Instant::now();
+    let (mut guard_events, _guard_log) = GuardLog::start();
+    // Hands the controller's guard trips to the logging thread (lock-free,
+    // bounded: a full queue drops the event rather than wait).
+    let mut forward = |ctl: &mut Controller| {
+        while let Some(e) = ctl.take_event() {
+            let _ = guard_events.enqueue(e);
+        }
+    };
+    loop {
+        if cfg.until.is_some_and(|t| Instant::now() >= t) {
+            break;
+        }
+        let Some(state) = link.receive_state(Duration::from_millis(2))? else {
+            ctl.stale_tick();
+            forward(ctl);
+            if !services::keep_running(node, Duration::ZERO) {
+                break;
+            }
+            if ticks == 0 && waited.elapsed() > Duration::from_secs(30) {
+                return Err(ControllerError::NoState { ms: 30_000 });
+            }
+            // States stopped after they had flowed: the robot (or the
+            // simulator) is gone. The stale ticks above already hold the arm.
+            if ticks > 0 && waited.elapsed() > STATE_LOST {
+                eprintln!(
+                    "duqim-controller: no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
+                    STATE_LOST.as_millis()
+                );
+                return Err(ControllerError::NoState {
+                    ms: STATE_LOST.as_millis() as u64,
+                });
+            }
+            continue;
+        };
+        let t0 = monotonic_ns();
+        if cfg.lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
+            eprintln!("duqim-controller: the trajectory planner did not answer within 5 s");
+        }
+        let cmd = ctl.tick(&state);
+        let t1 = monotonic_ns();
+        forward(ctl);
+        link.send_torque(&cmd)?;
+        let sent = monotonic_ns();
+        ticks += 1;
+        if let Some(bridge) = &mut ports.bridge {
+            bridge.pass(state, link)?;
+        }
+        LoopStats::record(&mut stats.compute, t1 - t0);
+        // Stamps share CLOCK_MONOTONIC only in realtime mode (lockstep stamps
+        // are simulated time, far from the monotonic clock).
+        if let Some(latency) = sent
+            .checked_sub(state.stamp_ns)
+            .filter(|&l| l < 1_000_000_000)
+        {
+            LoopStats::record(&mut stats.latency, latency);
+            if latency > 1_000_000 {
+                stats.missed_deadlines += 1;
+            }
+            if last_state_ns != 0 {
+                LoopStats::record(
+                    &mut stats.jitter,
+                    (state.stamp_ns.abs_diff(last_state_ns)).abs_diff(1_000_000),
+                );
+            }
+            last_state_ns = state.stamp_ns;
+        }
+        // Outside the tick: requests, status, health, signals.
+        while let Some(r) = ports
+            .requests
+            .receive()
+            .map_err(ipc("motion request receive"))?
+        {
+            if let Err(e) = ctl.request(r.payload()) {
+                eprintln!("duqim-controller: {e}");
+            }
+        }
+        let (status, changed) = ctl.take_status();
+        if changed || ticks.is_multiple_of(100) {
+            ports
+                .status
+                .send_copy(status)
+                .map_err(ipc("motion status send"))?;
+        }
+        if ticks.is_multiple_of(1000) {
+            let health = ControllerStatus {
+                stamp_ns: sent,
+                ticks,
+                missed_deadlines: stats.missed_deadlines,
+                watchdog_ticks: ctl.watchdog_ticks(),
+                tick_ns: LoopStats::summary(&stats.compute),
+                latency_ns: LoopStats::summary(&stats.latency),
+                realtime: u8::from(cfg.realtime),
+                _pad: [0; 7],
+            };
+            ports
+                .health
+                .send_copy(health)
+                .map_err(ipc("controller status send"))?;
+            if !services::keep_running(node, Duration::ZERO) {
+                break;
+            }
+        }
+        waited = Instant::now();
+    }
+    Ok(ticks)
+}

@@ -1,0 +1,89 @@
+//! Top-down grasps from depth.
+//!
+//! - [`height_map`]: the frame's depth as a base-frame height map;
+//! - [`hand`]: whether the Franka Hand fits a placement (pads opened
+//!   [`GRASP_OPENING_MARGIN`](duqim_shared::panda::limits::GRASP_OPENING_MARGIN)
+//!   wider than the grasp, inside the 80 mm stroke and the bin, free down to
+//!   their tips; the 20 cm housing clear of walls and taller neighbours), which
+//!   vets the grasp network's grasps ([`crate::grasp_net`]) as well;
+//! - [`analytic`]: the analytic detector, up to two candidates per detected
+//!   object, with the network's contract; quality falls near the end of the
+//!   stroke, with a shallow contact, pads only partly on the object and unseen
+//!   space under them.
+
+use duqim_shared::msg::{BoundingBox, GraspCandidate};
+
+use crate::frame::FrameView;
+
+pub mod analytic;
+pub mod hand;
+pub mod height_map;
+
+pub use analytic::candidates_in_box;
+pub(crate) use hand::{Placement, candidate, hand_fits};
+pub use height_map::HeightMap;
+
+/// Tunables of the analytic grasp detector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspConfig {
+    /// Points within this height (m) of the highest one seed the object.
+    pub top_band: f64,
+    /// Clearance added to the measured width (m).
+    pub width_margin: f64,
+    /// Pixel stride when sampling a box.
+    pub stride: usize,
+    /// Deepest the fingertips go below the top surface (m).
+    pub max_depth: f64,
+    /// Shallowest useful contact (m).
+    pub min_depth: f64,
+    /// Free height the fingertips need above anything under them (m).
+    pub clearance: f64,
+    /// Height-map cell size (m).
+    pub cell: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self {
+            top_band: 0.006,
+            width_margin: 0.012,
+            stride: 2,
+            max_depth: 0.04,
+            min_depth: 0.007,
+            clearance: 0.003,
+            cell: 0.003,
+        }
+    }
+}
+
+/// The best grasp on the object in `b`, if one fits the hand (builds the
+/// height map; use [`grasps`] for several boxes of one frame).
+pub fn grasp_in_box(
+    frame: &FrameView<'_>,
+    b: &BoundingBox,
+    object: i32,
+    cfg: &GraspConfig,
+) -> Option<GraspCandidate> {
+    let map = HeightMap::from_frame(frame, cfg.cell)?;
+    candidates_in_box(frame, &map, b, object, cfg)
+        .into_iter()
+        .next()
+}
+
+/// Up to two grasps per box (where they fit), best quality first.
+pub fn grasps(
+    frame: &FrameView<'_>,
+    boxes: &[BoundingBox],
+    cfg: &GraspConfig,
+) -> Vec<GraspCandidate> {
+    let Some(map) = HeightMap::from_frame(frame, cfg.cell) else {
+        return Vec::new();
+    };
+    let mut out: Vec<GraspCandidate> = boxes
+        .iter()
+        .enumerate()
+        .flat_map(|(i, b)| candidates_in_box(frame, &map, b, i as i32, cfg))
+        .collect();
+    out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+    out
+}

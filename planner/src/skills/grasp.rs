@@ -1,0 +1,167 @@
+//! Pick: open, straight down, close, straight up, carry to the drop-off box
+//! and set down in a free slot; the gripper's width after the lift says
+//! whether anything was held.
+
+use duqim_shared::msg::{GraspCandidate, GripperAction};
+use duqim_shared::panda::limits::{FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+use glam::{DVec2, DVec3};
+
+use super::{EPS, STRAIGHT_STEP, phase, straight_path};
+use crate::error::{PlannerError, Result};
+use crate::robot::Robot;
+use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
+
+/// How a grasp went, as the planner sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GraspOutcome {
+    /// Something was held after the lift and released over the drop-off box.
+    Held,
+    /// The fingers closed on nothing (or it slipped during the lift).
+    Empty,
+    /// The fingers were stopped this far (m) above the grasp height; not closed.
+    Blocked(f64),
+    /// Not executed: unreachable, or too close to a wall.
+    Skipped(String),
+}
+
+/// Where the `k`-th delivered object is set down, relative to the drop-off
+/// box's centre: spread out, so that objects do not land on each other.
+const DROP_SLOTS: [(f64, f64); 5] = [
+    (-0.06, -0.05),
+    (0.06, 0.05),
+    (-0.06, 0.05),
+    (0.06, -0.05),
+    (0.0, 0.0),
+];
+
+/// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
+/// with the hand open above the bin.
+pub fn execute_grasp(
+    robot: &mut Robot,
+    cell: &Workcell,
+    poses: &Poses,
+    g: &GraspCandidate,
+    speed: f64,
+    slot: usize,
+) -> Result<GraspOutcome> {
+    let pose = g.pose.to_affine();
+    let closing = pose.matrix3.y_axis;
+    let at = pose.translation;
+    let open = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let closing_xy = DVec2::new(closing.x, closing.y);
+    if !cell.bin.pads_inside(at.truncate(), closing_xy, open) {
+        return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
+    }
+    // Fingertips at least 2 mm above the bin floor.
+    let grasp_z = at.z.max(cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.002);
+    let pre_z = (grasp_z + 0.12).max(cell.bin.rim_z() + 0.06);
+    let lift_z = cell.bin.rim_z() + 0.15;
+    let seed = robot.state()?.q;
+    let plan = (|| -> Result<_> {
+        let q_pre = solve_tcp(&top_down(DVec3::new(at.x, at.y, pre_z), closing), &seed)?;
+        let above = |z: f64| DVec3::new(at.x, at.y, z);
+        let down = straight_path(above(pre_z), above(grasp_z), closing, STRAIGHT_STEP, &q_pre)?;
+        let up = straight_path(
+            above(grasp_z),
+            above(lift_z),
+            closing,
+            STRAIGHT_STEP,
+            &down[down.len() - 1],
+        )?;
+        Ok((q_pre, down, up))
+    })();
+    let (q_pre, down, up) = match plan {
+        Ok(p) => p,
+        Err(PlannerError::Unreachable(why)) => return Ok(GraspOutcome::Skipped(why)),
+        Err(e) => return Err(e),
+    };
+    robot.hand(GripperAction::Move, open, 0.0, EPS)?;
+    robot.move_to(&q_pre, speed).map_err(phase("pre-grasp"))?;
+    for (k, q) in down.iter().enumerate() {
+        let reached = robot.move_to(q, 0.2).map_err(phase("approach"))?;
+        let want = duqim_shared::panda::tcp_pose(q).translation.z;
+        let tcp_z = duqim_shared::panda::tcp_pose(&reached.q).translation.z;
+        if tcp_z > want + 0.015 {
+            // Something stopped the fingers above the grasp height: do not
+            // close on it, and do not open wider against it either; straight
+            // back up the way down.
+            for q in down[..k].iter().rev() {
+                robot.move_to(q, 0.2).map_err(phase("retreat"))?;
+            }
+            robot.move_to(&q_pre, 0.2).map_err(phase("retreat"))?;
+            robot
+                .move_to(&poses.observe, speed)
+                .map_err(phase("return"))?;
+            return Ok(GraspOutcome::Blocked(tcp_z - grasp_z));
+        }
+    }
+    // "Grasped" anywhere between closed and nearly the opening: the measured
+    // width is only an estimate; an empty hand is caught by the width check.
+    let target = (f64::from(g.width) - 0.012).max(0.0);
+    robot.hand(
+        GripperAction::Grasp,
+        target,
+        40.0,
+        (target, (open - target - 0.003).max(0.0)),
+    )?;
+    // Let the squeeze build up before lifting.
+    let closed = robot.pause(150_000_000)?;
+    for q in &up {
+        robot.move_to(q, 0.3).map_err(phase("lift"))?;
+    }
+    let after = robot.pause(200_000_000)?;
+    let held = after.gripper_grasped != 0 && after.gripper_width > 0.004;
+    let tcp = duqim_shared::panda::tcp_pose(&closed.q).translation;
+    eprintln!(
+        "duqim-planner:    closed at TCP ({:.3}, {:.3}, {:.3}) (target z {grasp_z:.3}): width {:.4} grasped {}; after lift width {:.4} grasped {}",
+        tcp.x,
+        tcp.y,
+        tcp.z,
+        closed.gripper_width,
+        closed.gripper_grasped,
+        after.gripper_width,
+        after.gripper_grasped
+    );
+    if held {
+        // Gently: a swing turns a long object in the fingers.
+        robot
+            .move_to(&poses.drop, speed.min(0.4))
+            .map_err(phase("carry"))?;
+        // Set it down: the object reaches at most `standoff` below the TCP, so
+        // this leaves it at most 1.2 cm above the drop-off floor (a fall of
+        // 0.49 m/s; fragile objects break above 0.6).
+        let high = duqim_shared::panda::tcp_pose(&poses.drop);
+        let floor = cell.drop_off.centre.z;
+        let low_z = (floor + f64::from(g.standoff) + 0.012).min(high.translation.z);
+        let (dx, dy) = DROP_SLOTS[slot % DROP_SLOTS.len()];
+        let mut low = high;
+        low.translation += DVec3::new(dx, dy, 0.0);
+        low.translation.z = low_z;
+        let q_low = solve_tcp(&low, &poses.drop).ok();
+        if let Some(q) = &q_low {
+            // Slowly: a tilted object may reach lower than `standoff` and touch
+            // down early; the controller's tracking guard then stops the arm,
+            // which is as good as arriving.
+            match robot.move_to(q, 0.1) {
+                Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
+                Err(e) => eprintln!("duqim-planner:    set down stopped early: {e}"),
+                Ok(_) => {}
+            }
+        }
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+        robot.pause(300_000_000)?;
+        if q_low.is_some() {
+            robot.move_to(&poses.drop, speed).map_err(phase("leave"))?;
+        }
+    } else {
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+    }
+    robot
+        .move_to(&poses.observe, speed)
+        .map_err(phase("return"))?;
+    Ok(if held {
+        GraspOutcome::Held
+    } else {
+        GraspOutcome::Empty
+    })
+}

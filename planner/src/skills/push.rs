@@ -1,0 +1,173 @@
+//! Push: slide an object that has no grasp away from the wall it lies against.
+
+use duqim_shared::msg::GripperAction;
+use duqim_shared::panda::limits::{
+    FINGERTIP_BELOW_TCP, GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_WIDTH,
+};
+use glam::DVec3;
+
+use super::{EPS, STRAIGHT_STEP, phase, straight_path};
+use crate::error::{PlannerError, Result};
+use crate::robot::Robot;
+use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
+
+/// Objects whose centre is this close to a wall (m) and that have no grasp
+/// are slid away from it.
+const PUSH_NEAR_WALL: f64 = 0.08;
+/// How far a push slides an object (m).
+pub const PUSH_DISTANCE: f64 = 0.07;
+/// Pushes per episode at most.
+pub const MAX_PUSHES: usize = 12;
+/// Detections whose top is lower than this above the bin floor (m) are the
+/// floor itself (Adj-Net's false detections in an emptied bin): nothing to push.
+const PUSH_MIN_HEIGHT: f64 = 0.008;
+
+/// The object to slide and the way to slide it: of the detected objects near
+/// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`].
+/// Objects already pushed twice from about here, and detections no higher
+/// than the floor, are left alone.
+pub fn push_target(
+    positions: &[Option<DVec3>],
+    bin: &duqim_shared::workcell::Container,
+    pushed: &[DVec3],
+) -> Option<(DVec3, DVec3)> {
+    let mut best: Option<(f64, DVec3, DVec3)> = None;
+    for p in positions.iter().flatten() {
+        if !bin.contains_xy(*p, 0.0) || p.z < bin.centre.z + PUSH_MIN_HEIGHT {
+            continue;
+        }
+        let d = p.truncate() - bin.centre.truncate();
+        let gaps = [
+            (bin.half_inner[0] - d.x, DVec3::NEG_X),
+            (bin.half_inner[0] + d.x, DVec3::X),
+            (bin.half_inner[1] - d.y, DVec3::NEG_Y),
+            (bin.half_inner[1] + d.y, DVec3::Y),
+        ];
+        let near: Vec<_> = gaps.iter().filter(|(g, _)| *g < PUSH_NEAR_WALL).collect();
+        let away = near.iter().fold(DVec3::ZERO, |a, (_, n)| a + *n);
+        let Some(away) = away.try_normalize() else {
+            continue;
+        };
+        let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
+        let again = pushed
+            .iter()
+            .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
+            .count();
+        if again < 2 && best.is_none_or(|(g, _, _)| gap < g) {
+            best = Some((gap, *p, away));
+        }
+    }
+    best.map(|(_, p, n)| (p, n))
+}
+
+/// Slides the object whose top is at `p` by [`PUSH_DISTANCE`] along `away`:
+/// closed fingertips pressed just into its top, on the wall side of its
+/// centre, dragged straight, lifted straight. The hand's housing runs along
+/// the wall, so it stays over the bin.
+pub fn execute_push(
+    robot: &mut Robot,
+    cell: &Workcell,
+    poses: &Poses,
+    p: DVec3,
+    away: DVec3,
+    speed: f64,
+) -> Result<Option<String>> {
+    let closing = DVec3::new(-away.y, away.x, 0.0);
+    let start = p - away * 0.01;
+    let floor = cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.003;
+    let tcp_z = (p.z - 0.005 + FINGERTIP_BELOW_TCP).max(floor);
+    let end = start + away * PUSH_DISTANCE;
+    if !cell.bin.contains_xy(end, 0.03) {
+        return Ok(Some("no room to slide it".into()));
+    }
+    let housing_low = tcp_z + HAND_BODY_ABOVE_TCP < cell.bin.rim_z() + 0.005;
+    let behind = start - away * (HAND_BODY_HALF_WIDTH + 0.005);
+    if housing_low && !cell.bin.contains_xy(behind, 0.0) {
+        return Ok(Some("the hand's housing would hit the wall".into()));
+    }
+    let high = cell.bin.rim_z() + 0.08;
+    let seed = robot.state()?.q;
+    let plan = (|| -> Result<_> {
+        let q_pre = solve_tcp(
+            &top_down(DVec3::new(start.x, start.y, high), closing),
+            &seed,
+        )?;
+        let at = |p: DVec3, z: f64| DVec3::new(p.x, p.y, z);
+        let down = straight_path(
+            at(start, high),
+            at(start, tcp_z),
+            closing,
+            STRAIGHT_STEP,
+            &q_pre,
+        )?;
+        let drag = straight_path(
+            at(start, tcp_z),
+            at(end, tcp_z),
+            closing,
+            0.01,
+            &down[down.len() - 1],
+        )?;
+        let up = straight_path(
+            at(end, tcp_z),
+            at(end, high),
+            closing,
+            STRAIGHT_STEP,
+            &drag[drag.len() - 1],
+        )?;
+        Ok((q_pre, down, drag, up))
+    })();
+    let (q_pre, down, drag, up) = match plan {
+        Ok(p) => p,
+        Err(PlannerError::Unreachable(why)) => return Ok(Some(why)),
+        Err(e) => return Err(e),
+    };
+    robot.hand(GripperAction::Move, 0.0, 0.0, EPS)?;
+    robot.move_to(&q_pre, speed).map_err(phase("push: above"))?;
+    for q in &down {
+        robot.move_to(q, 0.2).map_err(phase("push: down"))?;
+    }
+    for q in &drag {
+        robot.move_to(q, 0.1).map_err(phase("push: slide"))?;
+    }
+    for q in &up {
+        robot.move_to(q, 0.3).map_err(phase("push: up"))?;
+    }
+    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+    robot
+        .move_to(&poses.observe, speed)
+        .map_err(phase("push: return"))?;
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::workcell::BIN;
+
+    #[test]
+    fn pushes_go_away_from_the_nearest_wall_and_never_at_the_bare_floor() {
+        let near = BIN.centre + DVec3::new(BIN.half_inner[0] - 0.03, 0.01, 0.03);
+        let (p, away) = push_target(&[Some(near)], &BIN, &[]).unwrap();
+        assert_eq!(p, near);
+        assert!((away - DVec3::NEG_X).length() < 1e-9, "{away}");
+        // Two walls near a corner: away from both.
+        let corner = BIN.centre + DVec3::new(0.14, -0.19, 0.03);
+        let (_, away) = push_target(&[Some(corner)], &BIN, &[]).unwrap();
+        assert!((away - DVec3::new(-1.0, 1.0, 0.0).normalize()).length() < 1e-9);
+        // The nearest of two.
+        let nearer = BIN.centre + DVec3::new(0.0, BIN.half_inner[1] - 0.01, 0.03);
+        assert_eq!(
+            push_target(&[Some(near), Some(nearer)], &BIN, &[])
+                .unwrap()
+                .0,
+            nearer
+        );
+        // A detection of the floor itself, the bin's middle, outside the bin: nothing.
+        let floor = DVec3::new(near.x, near.y, BIN.centre.z + 0.003);
+        assert!(push_target(&[Some(floor)], &BIN, &[]).is_none());
+        assert!(push_target(&[Some(BIN.centre + DVec3::Z * 0.03)], &BIN, &[]).is_none());
+        assert!(push_target(&[Some(DVec3::new(0.9, 0.0, 0.03)), None], &BIN, &[]).is_none());
+        // Pushed twice from about here already: left alone.
+        assert!(push_target(&[Some(near)], &BIN, &[near, near + DVec3::X * 0.005]).is_none());
+    }
+}
