@@ -14,7 +14,7 @@ use crate::association::associate;
 use crate::decision::{Decision, DecisionConfig, Policy, decide};
 use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
-use crate::score::{ActionRecord, Attribution, EpisodeScore, Scorer};
+use crate::score::{ActionRecord, AttemptEnd, Attribution, EpisodeScore, Scorer};
 use crate::skills::{
     EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, execute_grasp, execute_push, push_target, recover,
 };
@@ -297,21 +297,34 @@ impl<'a> Episode<'a> {
             grasp.quality,
             if forced { " (view budget spent)" } else { "" }
         );
-        let (outcome, note) = match execute_grasp(
+        let (outcome, note, end) = match execute_grasp(
             &mut self.robot,
             &cfg.cell,
             &self.poses,
             &grasp,
             cfg.speed,
             self.delivered,
+            &mut self.scorer,
         ) {
-            Ok(o) => (o, None),
+            Ok(o) => {
+                let end = if matches!(o, GraspOutcome::Blocked(_)) {
+                    AttemptEnd::Blocked
+                } else {
+                    AttemptEnd::Ran
+                };
+                (o, None, end)
+            }
             Err(e @ PlannerError::Motion { .. }) => {
                 // A tracking error (e.g. a collision) or a refused
                 // motion mid-grasp: a failed attempt.
                 eprintln!("duqim-planner: grasp aborted: {e}");
+                let phase = e.phase().unwrap_or("unknown").to_owned();
                 recover(&mut self.robot, &self.poses, cfg.speed, &e)?;
-                (GraspOutcome::Empty, Some(e.to_string()))
+                (
+                    GraspOutcome::Empty,
+                    Some(e.to_string()),
+                    AttemptEnd::Aborted { phase },
+                )
             }
             Err(e) => return Err(e),
         };
@@ -347,7 +360,12 @@ impl<'a> Episode<'a> {
                 .push((at, grasp.pose.to_affine().matrix3.y_axis));
         }
         self.actions += 1;
-        let record = ActionRecord::grasp(Attribution { success, ..who }, held, note);
+        let who = Attribution { success, ..who };
+        let failure = self.scorer.grasp_failure(&who, &end);
+        if let Some((f, _)) = &failure {
+            eprintln!("duqim-planner:    (scorer: failed: {})", f.name());
+        }
+        let record = ActionRecord::grasp(who, held, note, failure);
         self.scorer.record(if cfg.policy.is_duqim() {
             record.decided(h_max, p_safe, forced)
         } else {

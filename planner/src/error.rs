@@ -47,6 +47,17 @@ pub enum PlannerError {
     Shared(#[from] duqim_shared::Error),
 }
 
+impl PlannerError {
+    /// The skill phase a failed motion belongs to (`lift` of "lift: ..."), as
+    /// the skills name it in [`PlannerError::Motion`]'s reason.
+    pub fn phase(&self) -> Option<&str> {
+        match self {
+            Self::Motion { reason, .. } => reason.split_once(':').map(|(p, _)| p.trim()),
+            _ => None,
+        }
+    }
+}
+
 impl ExitStatus for PlannerError {
     fn exit_code(&self) -> u8 {
         match self {

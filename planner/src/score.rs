@@ -12,7 +12,7 @@
 
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{GroundTruth, ObjectTruth, object_flags};
+use duqim_shared::msg::{GroundTruth, JointState, ObjectTruth, object_flags};
 use duqim_shared::services::{self, Ipc};
 use glam::DVec3;
 use iceoryx2::port::subscriber::Subscriber;
@@ -20,6 +20,7 @@ use iceoryx2::prelude::*;
 use serde::Serialize;
 
 use crate::error::{PlannerError, Result, ipc};
+use crate::skills::{GraspPhase, GraspWatch};
 
 /// What an action was.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -58,6 +59,11 @@ pub struct ActionRecord {
     pub forced: bool,
     /// Why a grasp was not executed or failed, if so.
     pub note: Option<String>,
+    /// Why a grasp attempt failed, one reason (`None` when it succeeded, and
+    /// for pushes and views); see [`Failure`].
+    pub failure: Option<Failure>,
+    /// The grasp phase a guard stopped (with [`Failure::Aborted`]).
+    pub failure_phase: Option<String>,
     /// Fragile objects broken during this action (filled in by [`Scorer::record`]).
     pub broke: u32,
     /// Objects that left the bin other than into the drop-off box during it.
@@ -79,6 +85,8 @@ impl ActionRecord {
             p_safe: None,
             forced: false,
             note: None,
+            failure: None,
+            failure_phase: None,
             broke: 0,
             spilled: 0,
             damaged: Vec::new(),
@@ -93,8 +101,15 @@ impl ActionRecord {
         }
     }
 
-    /// A grasp attempt labelled by `who`; `held` is the gripper's judgement.
-    pub fn grasp(who: Attribution, held: bool, note: Option<String>) -> Self {
+    /// A grasp attempt labelled by `who`; `held` is the gripper's judgement,
+    /// `failure` the scorer's reason when it failed ([`Scorer::grasp_failure`]).
+    pub fn grasp(
+        who: Attribution,
+        held: bool,
+        note: Option<String>,
+        failure: Option<(Failure, Option<String>)>,
+    ) -> Self {
+        let (failure, failure_phase) = failure.map_or((None, None), |(f, p)| (Some(f), p));
         Self {
             object: who.object,
             attributed: who.by,
@@ -102,6 +117,8 @@ impl ActionRecord {
             held,
             success: who.success,
             note,
+            failure,
+            failure_phase,
             ..Self::new(ActionKind::Grasp)
         }
     }
@@ -126,6 +143,136 @@ impl ActionRecord {
             ..Self::new(ActionKind::Push)
         }
     }
+}
+
+/// Why a grasp attempt failed: one reason per failed attempt, the first that
+/// applies in this order (the order the attempt unfolds in).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Failure {
+    /// A guard stopped the motion (tracking error, joint limit) or the
+    /// controller refused it; `failure_phase` names the phase.
+    Aborted,
+    /// The fingers met something above the grasp height on the way down and
+    /// went back up without closing.
+    Blocked,
+    /// The fingers closed on nothing: no contact at closing.
+    Missed,
+    /// A neighbour rose with the object in the lift (two or more objects
+    /// lifted), and the grasp did not deliver.
+    NeighbourLifted,
+    /// Held at closing, nothing in the hand after the lift.
+    SlippedInLift,
+    /// Held after the lift, nothing in the hand at the drop-off pose.
+    DroppedInCarry,
+    /// Held to the drop-off pose, yet nothing entered the box (set down or
+    /// bounced outside it).
+    OutsideBox,
+}
+
+impl Failure {
+    /// Every reason, in the order they are tried (and tabled).
+    pub const ALL: [Self; 7] = [
+        Self::Aborted,
+        Self::Blocked,
+        Self::Missed,
+        Self::NeighbourLifted,
+        Self::SlippedInLift,
+        Self::DroppedInCarry,
+        Self::OutsideBox,
+    ];
+
+    /// The name in the episode files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Aborted => "aborted",
+            Self::Blocked => "blocked",
+            Self::Missed => "missed",
+            Self::NeighbourLifted => "neighbour_lifted",
+            Self::SlippedInLift => "slipped_in_lift",
+            Self::DroppedInCarry => "dropped_in_carry",
+            Self::OutsideBox => "outside_box",
+        }
+    }
+}
+
+/// How a grasp attempt ended, as the planner saw it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AttemptEnd {
+    /// It ran to the end (held or not).
+    Ran,
+    /// The fingers were stopped above the grasp height.
+    Blocked,
+    /// A motion of phase `phase` was aborted or refused.
+    Aborted {
+        /// The grasp phase (`approach`, `lift`, `carry`, ...).
+        phase: String,
+    },
+}
+
+/// The hand (and, in the simulator, the truth) at one grasp phase.
+#[derive(Debug, Clone, Copy)]
+pub struct PhaseSeen {
+    /// Which phase.
+    pub phase: GraspPhase,
+    /// Finger width then (m).
+    pub width: f64,
+    /// The hand's grasped flag then.
+    pub grasped: bool,
+    /// The truth then, where there is one.
+    pub truth: Option<GroundTruth>,
+}
+
+/// Below this width (m) the fingers hold nothing (the planner's own test).
+const EMPTY_WIDTH: f64 = 0.004;
+/// An object that rose this much (m) during the lift was lifted.
+const LIFTED: f64 = 0.03;
+
+/// Why a grasp attempt failed, from how it ended, the hand at each phase and
+/// (for a neighbour that rose with it) the truth when it began; `None` when it
+/// succeeded. Every failed attempt gets exactly one reason.
+pub fn classify(
+    success: bool,
+    end: &AttemptEnd,
+    phases: &[PhaseSeen],
+    start: Option<&GroundTruth>,
+) -> Option<Failure> {
+    if success {
+        return None;
+    }
+    match end {
+        AttemptEnd::Aborted { .. } => return Some(Failure::Aborted),
+        AttemptEnd::Blocked => return Some(Failure::Blocked),
+        AttemptEnd::Ran => {}
+    }
+    let at = |p: GraspPhase| phases.iter().find(|s| s.phase == p);
+    let holds = |s: &PhaseSeen| s.grasped && s.width > EMPTY_WIDTH;
+    if !at(GraspPhase::Closed).is_some_and(holds) {
+        return Some(Failure::Missed);
+    }
+    let lifted = at(GraspPhase::Lifted);
+    let risen = match (start, lifted.and_then(|l| l.truth.as_ref())) {
+        (Some(before), Some(after)) => before
+            .objects()
+            .iter()
+            .zip(after.objects())
+            .filter(|(b, a)| {
+                b.flags & object_flags::IN_BIN != 0
+                    && a.pose.position[2] - b.pose.position[2] > LIFTED
+            })
+            .count(),
+        _ => 0,
+    };
+    if risen >= 2 {
+        return Some(Failure::NeighbourLifted);
+    }
+    if !lifted.is_some_and(holds) {
+        return Some(Failure::SlippedInLift);
+    }
+    if !at(GraspPhase::AtDropOff).is_some_and(holds) {
+        return Some(Failure::DroppedInCarry);
+    }
+    Some(Failure::OutsideBox)
 }
 
 /// The episode's figures (Table III) and its actions.
@@ -196,6 +343,10 @@ pub struct Scorer {
     previous: Option<GroundTruth>,
     /// The truth and the aimed point when the current grasp or push began.
     began: Option<(GroundTruth, DVec3)>,
+    /// The current grasp's phases, as the hand and the truth saw them.
+    phases: Vec<PhaseSeen>,
+    /// The truth when the grasp whose phases these are began.
+    phases_start: Option<GroundTruth>,
 }
 
 /// A grasp or push point this close to an object's bounding box (m) is on it.
@@ -279,6 +430,19 @@ fn attribute(
     }
 }
 
+impl GraspWatch for Scorer {
+    fn reached(&mut self, phase: GraspPhase, state: &JointState) -> Result<()> {
+        let truth = self.refresh()?.copied();
+        self.phases.push(PhaseSeen {
+            phase,
+            width: state.gripper_width,
+            grasped: state.gripper_grasped != 0,
+            truth,
+        });
+        Ok(())
+    }
+}
+
 impl core::fmt::Debug for Scorer {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Scorer")
@@ -330,6 +494,8 @@ impl Scorer {
             events: (0, 0),
             previous: None,
             began: None,
+            phases: Vec::new(),
+            phases_start: None,
         }
     }
 
@@ -362,7 +528,25 @@ impl Scorer {
     /// Notes the truth as a grasp or push aimed at base-frame `at` begins.
     pub fn action_started(&mut self, at: DVec3) -> Result<()> {
         self.began = self.refresh()?.copied().map(|t| (t, at));
+        self.phases.clear();
+        self.phases_start = self.began.map(|(t, _)| t);
         Ok(())
+    }
+
+    /// Why the grasp that just ended (labelled `who`) failed, with the phase a
+    /// guard stopped; `None` when it succeeded. A label only: the planner's
+    /// decisions never read it.
+    pub fn grasp_failure(
+        &self,
+        who: &Attribution,
+        end: &AttemptEnd,
+    ) -> Option<(Failure, Option<String>)> {
+        let failure = classify(who.success, end, &self.phases, self.phases_start.as_ref())?;
+        let phase = match end {
+            AttemptEnd::Aborted { phase } => Some(phase.clone()),
+            _ => None,
+        };
+        Some((failure, phase))
     }
 
     /// Labels the grasp (or push) begun last: what it moved, whether that
@@ -480,6 +664,69 @@ mod tests {
         }
         t.support[1][0] = 1;
         t
+    }
+
+    #[test]
+    fn every_failed_grasp_gets_the_first_reason_that_applies() {
+        let start = board_and_cup();
+        let seen = |phase, width: f64, grasped, truth: Option<GroundTruth>| PhaseSeen {
+            phase,
+            width,
+            grasped,
+            truth,
+        };
+        let (c, l, d) = (
+            GraspPhase::Closed,
+            GraspPhase::Lifted,
+            GraspPhase::AtDropOff,
+        );
+        let held = |p| seen(p, 0.03, true, Some(start));
+        let empty = |p| seen(p, 0.0, false, Some(start));
+        let run = AttemptEnd::Ran;
+        let of =
+            |end: &AttemptEnd, phases: &[PhaseSeen]| classify(false, end, phases, Some(&start));
+        // A success has no reason, whatever the hand said.
+        assert_eq!(classify(true, &run, &[empty(c)], Some(&start)), None);
+        let aborted = AttemptEnd::Aborted {
+            phase: "lift".into(),
+        };
+        assert_eq!(of(&aborted, &[held(c)]), Some(Failure::Aborted));
+        assert_eq!(of(&AttemptEnd::Blocked, &[]), Some(Failure::Blocked));
+        assert_eq!(of(&run, &[empty(c), empty(l)]), Some(Failure::Missed));
+        // Grasped flag set but the fingers met: nothing between them.
+        assert_eq!(
+            of(&run, &[seen(c, 0.001, true, None)]),
+            Some(Failure::Missed)
+        );
+        assert_eq!(of(&run, &[held(c), empty(l)]), Some(Failure::SlippedInLift));
+        assert_eq!(
+            of(&run, &[held(c), held(l), empty(d)]),
+            Some(Failure::DroppedInCarry)
+        );
+        assert_eq!(
+            of(&run, &[held(c), held(l), held(d)]),
+            Some(Failure::OutsideBox)
+        );
+        // Board and cup both rose 5 cm in the lift: the neighbour came too.
+        let mut up = start;
+        up.objects[0].pose.position[2] += 0.05;
+        up.objects[1].pose.position[2] += 0.05;
+        assert_eq!(
+            of(&run, &[held(c), seen(l, 0.03, true, Some(up)), held(d)]),
+            Some(Failure::NeighbourLifted)
+        );
+        // One object rising is the grasp itself.
+        let mut one = start;
+        one.objects[1].pose.position[2] += 0.05;
+        assert_eq!(
+            of(&run, &[held(c), seen(l, 0.03, true, Some(one)), held(d)]),
+            Some(Failure::OutsideBox)
+        );
+        // Without ground truth (a real cell) the hand's story alone.
+        assert_eq!(
+            classify(false, &run, &[held(c), empty(l)], None),
+            Some(Failure::SlippedInLift)
+        );
     }
 
     #[test]

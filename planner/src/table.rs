@@ -76,6 +76,9 @@ pub struct Cell {
     pub h_max: Vec<f64>,
     /// Grasps taken because the view budget was spent, not because H_max ≤ H_th.
     pub forced: f64,
+    /// Failed grasp attempts per reason (the scorer's `failure`; `unrecorded`
+    /// for files written before it was).
+    pub failures: BTreeMap<String, f64>,
 }
 
 impl Cell {
@@ -247,6 +250,10 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<Key, Cell>> {
             if let Some(h) = a["h_max"].as_f64() {
                 c.h_max.push(h);
             }
+            if a["kind"] == "grasp" && a["success"] == false {
+                let why = a["failure"].as_str().unwrap_or(UNRECORDED).to_owned();
+                *c.failures.entry(why).or_default() += 1.0;
+            }
             c.forced += f64::from(u8::from(a["forced"].as_bool().unwrap_or(false)));
         }
     }
@@ -276,6 +283,38 @@ pub fn decisions_markdown(cells: &BTreeMap<Key, Cell>, h_th: f64) -> String {
             c.certain_share(h_th),
             c.attempts(),
             Cell::pct(c.forced, c.attempts())
+        );
+    }
+    s
+}
+
+/// A failed grasp whose file has no `failure` field.
+pub const UNRECORDED: &str = "unrecorded";
+
+/// Why grasps failed, per cell: failed attempts and the count of each reason
+/// (every failed attempt has exactly one, so the reasons add up to the total).
+pub fn failures_markdown(cells: &BTreeMap<Key, Cell>) -> String {
+    use crate::score::Failure;
+    let mut names: Vec<&str> = Failure::ALL.iter().map(|f| f.name()).collect();
+    names.push(UNRECORDED);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| perception | scenario | method | grasp map | attempts | failed | {} |",
+        names.join(" | ").replace('_', " ")
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|{}", "---|".repeat(names.len()));
+    for ((perception, family, policy, grasps), c) in cells {
+        let failed: f64 = c.failures.values().sum();
+        let counts: Vec<String> = names
+            .iter()
+            .map(|n| format!("{:.0}", c.failures.get(*n).copied().unwrap_or(0.0)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {perception} | {family} | {policy} | {grasps} | {:.0} | {failed:.0} | {} |",
+            c.attempts(),
+            counts.join(" | ")
         );
     }
     s
@@ -373,12 +412,12 @@ mod tests {
             let actions = if completed {
                 serde_json::json!([
                     {"kind": "view", "h_max": 0.6, "forced": false},
-                    {"kind": "grasp", "h_max": 0.5, "forced": true},
-                    {"kind": "grasp", "h_max": 0.1, "forced": false},
-                    {"kind": "push", "h_max": null, "forced": false},
+                    {"kind": "grasp", "h_max": 0.5, "forced": true, "success": false, "failure": "slipped_in_lift"},
+                    {"kind": "grasp", "h_max": 0.1, "forced": false, "success": true, "failure": null},
+                    {"kind": "push", "h_max": null, "forced": false, "success": false},
                 ])
             } else {
-                serde_json::json!([{"kind": "grasp", "h_max": 0.4, "forced": false}])
+                serde_json::json!([{"kind": "grasp", "h_max": 0.4, "forced": false, "success": false}])
             };
             serde_json::json!({
                 "policy": "duqim", "labels": ["family=orderly", "seed=1", "perception=oracle"],
@@ -431,6 +470,14 @@ mod tests {
         assert!(
             d.contains("| oracle | orderly | duqim | – | 4 | 0.500 | 50.0 | 10 | 10.0 |"),
             "{d}"
+        );
+        // One failure per failed grasp: a recorded reason, and one from a file without the field.
+        assert_eq!(c.failures.get("slipped_in_lift"), Some(&1.0));
+        assert_eq!(c.failures.get(UNRECORDED), Some(&1.0));
+        let f = failures_markdown(&cells);
+        assert!(
+            f.contains("| oracle | orderly | duqim | – | 10 | 2 | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 1 |"),
+            "{f}"
         );
         let _ = std::fs::remove_dir_all(&dir);
         assert!(collect(&dir).is_err());

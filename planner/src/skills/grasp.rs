@@ -2,7 +2,7 @@
 //! and set down in a free slot; the gripper's width after the lift says
 //! whether anything was held.
 
-use duqim_shared::msg::{GraspCandidate, GripperAction};
+use duqim_shared::msg::{GraspCandidate, GripperAction, JointState};
 use duqim_shared::panda::limits::{FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
 use glam::{DVec2, DVec3};
 
@@ -24,6 +24,32 @@ pub enum GraspOutcome {
     Skipped(String),
 }
 
+/// Where a grasp has got to; told to whoever labels the attempts afterwards
+/// (the scorer), with the robot's state there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GraspPhase {
+    /// The fingers closed and squeezed, before the lift.
+    Closed,
+    /// Lifted above the bin.
+    Lifted,
+    /// Carried to the drop-off pose, before setting down.
+    AtDropOff,
+}
+
+/// Listens to a grasp's phases. It only listens: nothing it is told comes
+/// back into the grasp, so a labeller that reads ground truth cannot steer it.
+pub trait GraspWatch {
+    /// The grasp reached `phase` with the robot (and its hand) in `state`.
+    fn reached(&mut self, phase: GraspPhase, state: &JointState) -> Result<()>;
+}
+
+/// A watch that hears nothing.
+impl GraspWatch for () {
+    fn reached(&mut self, _: GraspPhase, _: &JointState) -> Result<()> {
+        Ok(())
+    }
+}
+
 /// Where the `k`-th delivered object is set down, relative to the drop-off
 /// box's centre: spread out, so that objects do not land on each other.
 const DROP_SLOTS: [(f64, f64); 5] = [
@@ -35,7 +61,7 @@ const DROP_SLOTS: [(f64, f64); 5] = [
 ];
 
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
-/// with the hand open above the bin.
+/// with the hand open above the bin. `watch` hears each phase reached.
 pub fn execute_grasp(
     robot: &mut Robot,
     cell: &Workcell,
@@ -43,6 +69,7 @@ pub fn execute_grasp(
     g: &GraspCandidate,
     speed: f64,
     slot: usize,
+    watch: &mut dyn GraspWatch,
 ) -> Result<GraspOutcome> {
     let pose = g.pose.to_affine();
     let closing = pose.matrix3.y_axis;
@@ -106,10 +133,12 @@ pub fn execute_grasp(
     )?;
     // Let the squeeze build up before lifting.
     let closed = robot.pause(150_000_000)?;
+    watch.reached(GraspPhase::Closed, &closed)?;
     for q in &up {
         robot.move_to(q, 0.3).map_err(phase("lift"))?;
     }
     let after = robot.pause(200_000_000)?;
+    watch.reached(GraspPhase::Lifted, &after)?;
     let held = after.gripper_grasped != 0 && after.gripper_width > 0.004;
     let tcp = duqim_shared::panda::tcp_pose(&closed.q).translation;
     eprintln!(
@@ -124,9 +153,10 @@ pub fn execute_grasp(
     );
     if held {
         // Gently: a swing turns a long object in the fingers.
-        robot
+        let carried = robot
             .move_to(&poses.drop, speed.min(0.4))
             .map_err(phase("carry"))?;
+        watch.reached(GraspPhase::AtDropOff, &carried)?;
         // Set it down: the object reaches at most `standoff` below the TCP, so
         // this leaves it at most 1.2 cm above the drop-off floor (a fall of
         // 0.49 m/s; fragile objects break above 0.6).

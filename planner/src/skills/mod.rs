@@ -14,7 +14,7 @@ pub mod grasp;
 pub mod push;
 pub mod recover;
 
-pub use grasp::{GraspOutcome, execute_grasp};
+pub use grasp::{GraspOutcome, GraspPhase, GraspWatch, execute_grasp};
 pub use push::{MAX_PUSHES, PUSH_DISTANCE, execute_push, push_target};
 pub use recover::recover;
 
