@@ -132,7 +132,7 @@ fn control(
     until: Option<Instant>,
     stats: &mut LoopStats,
 ) -> Result<u64> {
-    let node = services::node("duqim-controller")?;
+    let node = services::process_node("duqim-controller", prefix)?;
     let mut link: Box<dyn RobotLink> = match link_kind {
         LinkKind::Sim => Box::new(SimLink::open(&node, prefix)?),
         #[cfg(feature = "fci")]

@@ -220,7 +220,7 @@ fn publish_maps(
 
 /// Serves scene estimates until a signal, `max_frames` or the idle timeout.
 pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
-    let node = services::node("duqim-perception")?;
+    let node = services::process_node("duqim-perception", &cfg.prefix)?;
     let camera = services::slice_subscriber(&node, &cfg.prefix, &services::CAMERA_FRAME)?;
     let truth_sub = if matches!(cfg.backend, Backend::Oracle(_)) {
         Some(services::subscriber(

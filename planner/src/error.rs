@@ -23,6 +23,16 @@ pub enum PlannerError {
         /// Which process should have answered.
         process: &'static str,
     },
+    /// A peer process that was running died or stopped (exit code 3).
+    #[error(
+        "{process} {how} (its iceoryx2 node is gone); see its log, then start the system again"
+    )]
+    PeerGone {
+        /// Which process.
+        process: &'static str,
+        /// `died` (killed, crashed) or `stopped` (exited).
+        how: &'static str,
+    },
     /// The controller refused or aborted a motion.
     #[error("motion {id} failed: {reason}")]
     Motion {
@@ -63,7 +73,7 @@ impl ExitStatus for PlannerError {
         match self {
             Self::Config(_) => exit::USAGE,
             // Another process never answered (the message names it).
-            Self::Timeout { .. } => exit::PEER,
+            Self::Timeout { .. } | Self::PeerGone { .. } => exit::PEER,
             Self::Interrupted => exit::INTERRUPTED,
             Self::Shared(e) => e.exit_code(),
             Self::Unreachable(_) | Self::Motion { .. } | Self::Io { .. } => exit::FAILED,

@@ -42,7 +42,20 @@ pub struct Robot {
     pub timeout: Duration,
     /// SIGINT or SIGTERM arrived (sticky; see `check_signal`).
     interrupted: bool,
+    /// Service-name prefix (the peers' node names carry it).
+    prefix: String,
+    /// Peers seen alive so far, by [`PEERS`] index: only a peer once seen can
+    /// be missed (a real cell runs no simulator).
+    seen: [bool; PEERS.len()],
+    /// When the node registry was last read.
+    peers_read: Option<Instant>,
 }
+
+/// The processes the planner waits on.
+const PEERS: [&str; 3] = ["duqim-sim", "duqim-controller", "duqim-perception"];
+/// A wait this long (wall time) starts reading the node registry, once a
+/// second, for a peer that died or stopped.
+const PEER_CHECK_AFTER: Duration = Duration::from_secs(2);
 
 impl core::fmt::Debug for Robot {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -55,7 +68,7 @@ impl core::fmt::Debug for Robot {
 impl Robot {
     /// Opens every port under `prefix`.
     pub fn open(prefix: &str) -> Result<Self> {
-        let node = services::node("duqim-planner")?;
+        let node = services::process_node("duqim-planner", prefix)?;
         let state = services::subscriber(&node, prefix, &services::PANDA_STATE)?;
         let requests = services::publisher(&node, prefix, &services::MOTION_REQUEST)?;
         let status = services::subscriber(&node, prefix, &services::MOTION_STATUS)?;
@@ -77,7 +90,44 @@ impl Robot {
             received_ns: 0,
             timeout: Duration::from_secs(60),
             interrupted: false,
+            prefix: prefix.to_owned(),
+            seen: [false; PEERS.len()],
+            peers_read: None,
         })
+    }
+
+    /// During a wait begun at `since`: once it has lasted
+    /// [`PEER_CHECK_AFTER`], reads the node registry (at most once a second)
+    /// and names a peer that was seen alive and has died or stopped, so that
+    /// the planner stops within seconds instead of at its timeout.
+    fn check_peers(&mut self, since: Instant) -> Result<()> {
+        if since.elapsed() < PEER_CHECK_AFTER && self.seen.iter().any(|&s| s) {
+            return Ok(());
+        }
+        if self
+            .peers_read
+            .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
+        {
+            return Ok(());
+        }
+        self.peers_read = Some(Instant::now());
+        let states = services::peers(&self.prefix, &PEERS)?;
+        // A killed peer first: the others may be stopping because of it.
+        for (want, how) in [
+            (services::Peer::Dead, "died"),
+            (services::Peer::Absent, "stopped"),
+        ] {
+            if let Some(i) = (0..PEERS.len()).find(|&i| self.seen[i] && states[i] == want) {
+                return Err(PlannerError::PeerGone {
+                    process: PEERS[i],
+                    how,
+                });
+            }
+        }
+        for (seen, state) in self.seen.iter_mut().zip(&states) {
+            *seen |= *state == services::Peer::Alive;
+        }
+        Ok(())
     }
 
     /// Errors with [`PlannerError::Interrupted`] once SIGINT/SIGTERM arrived,
@@ -128,6 +178,7 @@ impl Robot {
                 return Ok(s);
             }
             self.check_signal()?;
+            self.check_peers(t)?;
             if t.elapsed() > self.timeout {
                 return Err(PlannerError::Timeout {
                     what: "a joint state",
@@ -154,6 +205,7 @@ impl Robot {
                 return Ok(s);
             }
             self.check_signal()?;
+            self.check_peers(t)?;
             if t.elapsed() > self.timeout {
                 return Err(PlannerError::Timeout {
                     what,
@@ -220,6 +272,7 @@ impl Robot {
                 last_beat = s.stamp_ns;
             }
             self.check_signal()?;
+            self.check_peers(t)?;
             if t.elapsed() > self.timeout {
                 return Err(PlannerError::Timeout {
                     what: "the end of a motion",
@@ -294,6 +347,7 @@ impl Robot {
             // Keep the state fresh (and the sim's queue drained) while waiting.
             self.poll_state()?;
             self.check_signal()?;
+            self.check_peers(t)?;
             if t.elapsed() > self.timeout {
                 return Err(PlannerError::Timeout {
                     what: "a scene estimate",

@@ -2,10 +2,12 @@
 //! controller as processes in lockstep: the arm is driven into the bin floor,
 //! the controller's tracking guard stops it, and `skills::recover` brings it
 //! back to the observation pose, as the episode loop does after any aborted
-//! grasp, push or view.
+//! grasp, push or view. And a peer killed under the planner: named within
+//! seconds, not at the reply timeout.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use duqim_planner::PlannerError;
@@ -13,6 +15,10 @@ use duqim_planner::robot::Robot;
 use duqim_planner::skills::recover;
 use duqim_planner::workcell::{Poses, Workcell, solve_tcp, top_down};
 use glam::DVec3;
+
+/// One pair of processes at a time: in lockstep, simulated time runs while the
+/// planner is descheduled, and two pairs on two cores starve each other.
+static SERIAL: Mutex<()> = Mutex::new(());
 
 fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
@@ -69,6 +75,7 @@ fn start(name: &str, args: &[&str], prefix: &str, log: &std::path::Path) -> Proc
 
 #[test]
 fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("test-recovery-{}/", std::process::id());
     let dir = std::env::temp_dir().join(format!("duqim-recovery-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -130,6 +137,62 @@ fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
     assert!(
         log.contains("guard"),
         "the controller logs the guard: {log}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_killed_controller_is_named_within_seconds_not_at_the_timeout() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("test-peer-{}/", std::process::id());
+    let dir = std::env::temp_dir().join(format!("duqim-peer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let _sim = start(
+        "duqim-sim",
+        &[
+            "run",
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--camera-period",
+            "0",
+        ],
+        &prefix,
+        &dir.join("sim.log"),
+    );
+    let mut controller = start(
+        "duqim-controller",
+        &["run", "--robot", "sim", "--lockstep"],
+        &prefix,
+        &dir.join("controller.log"),
+    );
+    let mut robot = Robot::open(&prefix).unwrap();
+    robot.timeout = Duration::from_secs(60);
+    let poses = Poses::new(&Workcell::default()).unwrap();
+    robot.move_to(&poses.observe, 0.6).unwrap();
+    let _ = Command::new("kill")
+        .args(["-KILL", &controller.0.id().to_string()])
+        .status();
+    let _ = controller.0.wait();
+    let t = Instant::now();
+    let err = robot
+        .move_to(&poses.drop, 0.6)
+        .expect_err("no controller answers");
+    assert!(
+        matches!(
+            err,
+            PlannerError::PeerGone {
+                process: "duqim-controller",
+                how: "died"
+            }
+        ),
+        "{err}"
+    );
+    assert!(
+        t.elapsed() < Duration::from_secs(10),
+        "named after {:?}",
+        t.elapsed()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,6 +12,7 @@
 use core::fmt::Debug;
 use core::marker::PhantomData;
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -343,6 +344,53 @@ pub fn node(name: &str) -> Result<Node<Ipc>> {
         .config(&Config::default())
         .create::<Ipc>()
         .map_err(ipc("node"))
+}
+
+/// The node of process `process` (e.g. `duqim-sim`) serving under `prefix`,
+/// named `process@prefix` (see [`node`]), so that [`peers`] tells one
+/// system's processes from another's on the same machine.
+pub fn process_node(process: &str, prefix: &str) -> Result<Node<Ipc>> {
+    node(&format!("{process}@{prefix}"))
+}
+
+/// How a peer process's node stands in iceoryx2's registry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Peer {
+    /// Its process runs.
+    Alive,
+    /// Its process died without cleaning up (killed, crashed).
+    Dead,
+    /// No node of that name: never started, or stopped cleanly.
+    Absent,
+}
+
+/// The state of each of `processes` (as given to [`process_node`]) under
+/// `prefix`, in order. Reads the node registry: call it when a wait drags on,
+/// not in a loop that must be fast.
+pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
+    let names: Vec<String> = processes.iter().map(|p| format!("{p}@{prefix}")).collect();
+    let mut out = vec![Peer::Absent; processes.len()];
+    Node::<Ipc>::list(&Config::default(), |state| {
+        let (details, seen) = match &state {
+            NodeState::Alive(v) => (v.details(), Peer::Alive),
+            NodeState::Dead(v) => (v.details(), Peer::Dead),
+            _ => return CallbackProgression::Continue,
+        };
+        if let Some(d) = details {
+            for (slot, name) in out.iter_mut().zip(&names) {
+                // A restarted process leaves a dead node beside its live one.
+                if d.name().as_str() == name && *slot != Peer::Alive {
+                    *slot = seen;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| Error::Ipc {
+        service: "node list",
+        detail: format!("{e:?}"),
+    })?;
+    Ok(out)
 }
 
 /// See [`node`]: SIGTERM when the supervisor named by `DUQIM_PARENT_PID` dies.

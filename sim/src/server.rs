@@ -109,7 +109,7 @@ struct Ports {
 
 impl Ports {
     fn open(prefix: &str) -> Result<Self> {
-        let node = services::node("duqim-sim")?;
+        let node = services::process_node("duqim-sim", prefix)?;
         Ok(Self {
             state: services::publisher(&node, prefix, &services::PANDA_STATE)?,
             truth: services::publisher(&node, prefix, &services::GROUND_TRUTH)?,
