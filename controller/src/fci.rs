@@ -254,8 +254,8 @@ impl FciLink {
         ));
         let mut state = robot.read_once().map_err(fci("first state"))?;
         if state.robot_mode == franka::RobotMode::Reflex && cfg.recover {
-            eprintln!(
-                "duqim-controller: clearing the reflex ({}) as asked (--recover)",
+            tracing::info!(
+                "clearing the reflex ({}) as asked (--recover)",
                 state.current_errors.names().join(", ")
             );
             robot

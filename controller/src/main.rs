@@ -299,6 +299,7 @@ fn rehearse(
 }
 
 fn main() -> ExitCode {
+    duqim_shared::logging::init();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {

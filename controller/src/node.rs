@@ -86,7 +86,7 @@ impl Bridge {
             if c.seq != self.last_gripper_seq {
                 self.last_gripper_seq = c.seq;
                 if let Err(e) = link.gripper(c.payload()) {
-                    eprintln!("duqim-controller: gripper command {}: {e}", c.seq);
+                    tracing::warn!("gripper command {}: {e}", c.seq);
                 }
             }
         }
@@ -114,7 +114,7 @@ pub fn run(
         SafetyConfig::default(),
     )
     .with_gravity(gravity);
-    eprintln!("duqim-controller: ready (robot link: {})", link.name());
+    tracing::info!("ready (robot link: {})", link.name());
     control_loop(node, link, &mut ctl, cfg, stats, &mut ports)
 }
 
@@ -144,7 +144,7 @@ impl GuardLog {
                 loop {
                     let done = flag.load(Ordering::Acquire);
                     while let Some(e) = consumer.dequeue() {
-                        eprintln!("duqim-controller: guard: {e}");
+                        tracing::warn!("guard: {e}");
                     }
                     if done {
                         break;
@@ -205,8 +205,8 @@ fn control_loop(
             // States stopped after they had flowed: the robot (or the
             // simulator) is gone. The stale ticks above already hold the arm.
             if ticks > 0 && waited.elapsed() > STATE_LOST {
-                eprintln!(
-                    "duqim-controller: no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
+                tracing::warn!(
+                    "no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
                     STATE_LOST.as_millis()
                 );
                 return Err(ControllerError::NoState {
@@ -217,7 +217,7 @@ fn control_loop(
         };
         let t0 = monotonic_ns();
         if cfg.lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
-            eprintln!("duqim-controller: the trajectory planner did not answer within 5 s");
+            tracing::warn!("the trajectory planner did not answer within 5 s");
         }
         let cmd = ctl.tick(&state);
         let t1 = monotonic_ns();
@@ -254,7 +254,7 @@ fn control_loop(
             .map_err(ipc("motion request receive"))?
         {
             if let Err(e) = ctl.request(r.payload()) {
-                eprintln!("duqim-controller: {e}");
+                tracing::warn!("{e}");
             }
         }
         let (status, changed) = ctl.take_status();

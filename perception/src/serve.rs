@@ -249,8 +249,8 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         processing_us: Histogram::new_with_bounds(1, 60_000_000, 3)
             .map_err(|e| PerceptionError::Config(e.to_string()))?,
     };
-    eprintln!(
-        "duqim-perception: ready ({}, {} grasps)",
+    tracing::info!(
+        "ready ({}, {} grasps)",
         match &cfg.backend {
             Backend::AdjNet { .. } => "Adj-Net",
             Backend::Oracle(_) => "ORACLE",
@@ -359,10 +359,7 @@ fn refuse(report: &mut ServeReport, seq: u64, why: &dyn core::fmt::Display) {
     report.refused += 1;
     let why = why.to_string();
     if report.refused == 1 || report.refused.is_multiple_of(100) {
-        eprintln!(
-            "duqim-perception: frame {seq} refused ({} so far): {why}",
-            report.refused
-        );
+        tracing::warn!("frame {seq} refused ({} so far): {why}", report.refused);
     }
     report.last_refusal = Some(why);
 }

@@ -249,10 +249,10 @@ impl<'a> Episode<'a> {
             return Ok(Next::Decide);
         };
         round.used.push(v);
-        eprintln!("duqim-planner: H_max {h_max:.3} > H_th: view {v}");
+        tracing::info!("H_max {h_max:.3} > H_th: view {v}");
         if let Err(e) = self.robot.move_to(&self.views[v].q, cfg.speed) {
             // A view the arm could not reach this time: try another.
-            eprintln!("duqim-planner: view {v} failed: {e}");
+            tracing::warn!("view {v} failed: {e}");
             recover(&mut self.robot, &self.poses, cfg.speed, &e)?;
             return Ok(Next::Decide);
         }
@@ -287,8 +287,8 @@ impl<'a> Episode<'a> {
         let cfg = self.cfg;
         let at = grasp.pose.to_affine().translation;
         self.scorer.action_started(at)?;
-        eprintln!(
-            "duqim-planner: grasp object {} at ({:.3}, {:.3}, {:.3}), width {:.3}, quality {:.2}, P(safe) {p_safe:.2}, H_max {h_max:.3}{}",
+        tracing::info!(
+            "grasp object {} at ({:.3}, {:.3}, {:.3}), width {:.3}, quality {:.2}, P(safe) {p_safe:.2}, H_max {h_max:.3}{}",
             grasp.object,
             at.x,
             at.y,
@@ -317,7 +317,7 @@ impl<'a> Episode<'a> {
             Err(e @ PlannerError::Motion { .. }) => {
                 // A tracking error (e.g. a collision) or a refused
                 // motion mid-grasp: a failed attempt.
-                eprintln!("duqim-planner: grasp aborted: {e}");
+                tracing::warn!("grasp aborted: {e}");
                 let phase = e.phase().unwrap_or("unknown").to_owned();
                 recover(&mut self.robot, &self.poses, cfg.speed, &e)?;
                 (
@@ -330,7 +330,7 @@ impl<'a> Episode<'a> {
         };
         if let GraspOutcome::Skipped(why) = &outcome {
             // Not an attempt: nothing moved. Decide again without it.
-            eprintln!("duqim-planner: grasp skipped: {why}");
+            tracing::warn!("grasp skipped: {why}");
             round.candidates.retain(|c| c != &grasp);
             return Ok(Next::Decide);
         }
@@ -344,9 +344,10 @@ impl<'a> Episode<'a> {
         } else {
             held
         };
-        eprintln!(
-            "duqim-planner: -> {outcome:?} (scorer: object {:?} by {:?}, in the drop-off box: {success})",
-            who.object, who.by
+        tracing::info!(
+            "-> {outcome:?} (scorer: object {:?} by {:?}, in the drop-off box: {success})",
+            who.object,
+            who.by
         );
         if held {
             self.delivered += 1;
@@ -363,7 +364,7 @@ impl<'a> Episode<'a> {
         let who = Attribution { success, ..who };
         let failure = self.scorer.grasp_failure(&who, &end);
         if let Some((f, _)) = &failure {
-            eprintln!("duqim-planner:    (scorer: failed: {})", f.name());
+            tracing::warn!("(scorer: failed: {})", f.name());
         }
         let record = ActionRecord::grasp(who, held, note, failure);
         self.scorer.record(if cfg.policy.is_duqim() {
@@ -374,9 +375,12 @@ impl<'a> Episode<'a> {
         if let Some(last) = self.scorer.last()
             && last.broke + last.spilled > 0
         {
-            eprintln!(
-                "duqim-planner:    (scorer: {} broken, {} spilled during it: objects {:?}; grasped {:?})",
-                last.broke, last.spilled, last.damaged, last.object
+            tracing::info!(
+                "(scorer: {} broken, {} spilled during it: objects {:?}; grasped {:?})",
+                last.broke,
+                last.spilled,
+                last.damaged,
+                last.object
             );
         }
         Ok(Next::Look)
@@ -395,18 +399,22 @@ impl<'a> Episode<'a> {
         };
         self.pushed.push(p);
         self.scorer.action_started(p)?;
-        eprintln!(
-            "duqim-planner: no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
-            p.x, p.y, p.z, away.x, away.y
+        tracing::info!(
+            "no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
+            p.x,
+            p.y,
+            p.z,
+            away.x,
+            away.y
         );
         let note = match execute_push(&mut self.robot, &cfg.cell, &self.poses, p, away, cfg.speed) {
             Ok(None) => None,
             Ok(Some(why)) => {
-                eprintln!("duqim-planner: push skipped: {why}");
+                tracing::warn!("push skipped: {why}");
                 return Ok(Next::Decide);
             }
             Err(e @ PlannerError::Motion { .. }) => {
-                eprintln!("duqim-planner: push aborted: {e}");
+                tracing::warn!("push aborted: {e}");
                 recover(&mut self.robot, &self.poses, cfg.speed, &e)?;
                 Some(e.to_string())
             }

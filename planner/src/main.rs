@@ -204,6 +204,7 @@ fn episode(command: Command) -> Result<()> {
 }
 
 fn main() -> ExitCode {
+    duqim_shared::logging::init();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -10,7 +10,7 @@
 //! - [`grasp`]: top-down grasps between the image and the base frame (grasp maps).
 //! - [`panda`]: the Franka Emika Panda model (kinematics, dynamics, limits, IK).
 //! - [`workcell`]: the bin and the drop-off box.
-//! - [`exit`]: the exit codes every binary uses.
+//! - [`exit`]: the exit codes every binary uses; [`logging`]: how every process logs.
 //! - [`report`]: the percentiles and table rows every latency figure is reported with.
 //!
 //! Conventions, everywhere: SI units and radians; the base frame is `panda_link0`
@@ -23,6 +23,7 @@ pub mod clock;
 pub mod error;
 pub mod exit;
 pub mod grasp;
+pub mod logging;
 pub mod msg;
 pub mod panda;
 pub mod report;

@@ -148,15 +148,10 @@ fn run(args: &RunArgs) -> Result<()> {
         max_ticks: args.max_ticks,
         ..ServerConfig::default()
     };
-    tracing::info!(clock = ?cfg.clock, objects = world.objects().len(), "duqim-sim serving");
-    eprintln!(
-        "duqim-sim: ready ({:?}, {} objects)",
-        cfg.clock,
-        world.objects().len()
-    );
+    tracing::info!("ready ({:?}, {} objects)", cfg.clock, world.objects().len());
     let report = serve(world, &PandaModel::default(), &cfg)?;
-    eprintln!(
-        "duqim-sim: stopped after {} ticks; frames {}, missed commands {}, communication errors {}, rejected commands {}",
+    tracing::info!(
+        "stopped after {} ticks; frames {}, missed commands {}, communication errors {}, rejected commands {}",
         report.ticks,
         report.frames,
         report.missed_commands,
@@ -202,8 +197,8 @@ fn dataset(args: &DatasetArgs) -> Result<()> {
     };
     let views = duqim_sim::dataset::generate_dataset(&cfg)?;
     let objects: usize = views.iter().map(|v| v.objects.len()).sum();
-    eprintln!(
-        "duqim-sim: wrote {} views ({objects} annotated objects) to {}",
+    tracing::info!(
+        "wrote {} views ({objects} annotated objects) to {}",
         views.len(),
         args.out.display()
     );
@@ -211,10 +206,7 @@ fn dataset(args: &DatasetArgs) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    duqim_shared::logging::init();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Run(args) => run(args),

@@ -141,8 +141,8 @@ pub fn execute_grasp(
     watch.reached(GraspPhase::Lifted, &after)?;
     let held = after.gripper_grasped != 0 && after.gripper_width > 0.004;
     let tcp = duqim_shared::panda::tcp_pose(&closed.q).translation;
-    eprintln!(
-        "duqim-planner:    closed at TCP ({:.3}, {:.3}, {:.3}) (target z {grasp_z:.3}): width {:.4} grasped {}; after lift width {:.4} grasped {}",
+    tracing::info!(
+        "closed at TCP ({:.3}, {:.3}, {:.3}) (target z {grasp_z:.3}): width {:.4} grasped {}; after lift width {:.4} grasped {}",
         tcp.x,
         tcp.y,
         tcp.z,
@@ -174,7 +174,7 @@ pub fn execute_grasp(
             // which is as good as arriving.
             match robot.move_to(q, 0.1) {
                 Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
-                Err(e) => eprintln!("duqim-planner:    set down stopped early: {e}"),
+                Err(e) => tracing::warn!("set down stopped early: {e}"),
                 Ok(_) => {}
             }
         }

@@ -29,8 +29,8 @@ pub fn recover(robot: &mut Robot, poses: &Poses, speed: f64, cause: &PlannerErro
             Ok(_) => return Ok(()),
             Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
             Err(e) => {
-                eprintln!(
-                    "duqim-planner: return to observe failed ({e}); moving the joints away from their limits"
+                tracing::warn!(
+                    "return to observe failed ({e}); moving the joints away from their limits"
                 );
                 let q = robot.state()?.q;
                 if let Err(PlannerError::Interrupted) =
