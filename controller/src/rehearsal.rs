@@ -55,8 +55,8 @@ const HOLD: Limits = Limits {
 };
 /// The motion. franka-sim steps its physics on its own thread of a non-RT
 /// machine, so the largest error is set by that thread's worst hiccup (0.015 to
-/// 0.047 rad over runs on one idle machine, 2026-12-13/15) rather than by the
-/// law; the RMS (0.004 to 0.013 rad) is the figure of the law. The max limit
+/// 0.047 rad over runs on one idle machine, 2026-12-13/15; 0.058 in a CI run)
+/// rather than by the law; the RMS (0.004 to 0.015 rad) is the figure of the law. The max limit
 /// still catches what a broken law does (a wrong sign or unit diverges past
 /// 0.3 rad within a second).
 const MOTION: Limits = Limits {
