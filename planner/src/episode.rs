@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use duqim_shared::adjacency::{Association, Posterior};
+use duqim_shared::adjacency::{Adjacency, Association, Posterior};
 use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
 use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
 use glam::DVec3;
@@ -211,7 +211,7 @@ impl<'a> Episode<'a> {
                 round.extra,
                 &self.cfg.decision,
             ) {
-                Decision::View { h_max } => self.view(&mut round, h_max)?,
+                Decision::View { h_max } => self.view(&mut round, &a, h_max)?,
                 Decision::Grasp {
                     grasp,
                     p_safe,
@@ -231,15 +231,14 @@ impl<'a> Episode<'a> {
     }
 
     /// Alg. 1's view: the most informative reachable viewpoint, fused (eq. 4).
-    fn view(&mut self, round: &mut Round, h_max: f32) -> Result<Next> {
+    fn view(&mut self, round: &mut Round, a: &Adjacency, h_max: f32) -> Result<Next> {
         let cfg = self.cfg;
-        let a = round.posterior.adjacency();
         let scene = &round.scene;
         let size = (scene.intrinsics.cx * 2.0, scene.intrinsics.cy * 2.0);
         let Some(v) = best_view(
             &self.views,
             &round.used,
-            &a,
+            a,
             &round.positions,
             &round.observed,
             &scene.intrinsics,
