@@ -6,8 +6,11 @@
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
 #                         [--out runs/experiment] [--seed 100] [--families "orderly random"]
 #                         [--grasp-model models/grasp.onnx] [--results results/bin_clearing]
-#                         [--policies "duqim baseline"]
+#                         [--policies "duqim baseline"] [--bin-dir DIR]
 #
+# --bin-dir runs the episodes with the four binaries in DIR instead of building
+# target/release (another commit's build, to compare two commits on the same
+# seeds: `cargo build --release` there, then copy its four binaries to DIR).
 # --grasp-model picks the grasp network every policy uses (models/grasp_object.onnx:
 # labels from each object's own geometry, the GR-ConvNet-faithful baseline);
 # --results names the folder the episodes' JSON is kept in and its table
@@ -27,7 +30,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
 families="orderly random"; grasp_model=models/grasp.onnx; results=results/bin_clearing
-policies="duqim baseline"
+policies="duqim baseline"; bin_dir=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenes) scenes="$2"; shift 2 ;;
@@ -39,7 +42,8 @@ while [[ $# -gt 0 ]]; do
     --grasp-model) grasp_model="$2"; shift 2 ;;
     --results) results="$2"; shift 2 ;;
     --policies) policies="$2"; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    --bin-dir) bin_dir="$2"; shift 2 ;;
+    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -55,7 +59,13 @@ for entry in "${policy_list[@]}"; do
   case "${entry%%@*}" in duqim|duqim-target|baseline) ;; *) echo "experiment: policy ${entry%%@*} must be duqim, duqim-target or baseline" >&2; exit 2 ;; esac
   if [[ "$entry" == *@* && ! -f "${entry#*@}" ]]; then echo "experiment: grasp model ${entry#*@} (in --policies) not found" >&2; exit 2; fi
 done
-cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
+if [[ -z "$bin_dir" ]]; then
+  cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 || exit 2
+  bin_dir=target/release
+fi
+for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
+  if [[ ! -x "$bin_dir/$b" ]]; then echo "experiment: --bin-dir $bin_dir has no executable $b" >&2; exit 2; fi
+done
 total=$(( ${#kinds[@]} * ${#family_list[@]} * ${#policy_list[@]} * scenes * runs ))
 n=0; ran=0; started=$(date +%s)
 # Run-major: an interrupted experiment has every cell at (almost) the same
@@ -77,7 +87,7 @@ for ((r = 0; r < runs; r++)); do
             eta="$((left * per / 60)) min"
           fi
           printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$((seed + s))" "$r" "$eta" >&2
-          bash scripts/launch.sh --no-build --policy "$policy" --family "$family" --seed "$((seed + s))" \
+          bash scripts/launch.sh --bin-dir "$bin_dir" --policy "$policy" --family "$family" --seed "$((seed + s))" \
             --perception "$kind" --grasp-model "$model" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
           touch "$dir/done"
           ran=$((ran + 1))
@@ -105,5 +115,5 @@ for d in "$out"/*/*/*/*/; do
   fi
 done
 echo "experiment: $failed episode(s) without a result; the table leaves them out" >&2
-./target/release/duqim-planner table --runs "$results" --markdown "$results.md"
+"$bin_dir/duqim-planner" table --runs "$results" --markdown "$results.md"
 echo "experiment: $results.md (episode JSON in $results/, logs under $out)" >&2

@@ -24,7 +24,7 @@ use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
 use crate::frame::{FrameView, SELF_RANGE};
-use crate::grasp::{GraspConfig, HeightMap, Placement, candidate, hand_fits};
+use crate::grasp::{GraspConfig, HeightMap, Placement, candidate, hand_fits, widest_factor};
 use crate::runtime;
 
 /// The model's name in contract errors.
@@ -320,6 +320,8 @@ fn placement(
     for depth in depths {
         let tip_z = top - depth;
         if let Some((floor, seen)) = hand_fits(map, centre, closing, width, tip_z, cfg) {
+            // The deepest fit: shallower ones reach the widest section less.
+            let reach = widest_factor(frame, centre, closing, width, top, tip_z);
             let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
             return Some(Placement {
                 centre,
@@ -331,7 +333,7 @@ fn placement(
                     tip_z - 0.05
                 },
                 width,
-                quality: (quality * contact * (0.3 + 0.7 * seen)).clamp(0.0, 1.0),
+                quality: (quality * contact * reach * (0.3 + 0.7 * seen)).clamp(0.0, 1.0),
             });
         }
     }

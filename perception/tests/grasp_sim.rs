@@ -132,7 +132,8 @@ fn a_frame_whose_slice_does_not_match_its_header_is_refused() {
     assert!(FrameView::new(h, &r.bytes).is_err());
 }
 
-/// The best grasp on each object of `scene`, seen top-down from above the bin.
+/// The best grasp on each object of `scene` that has one, seen top-down from
+/// above the bin.
 fn top_grasps(
     scene: &str,
 ) -> (
@@ -153,7 +154,7 @@ fn top_grasps(
         .boxes
         .iter()
         .enumerate()
-        .map(|(k, b)| grasp_in_box(&view, b, k as i32, &GraspConfig::default()).expect("a grasp"))
+        .filter_map(|(k, b)| grasp_in_box(&view, b, k as i32, &GraspConfig::default()))
         .collect();
     (g, r.truth, seen.truth_index)
 }
@@ -374,4 +375,84 @@ fn detections_of_the_bin_itself_have_no_object_position() {
         "{p}"
     );
     assert!((p.z - 0.051).abs() < 0.006, "{p}");
+}
+
+/// A lying bottle: 46 mm across, its axis along x at z = 0.033.
+const LYING_BOTTLE: &str = r#"
+[[objects]]
+name = "bottle"
+shape = "cylinder"
+half_extents = [0.023, 0.023, 0.06]
+position = [0.5, 0.0, 0.033]
+rpy = [0.0, 1.5708, 0.0]
+colour = [40, 170, 90]
+"#;
+
+#[test]
+fn a_lying_bottle_is_grasped_at_its_widest_section() {
+    let (g, _, index) = top_grasps(LYING_BOTTLE);
+    let k = index
+        .iter()
+        .position(|&t| t == 0)
+        .expect("the bottle is seen");
+    let bottle = g
+        .iter()
+        .find(|c| c.object == k as i32)
+        .expect("a grasp on the lying bottle");
+    let tip =
+        bottle.pose.to_affine().translation.z - duqim_shared::panda::limits::FINGERTIP_BELOW_TCP;
+    // Closed above the axis the pads squeeze a round object out.
+    assert!(
+        tip <= 0.033 + 0.004,
+        "fingertips at {tip:.4}, the axis at 0.033"
+    );
+}
+
+#[test]
+fn a_lying_bottle_between_taller_neighbours_is_offered_only_at_shoulder_quality() {
+    let (alone, _, index) = top_grasps(LYING_BOTTLE);
+    let k = index
+        .iter()
+        .position(|&t| t == 0)
+        .expect("the bottle is seen");
+    let free = alone
+        .iter()
+        .find(|c| c.object == k as i32)
+        .expect("a grasp alone");
+    // Boxes either side, their tops (z = 0.04) 7 mm above the bottle's axis:
+    // the pads stop on them, above the widest section.
+    let scene = format!(
+        "{LYING_BOTTLE}{}",
+        r#"
+[[objects]]
+name = "left"
+shape = "box"
+half_extents = [0.05, 0.015, 0.015]
+position = [0.5, 0.046, 0.025]
+[[objects]]
+name = "right"
+shape = "box"
+half_extents = [0.05, 0.015, 0.015]
+position = [0.5, -0.046, 0.025]
+"#
+    );
+    let (g, _, index) = top_grasps(&scene);
+    let k = index
+        .iter()
+        .position(|&t| t == 0)
+        .expect("the bottle is seen");
+    for c in g.iter().filter(|c| c.object == k as i32) {
+        let tip =
+            c.pose.to_affine().translation.z - duqim_shared::panda::limits::FINGERTIP_BELOW_TCP;
+        assert!(
+            tip < 0.033 + 0.004 || c.quality < 0.3 * free.quality,
+            "a shoulder grasp (tips at {tip:.4}) at quality {} beside {} alone",
+            c.quality,
+            free.quality
+        );
+    }
+    assert!(
+        g.iter().any(|c| c.object != k as i32),
+        "the boxes beside it are grasped"
+    );
 }

@@ -72,22 +72,36 @@ fn positions(s: &SceneEstimate) -> Vec<Option<DVec3>> {
         .collect()
 }
 
-/// Candidates with the quality of any that repeat a recent failure (same
-/// place within 1.5 cm, same closing direction within 25°) cut to a third.
-fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspCandidate> {
+/// Whether `g` is nearly the grasp at `at` closing along `closing`: the same
+/// place within 1.5 cm and the same closing direction within 25°.
+fn same_grasp(g: &GraspCandidate, at: DVec3, closing: DVec3) -> bool {
+    let p = g.pose.to_affine();
+    let d = p.translation - at;
+    (d.x * d.x + d.y * d.y).sqrt() < 0.015 && p.matrix3.y_axis.dot(closing).abs() > 0.9
+}
+
+/// The candidates less any that repeat a grasp blocked since the bin last
+/// changed (the fingers met something above the grasp height there, and
+/// nothing has moved since: they would again), with the quality of any that
+/// repeat a recent failure cut to a third.
+fn penalised(
+    grasps: &[GraspCandidate],
+    failed: &[(DVec3, DVec3)],
+    blocked: &[(DVec3, DVec3)],
+) -> Vec<GraspCandidate> {
     grasps
         .iter()
+        .filter(|g| {
+            !blocked
+                .iter()
+                .any(|&(at, closing)| same_grasp(g, at, closing))
+        })
         .map(|g| {
-            let p = g.pose.to_affine();
             // Each earlier failure of nearly this grasp divides its quality by
             // three: a spot that failed twice is rarely worth a third try.
             let repeats = failed
                 .iter()
-                .filter(|(at, closing)| {
-                    let d = p.translation - *at;
-                    (d.x * d.x + d.y * d.y).sqrt() < 0.015
-                        && p.matrix3.y_axis.dot(*closing).abs() > 0.9
-                })
+                .filter(|&&(at, closing)| same_grasp(g, at, closing))
                 .count();
             let mut g = *g;
             g.quality /= 3f32.powi(repeats as i32);
@@ -138,6 +152,8 @@ struct Episode<'a> {
     delivered: usize,
     /// Recent failed grasps (position, closing direction).
     failed: Vec<(DVec3, DVec3)>,
+    /// Grasps blocked since the last action that could have moved anything.
+    blocked: Vec<(DVec3, DVec3)>,
     /// Where objects were pushed from.
     pushed: Vec<DVec3>,
 }
@@ -169,6 +185,7 @@ impl<'a> Episode<'a> {
             no_grasp: 0,
             delivered: 0,
             failed: Vec::new(),
+            blocked: Vec::new(),
             pushed: Vec::new(),
         })
     }
@@ -199,7 +216,7 @@ impl<'a> Episode<'a> {
             observed: vec![scene.camera_pose.to_affine().translation],
             used: Vec::new(),
             extra: 0,
-            candidates: penalised(scene.grasps(), &self.failed),
+            candidates: penalised(scene.grasps(), &self.failed, &self.blocked),
             scene,
         };
         loop {
@@ -266,7 +283,7 @@ impl<'a> Episode<'a> {
         round
             .observed
             .push(next.camera_pose.to_affine().translation);
-        round.candidates = penalised(next.grasps(), &self.failed);
+        round.candidates = penalised(next.grasps(), &self.failed, &self.blocked);
         round.scene = next;
         round.extra += 1;
         self.actions += 1;
@@ -359,6 +376,13 @@ impl<'a> Episode<'a> {
             self.failed
                 .push((at, grasp.pose.to_affine().matrix3.y_axis));
         }
+        if matches!(outcome, GraspOutcome::Blocked(_)) {
+            self.blocked
+                .push((at, grasp.pose.to_affine().matrix3.y_axis));
+        } else {
+            // The fingers closed on something: the bin may have changed.
+            self.blocked.clear();
+        }
         self.actions += 1;
         let who = Attribution { success, ..who };
         let failure = self.scorer.grasp_failure(&who, &end);
@@ -397,6 +421,7 @@ impl<'a> Episode<'a> {
             return Ok(Next::Look);
         };
         self.pushed.push(p);
+        self.blocked.clear();
         self.scorer.action_started(p)?;
         tracing::info!(
             "no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
@@ -446,4 +471,57 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
     let robot_s = ep.robot.state()?.stamp_ns.saturating_sub(t0) as f64 * 1e-9;
     ep.scorer
         .finish(&end, robot_s, wall.elapsed().as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::msg::Pose;
+    use glam::{DAffine3, DMat3};
+
+    /// A top-down grasp at (x, y) closing along `closing` (horizontal).
+    fn grasp(x: f64, y: f64, closing: DVec3, quality: f32) -> GraspCandidate {
+        let z = DVec3::NEG_Z;
+        let m = DMat3::from_cols(closing.cross(z), closing, z);
+        GraspCandidate {
+            pose: Pose::from_affine(&DAffine3::from_mat3_translation(m, DVec3::new(x, y, 0.05))),
+            quality,
+            width: 0.04,
+            ..GraspCandidate::default()
+        }
+    }
+
+    #[test]
+    fn a_blocked_grasp_is_not_offered_again_and_a_failed_one_costs_a_third() {
+        let here = grasp(0.5, 0.0, DVec3::X, 0.9);
+        // 1 cm away, 10° off: the same grasp.
+        let again = grasp(
+            0.51,
+            0.0,
+            DVec3::new(10f64.to_radians().cos(), 10f64.to_radians().sin(), 0.0),
+            0.9,
+        );
+        // Across the first: another grasp at the same place.
+        let across = grasp(0.5, 0.0, DVec3::Y, 0.8);
+        let elsewhere = grasp(0.6, 0.1, DVec3::X, 0.7);
+        let spot = (DVec3::new(0.5, 0.0, 0.05), DVec3::X);
+        let all = [here, again, across, elsewhere];
+        let kept = penalised(&all, &[], &[spot]);
+        let q: Vec<f32> = kept.iter().map(|g| g.quality).collect();
+        assert_eq!(
+            q,
+            vec![0.8, 0.7],
+            "the blocked pair is gone, the rest untouched"
+        );
+        let kept = penalised(&all, &[spot, spot], &[]);
+        let q: Vec<f32> = kept.iter().map(|g| g.quality).collect();
+        let want = [0.1, 0.1, 0.8, 0.7];
+        assert_eq!(q.len(), want.len());
+        for (got, want) in q.iter().zip(want) {
+            assert!(
+                (got - want).abs() < 1e-6,
+                "two failures cost a ninth: {q:?}"
+            );
+        }
+    }
 }

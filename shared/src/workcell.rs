@@ -34,15 +34,20 @@ impl Container {
 
     /// Whether a top-down grasp centred at `centre` (base-frame xy), closing
     /// along the unit horizontal `closing` and opened `opening` (m), keeps both
-    /// pads' outer faces [`PAD_WALL_CLEARANCE`] inside the walls. Perception
+    /// pads' outer corners [`PAD_WALL_CLEARANCE`] inside the walls. Perception
     /// proposes only such grasps and the planner checks again before it moves.
+    /// The corners, not the middle of the outer face: closed at 45° beside a
+    /// wall, a pad's corner reaches 8 mm further than its middle and lands on
+    /// the rim.
     pub fn pads_inside(&self, centre: DVec2, closing: DVec2, opening: f64) -> bool {
-        let span = 0.5 * opening + crate::panda::limits::FINGER_PAD_THICKNESS;
+        use crate::panda::limits::{FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH};
+        let span = 0.5 * opening + FINGER_PAD_THICKNESS;
+        let across = closing.perp() * (0.5 * FINGER_PAD_WIDTH);
         [-1.0, 1.0].into_iter().all(|side| {
-            self.contains_xy(
-                (centre + closing * side * span).extend(0.0),
-                PAD_WALL_CLEARANCE,
-            )
+            let face = centre + closing * side * span;
+            [face + across, face - across]
+                .into_iter()
+                .all(|corner| self.contains_xy(corner.extend(0.0), PAD_WALL_CLEARANCE))
         })
     }
 }
@@ -91,5 +96,11 @@ mod tests {
         let near = c + DVec2::new(BIN.half_inner[0] - 0.02, 0.0);
         assert!(!BIN.pads_inside(near, DVec2::X, 0.04));
         assert!(BIN.pads_inside(near, DVec2::Y, 0.04));
+        // 20 mm from the +y wall, closing at 45°: the middle of a pad's outer
+        // face keeps 2.9 mm more than the clearance, a corner 4.9 mm less.
+        let diagonal = DVec2::new(1.0, 1.0).normalize();
+        let by_wall = c + DVec2::new(0.0, BIN.half_inner[1] - 0.02);
+        assert!(!BIN.pads_inside(by_wall, diagonal, 0.02));
+        assert!(BIN.pads_inside(by_wall, DVec2::X, 0.02));
     }
 }

@@ -7,6 +7,7 @@ use duqim_shared::msg::{BoundingBox, GraspCandidate};
 use duqim_shared::panda::limits::{FINGER_PAD_WIDTH, GRIPPER_MAX_WIDTH};
 use glam::{DVec2, DVec3};
 
+use super::contact::widest_factor;
 use super::hand::{Placement, candidate, hand_fits};
 use super::height_map::Window;
 use super::{GraspConfig, HeightMap};
@@ -112,6 +113,9 @@ fn placements(
             let Some((floor, worst_known)) = hand_fits(map, centre, a, width, tip_z, cfg) else {
                 continue;
             };
+            // The deepest fit in this direction (shallower ones reach the
+            // widest section less).
+            let reach = widest_factor(frame, centre, a, width, top, tip_z);
             // Only the last centimetres of the stroke cost quality (alignment
             // errors there put a pad on the object); pads fully on the object
             // hold better than on a narrow strip.
@@ -139,7 +143,8 @@ fn placements(
                 tip_z,
                 support,
                 width,
-                quality: (fit * contact * seen * align * (0.5 + 0.5 * cover)).clamp(0.0, 1.0),
+                quality: (fit * contact * reach * seen * align * (0.5 + 0.5 * cover))
+                    .clamp(0.0, 1.0),
             });
         }
     }

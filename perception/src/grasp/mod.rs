@@ -6,6 +6,9 @@
 //!   wider than the grasp, inside the 80 mm stroke and the bin, free down to
 //!   their tips; the 20 cm housing clear of walls and taller neighbours), which
 //!   vets the grasp network's grasps ([`crate::grasp_net`]) as well;
+//! - [`contact`]: whether the pads reach the object's widest section (a
+//!   round object closed above it is squeezed out of the fingers): quality
+//!   falls where they do not;
 //! - [`analytic`]: the analytic detector, up to two candidates per detected
 //!   object, with the network's contract; quality falls near the end of the
 //!   stroke, with a shallow contact, pads only partly on the object and unseen
@@ -16,10 +19,12 @@ use duqim_shared::msg::{BoundingBox, GraspCandidate};
 use crate::frame::FrameView;
 
 pub mod analytic;
+pub mod contact;
 pub mod hand;
 pub mod height_map;
 
 pub use analytic::candidates_in_box;
+pub(crate) use contact::widest_factor;
 pub(crate) use hand::{Placement, candidate, hand_fits};
 pub use height_map::HeightMap;
 

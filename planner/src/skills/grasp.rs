@@ -51,14 +51,12 @@ impl GraspWatch for () {
 }
 
 /// Where the `k`-th delivered object is set down, relative to the drop-off
-/// box's centre: spread out, so that objects do not land on each other.
-const DROP_SLOTS: [(f64, f64); 5] = [
-    (-0.06, -0.05),
-    (0.06, 0.05),
-    (-0.06, 0.05),
-    (0.06, -0.05),
-    (0.0, 0.0),
-];
+/// box's centre: spread across the box's short side (y) only. The drop pose
+/// closes the fingers along y, so a long object, held across its narrow
+/// side, lies along x, the box's long side; held near one end it reaches
+/// 10 cm or more from the fingers, and a slot off-centre in x (the former
+/// ±6 cm) put that end over a wall.
+const DROP_SLOTS: [(f64, f64); 3] = [(0.0, -0.04), (0.0, 0.04), (0.0, 0.0)];
 
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
 /// with the hand open above the bin. `watch` hears each phase reached.

@@ -175,10 +175,13 @@ impl Arm {
         (q, dq)
     }
 
-    /// Applies joint torques for the next step (replacing the last ones).
+    /// Applies joint torques for the next step, replacing every force and
+    /// torque of the last step on the links (rapier keeps user forces until
+    /// reset: the hand's reactions on link 7 would add up step after step).
     pub(crate) fn apply_torques(&self, world: &mut PhysicsWorld, tau: &Joints) {
         for &b in &self.bodies {
             if let Some(rb) = world.bodies.get_mut(b) {
+                rb.reset_forces(true);
                 rb.reset_torques(true);
             }
         }

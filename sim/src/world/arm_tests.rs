@@ -230,3 +230,81 @@ fn gripper_moves_to_a_width_and_rejects_bad_commands() {
     let bad = GripperCommand::new(2, GripperAction::Move, 0.2, 0.1, 0.0);
     assert!(w.gripper_command(&bad).is_err());
 }
+
+/// Closes on a lying bottle (46 mm across, axis along x) with the fingertips
+/// `depth` below its top, lifts 15 cm and swings joint 1 by a radian as the
+/// carry does; whether it is still between the fingers.
+fn lying_bottle_held_after_carry(depth: f64) -> bool {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let (r, axis_z) = (0.023, 0.034);
+    let text = format!(
+        "[[objects]]\nshape = \"cylinder\"\nhalf_extents = [{r}, {r}, 0.06]\nposition = [0.5, 0.0, {axis_z}]\nrpy = [0.0, 1.5708, 0.0]\nmass = 0.14\n"
+    );
+    let mut w = World::from_toml(&text, "bottle").unwrap();
+    let model = PandaModel::default();
+    let cfg = panda::IkConfig::default();
+    let top = w.object_position(0).unwrap().z as f64 + r;
+    let z = top - depth + panda::limits::FINGERTIP_BELOW_TCP;
+    let pre = panda::solve_ik(&top_down(0.5, 0.0, z + 0.12), &READY, &cfg)
+        .unwrap()
+        .q;
+    let grasp = panda::solve_ik(&top_down(0.5, 0.0, z), &pre, &cfg)
+        .unwrap()
+        .q;
+    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z + 0.15), &grasp, &cfg)
+        .unwrap()
+        .q;
+    w.add_arm(&model, &pre).unwrap();
+    w.gripper_command(&GripperCommand::new(
+        1,
+        GripperAction::Move,
+        0.066,
+        0.1,
+        0.0,
+    ))
+    .unwrap();
+    let run = |w: &mut World, qd: &Joints, ms: usize| {
+        for _ in 0..ms {
+            let (q, dq) = w.arm_state().unwrap();
+            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
+            w.step().unwrap();
+        }
+    };
+    // Smooth (cosine) joint-space moves, as the trajectory generator's.
+    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| {
+        for k in 1..=ms {
+            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ms as f64).cos();
+            let qd: Joints = core::array::from_fn(|i| from[i] + s * (to[i] - from[i]));
+            run(w, &qd, 1);
+        }
+    };
+    run(&mut w, &pre, 400);
+    go(&mut w, &pre, &grasp, 800);
+    run(&mut w, &grasp, 200);
+    let mut cmd = GripperCommand::new(2, GripperAction::Grasp, 0.034, 0.05, 40.0);
+    cmd.epsilon_inner = 0.034;
+    cmd.epsilon_outer = 0.02;
+    w.gripper_command(&cmd).unwrap();
+    run(&mut w, &grasp, 800);
+    go(&mut w, &grasp, &lifted, 1000);
+    let mut swung = lifted;
+    swung[0] += 1.0;
+    go(&mut w, &lifted, &swung, 1200);
+    run(&mut w, &swung, 300);
+    let (q, _) = w.arm_state().unwrap();
+    let tcp = panda::tcp_pose(&q).translation;
+    let p = w.object_position(0).unwrap().as_dvec3();
+    (p - tcp).length() < 0.06
+}
+
+#[test]
+fn a_lying_bottle_holds_closed_at_its_widest_section_and_slips_from_its_shoulder() {
+    // Fingertips 1 mm below the axis: the pads press on vertical surface.
+    assert!(lying_bottle_held_after_carry(0.024), "closed at the axis");
+    // 13 mm above the axis the pads press down on the shoulder and the
+    // bottle is squeezed out (perception's `grasp::contact` avoids this).
+    assert!(
+        !lying_bottle_held_after_carry(0.010),
+        "closed on the shoulder"
+    );
+}

@@ -29,6 +29,15 @@ pub(crate) const FINGER_MASS: f32 = 0.05;
 /// Position gain of the finger servo (N/m) and its damping (N·s/m).
 const KP: f32 = 3000.0;
 const KD: f32 = 40.0;
+/// Stiffness (N/m) and damping (N·s/m) coupling the two fingers, as the
+/// Franka Hand's one motor and rack do: they open and close together, so
+/// the hand is symmetric about the TCP. Without it each finger drifted on
+/// its own under the arm's accelerations while the pair kept its total
+/// width: one pad ended up to 17 mm off where the width said, on a bin wall
+/// 6 mm clear of where it should have been (`examples/descend_probe.rs`).
+/// Stiff but stable at dt = 1 ms for the 25 g the relative motion moves.
+const COUPLING_K: f32 = 10_000.0;
+const COUPLING_D: f32 = 15.0;
 /// Largest force a finger servo exerts while moving (N).
 const MOVE_FORCE: f32 = 60.0;
 /// Below this finger speed (m/s) a closing grasp counts as blocked.
@@ -166,6 +175,11 @@ impl Hand {
         (s, v)
     }
 
+    /// Each finger's opening (m).
+    pub(crate) fn openings(&self, world: &PhysicsWorld, hand_body: RigidBodyHandle) -> [f32; 2] {
+        [0, 1].map(|k| self.finger_state(world, hand_body, k).0)
+    }
+
     /// Total opening (m).
     pub(crate) fn width(&self, world: &PhysicsWorld, hand_body: RigidBodyHandle) -> f32 {
         (0..2)
@@ -266,12 +280,15 @@ impl Hand {
                 }
             }
         };
-        for k in 0..2 {
+        // The rack: the more closed finger is pushed open, the other closed,
+        // both towards the same side, and the hand takes the reaction.
+        let couple = COUPLING_K * 0.5 * (s1 - s0) + COUPLING_D * 0.5 * (v1 - v0);
+        for (k, f) in [(0, force + couple), (1, force - couple)] {
             let axis = (*world.bodies[hand_body].position() * self.frames[k]).rotation * Vec3::X;
             let at = world.bodies[self.fingers[k]].translation();
             world.bodies[self.fingers[k]].reset_forces(true);
-            world.bodies[self.fingers[k]].add_force(axis * force, true);
-            world.bodies[hand_body].add_force_at_point(-axis * force, at, true);
+            world.bodies[self.fingers[k]].add_force(axis * f, true);
+            world.bodies[hand_body].add_force_at_point(-axis * f, at, true);
         }
     }
 }

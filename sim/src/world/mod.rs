@@ -257,6 +257,12 @@ impl World {
         Some((f64::from(width), hand.grasped(), hand.busy()))
     }
 
+    /// Each finger's opening from the centre line (m), `None` without a hand.
+    pub fn finger_openings(&self) -> Option<[f32; 2]> {
+        let (arm, hand) = (self.arm.as_ref()?, self.hand.as_ref()?);
+        Some(hand.openings(&self.physics, arm.hand_body()))
+    }
+
     /// Joint positions and velocities of the arm, `None` without one.
     pub fn arm_state(&self) -> Option<(Joints, Joints)> {
         self.arm.as_ref().map(|a| a.joint_state(&self.physics))
@@ -336,6 +342,17 @@ impl World {
             {
                 o.sticky_flags |= object_flags::BROKEN;
                 self.broken_events += 1;
+                tracing::info!(
+                    "tick {}: {} broke at ({:.3}, {:.3}, {:.3}): velocity changed by {dv:.2} m/s (survives {:.2}), from {:.2?} to {:.2?}",
+                    self.tick,
+                    o.spec.family,
+                    p.x,
+                    p.y,
+                    p.z,
+                    o.spec.max_impact_speed,
+                    o.last_velocity,
+                    v
+                );
             }
             o.last_velocity = v;
         }
@@ -403,6 +420,40 @@ impl World {
     /// The direct-support graph from contacts: `g[i][j]` iff `i` rests directly on `j`.
     pub fn support_graph(&self) -> [[u8; MAX_OBJECTS]; MAX_OBJECTS] {
         truth::support_graph(&self.physics)
+    }
+    /// Where the robot (links or fingers) touches something else now: each
+    /// active contact point (base frame) with what it touches. For finding
+    /// out what stopped a motion; nothing in the episode reads it.
+    pub fn robot_contacts(&self) -> Vec<(Vec3, &'static str)> {
+        let w = &self.physics;
+        let mut out = Vec::new();
+        for pair in w.narrow_phase.contact_pairs() {
+            let tag = |h| w.colliders.get(h).map(|c| environment::tag(c.user_data));
+            let (t1, t2) = (tag(pair.collider1), tag(pair.collider2));
+            let robot = |t: Option<environment::Tag>| t == Some(environment::Tag::Other);
+            let other = match (robot(t1), robot(t2)) {
+                (true, false) => t2,
+                (false, true) => t1,
+                _ => continue,
+            };
+            let what = match other {
+                Some(environment::Tag::Object(_)) => "object",
+                Some(environment::Tag::Table) => "table",
+                Some(environment::Tag::Container) => "container",
+                _ => "other",
+            };
+            let Some(c1) = w.colliders.get(pair.collider1) else {
+                continue;
+            };
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    if p.dist < 0.002 {
+                        out.push((c1.position().transform_point(p.local_p1), what));
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// The full ground-truth snapshot (visibility is filled in by the camera).
