@@ -80,22 +80,14 @@ fn same_grasp(g: &GraspCandidate, at: DVec3, closing: DVec3) -> bool {
     (d.x * d.x + d.y * d.y).sqrt() < 0.015 && p.matrix3.y_axis.dot(closing).abs() > 0.9
 }
 
-/// The candidates less any that repeat a grasp blocked since the bin last
-/// changed (the fingers met something above the grasp height there, and
-/// nothing has moved since: they would again), with the quality of any that
-/// repeat a recent failure cut to a third.
-fn penalised(
-    grasps: &[GraspCandidate],
-    failed: &[(DVec3, DVec3)],
-    blocked: &[(DVec3, DVec3)],
-) -> Vec<GraspCandidate> {
+/// Candidates with the quality of any that repeat a recent failure cut to a
+/// third. A blocked grasp is among them and is not ruled out: on the dev seeds
+/// (300–309) ruling it out until the bin changed removed the blocked attempts
+/// but cleared 5 of 10 piles instead of 7 (a look later often offers it again
+/// on a pile that has settled).
+fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspCandidate> {
     grasps
         .iter()
-        .filter(|g| {
-            !blocked
-                .iter()
-                .any(|&(at, closing)| same_grasp(g, at, closing))
-        })
         .map(|g| {
             // Each earlier failure of nearly this grasp divides its quality by
             // three: a spot that failed twice is rarely worth a third try.
@@ -152,8 +144,6 @@ struct Episode<'a> {
     delivered: usize,
     /// Recent failed grasps (position, closing direction).
     failed: Vec<(DVec3, DVec3)>,
-    /// Grasps blocked since the last action that could have moved anything.
-    blocked: Vec<(DVec3, DVec3)>,
     /// Where objects were pushed from.
     pushed: Vec<DVec3>,
 }
@@ -185,7 +175,6 @@ impl<'a> Episode<'a> {
             no_grasp: 0,
             delivered: 0,
             failed: Vec::new(),
-            blocked: Vec::new(),
             pushed: Vec::new(),
         })
     }
@@ -216,7 +205,7 @@ impl<'a> Episode<'a> {
             observed: vec![scene.camera_pose.to_affine().translation],
             used: Vec::new(),
             extra: 0,
-            candidates: penalised(scene.grasps(), &self.failed, &self.blocked),
+            candidates: penalised(scene.grasps(), &self.failed),
             scene,
         };
         loop {
@@ -283,7 +272,7 @@ impl<'a> Episode<'a> {
         round
             .observed
             .push(next.camera_pose.to_affine().translation);
-        round.candidates = penalised(next.grasps(), &self.failed, &self.blocked);
+        round.candidates = penalised(next.grasps(), &self.failed);
         round.scene = next;
         round.extra += 1;
         self.actions += 1;
@@ -376,13 +365,6 @@ impl<'a> Episode<'a> {
             self.failed
                 .push((at, grasp.pose.to_affine().matrix3.y_axis));
         }
-        if matches!(outcome, GraspOutcome::Blocked(_)) {
-            self.blocked
-                .push((at, grasp.pose.to_affine().matrix3.y_axis));
-        } else {
-            // The fingers closed on something: the bin may have changed.
-            self.blocked.clear();
-        }
         self.actions += 1;
         let who = Attribution { success, ..who };
         let failure = self.scorer.grasp_failure(&who, &end);
@@ -421,7 +403,6 @@ impl<'a> Episode<'a> {
             return Ok(Next::Look);
         };
         self.pushed.push(p);
-        self.blocked.clear();
         self.scorer.action_started(p)?;
         tracing::info!(
             "no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
@@ -492,36 +473,21 @@ mod tests {
     }
 
     #[test]
-    fn a_blocked_grasp_is_not_offered_again_and_a_failed_one_costs_a_third() {
+    fn a_failed_grasp_costs_a_third_of_its_quality_for_each_failure() {
         let here = grasp(0.5, 0.0, DVec3::X, 0.9);
         // 1 cm away, 10° off: the same grasp.
-        let again = grasp(
-            0.51,
-            0.0,
-            DVec3::new(10f64.to_radians().cos(), 10f64.to_radians().sin(), 0.0),
-            0.9,
-        );
+        let a = 10f64.to_radians();
+        let again = grasp(0.51, 0.0, DVec3::new(a.cos(), a.sin(), 0.0), 0.9);
         // Across the first: another grasp at the same place.
         let across = grasp(0.5, 0.0, DVec3::Y, 0.8);
         let elsewhere = grasp(0.6, 0.1, DVec3::X, 0.7);
         let spot = (DVec3::new(0.5, 0.0, 0.05), DVec3::X);
-        let all = [here, again, across, elsewhere];
-        let kept = penalised(&all, &[], &[spot]);
-        let q: Vec<f32> = kept.iter().map(|g| g.quality).collect();
-        assert_eq!(
-            q,
-            vec![0.8, 0.7],
-            "the blocked pair is gone, the rest untouched"
-        );
-        let kept = penalised(&all, &[spot, spot], &[]);
+        let kept = penalised(&[here, again, across, elsewhere], &[spot, spot]);
         let q: Vec<f32> = kept.iter().map(|g| g.quality).collect();
         let want = [0.1, 0.1, 0.8, 0.7];
         assert_eq!(q.len(), want.len());
         for (got, want) in q.iter().zip(want) {
-            assert!(
-                (got - want).abs() < 1e-6,
-                "two failures cost a ninth: {q:?}"
-            );
+            assert!((got - want).abs() < 1e-6, "two failures cost a ninth: {q:?}");
         }
     }
 }

@@ -184,17 +184,25 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
             false,
             Role::Top,
         ),
-        fam(
-            "bottle",
-            ShapeKind::Cylinder,
-            [0.02, 0.02, 0.05],
-            [0.026, 0.026, 0.07],
-            700.0,
-            &[[40, 170, 90], [220, 220, 240], [150, 90, 40]],
-            &[Plain, Stripes],
-            true,
-            Role::Top,
-        ),
+        // Glass: survives a fall of about 11 cm onto a hard floor or another
+        // object (1.5 m/s) and breaks from the carry height, 15 cm over the
+        // rim (21 cm above the drop-off floor, 2.0 m/s); set down from 1.2 cm
+        // (0.5 m/s) it is safe.
+        ObjectFamily {
+            max_impact_speed: 1.5,
+            ..fam(
+                "bottle",
+                ShapeKind::Cylinder,
+                [0.02, 0.02, 0.05],
+                [0.026, 0.026, 0.07],
+                700.0,
+                &[[40, 170, 90], [220, 220, 240], [150, 90, 40]],
+                &[Plain, Stripes],
+                true,
+                Role::Top,
+                )
+        },
+        // A paste tube (plastic or aluminium): it dents, it does not break.
         fam(
             "tube",
             ShapeKind::Tube,
@@ -203,7 +211,7 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
             900.0,
             &[[240, 240, 240], [230, 80, 60], [60, 120, 220]],
             &[Stripes, Plain],
-            true,
+            false,
             Role::Top,
         ),
         // A closed book or binder: long and flat, something goes on its end.

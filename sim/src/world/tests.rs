@@ -184,3 +184,57 @@ fn hand_placed_objects_inside_one_another_are_refused_and_touching_ones_accepted
     // Resting on it (0.5 mm apart): a stack, accepted.
     assert!(World::from_toml(&scene(0.0715), "stack.toml").is_ok());
 }
+
+/// Whether an instance of catalogue family `name` (its smallest size),
+/// lying on the bin floor, breaks when dropped from `height` (m) above it.
+fn breaks_when_dropped(name: &str, height: f32) -> bool {
+    let f = default_catalogue()
+        .into_iter()
+        .find(|f| f.name == name)
+        .unwrap();
+    let h = Vec3::from_array(f.half_min);
+    let spec = ObjectSpec {
+        family: f.name.clone(),
+        shape: f.shape,
+        half_extents: h,
+        mass: f.density * crate::scene::volume(f.shape, h),
+        friction: f.friction,
+        colour: [0.5; 3],
+        texture: crate::scene::Texture::Plain,
+        fragile: f.fragile,
+        max_impact_speed: f.max_impact_speed,
+    };
+    // Lying: its axis along x, resting on the floor.
+    let scene = Scene {
+        family: "explicit".into(),
+        seed: 0,
+        objects: vec![crate::scene::PlacedObject {
+            position: Vec3::new(0.5, 0.0, BIN.centre.z as f32 + h.x + 0.001),
+            rotation: glam::Quat::from_rotation_y(core::f32::consts::FRAC_PI_2),
+            spec,
+        }],
+        settle: false,
+    };
+    let mut world = World::new(&scene).unwrap();
+    let body = world.objects[0].body;
+    let rb = &mut world.physics.bodies[body];
+    let mut pose = *rb.position();
+    pose.translation.z += height;
+    rb.set_position(pose, true);
+    world.settle(2.0).unwrap();
+    world.ground_truth().broken_events > 0
+}
+
+#[test]
+fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
+    // The carry passes 15 cm over the drop-off rim: 21 cm over its floor.
+    let carry = (DROP_OFF.wall_height + 0.15) as f32;
+    assert!(breaks_when_dropped("bottle", carry), "a bottle from {carry} m");
+    // The set-down leaves an object at most 1.2 cm above what is under it.
+    assert!(!breaks_when_dropped("bottle", 0.012), "a bottle set down");
+    assert!(!breaks_when_dropped("bottle", 0.05), "a bottle from 5 cm");
+    // A paste tube dents; a can or a box survives the carry height too.
+    for name in ["tube", "can", "box"] {
+        assert!(!breaks_when_dropped(name, carry), "a {name} from {carry} m");
+    }
+}
