@@ -24,7 +24,7 @@ use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
 use crate::frame::{FrameView, SELF_RANGE};
-use crate::grasp::{GraspConfig, HeightMap, Placement, candidate, hand_fits, widest_factor};
+use crate::grasp::{GraspConfig, HeightMap, Placement, balance_factor, candidate, hand_fits, widest_factor};
 use crate::runtime;
 
 /// The model's name in contract errors.
@@ -321,7 +321,8 @@ fn placement(
         let tip_z = top - depth;
         if let Some((floor, seen)) = hand_fits(map, centre, closing, width, tip_z, cfg) {
             // The deepest fit: shallower ones reach the widest section less.
-            let reach = widest_factor(frame, centre, closing, width, top, tip_z);
+            let reach = widest_factor(frame, centre, closing, width, top, tip_z)
+                * balance_factor(frame, centre, closing, top);
             let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
             return Some(Placement {
                 centre,

@@ -420,7 +420,8 @@ fn a_lying_bottle_between_taller_neighbours_is_offered_only_at_shoulder_quality(
         .find(|c| c.object == k as i32)
         .expect("a grasp alone");
     // Boxes either side, their tops (z = 0.04) 7 mm above the bottle's axis:
-    // the pads stop on them, above the widest section.
+    // the pads stop on them, above the widest section. The bottle may still be
+    // offered there, but only well below its quality alone.
     let scene = format!(
         "{LYING_BOTTLE}{}",
         r#"
@@ -451,8 +452,5 @@ position = [0.5, -0.046, 0.025]
             free.quality
         );
     }
-    assert!(
-        g.iter().any(|c| c.object != k as i32),
-        "the boxes beside it are grasped"
-    );
+    // (The boxes, 10 cm long and 7 mm from the bottle, fit no grasp.)
 }

@@ -99,8 +99,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         run(&mut w, &lifted, 200)?;
         let z_lift = w.object_position(0).ok_or("lost")?.z as f64;
         // Joint 1 by 1 rad in 1.2 s, smooth (about the carry's 0.4 speed).
-        for k in 1..=1200 {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / 1200.0).cos();
+        let swing_ms: usize = std::env::var("SWING_MS").ok().and_then(|s| s.parse().ok()).unwrap_or(1200);
+        for k in 1..=swing_ms {
+            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / swing_ms as f64).cos();
             let mut qd = lifted;
             qd[0] += s;
             run(&mut w, &qd, 1)?;

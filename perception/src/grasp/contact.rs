@@ -61,6 +61,64 @@ pub(crate) fn widest_factor(
     })
 }
 
+/// Farthest (m) along the pads' width the object's length is looked for.
+const LENGTH_REACH: f64 = 0.10;
+/// The quality factor of a grasp at one end of a long object.
+pub(crate) const END_QUALITY: f64 = 0.3;
+
+/// The quality factor of a grasp at `centre` closing along `a` on the object
+/// whose top is `top`, for where it holds the object along its length (the
+/// pads' width direction): 1 at the middle, falling linearly to
+/// [`END_QUALITY`] at an end. Held off its middle, a long object turns about
+/// the closing axis in the lift, and pads on a round one resist that little
+/// (`sim/examples/grasp_probe.rs`: a lying bottle held 4 cm off its middle
+/// turned in the lift and was lost in one carry of three, held at its
+/// middle in all). 1 where the frame cannot tell, or where the object is no
+/// longer than the pads are wide.
+pub(crate) fn balance_factor(frame: &FrameView<'_>, centre: DVec2, a: DVec2, top: f64) -> f64 {
+    let along = a.perp();
+    let Some(profile) = profile(frame, centre, along, top, LENGTH_REACH) else {
+        return 1.0;
+    };
+    let reach = |s: f64| {
+        let mut pts: Vec<(f64, f64)> = profile
+            .iter()
+            .map(|&(x, z)| (s * x, z))
+            .filter(|&(x, _)| x >= -0.5 * GAP)
+            .collect();
+        pts.sort_by(|p, q| p.0.total_cmp(&q.0));
+        connected_end(&pts, top).map(|(x, _)| x.max(0.0))
+    };
+    let (Some(plus), Some(minus)) = (reach(1.0), reach(-1.0)) else {
+        return 1.0;
+    };
+    let half = 0.5 * (plus + minus);
+    if half <= 0.5 * duqim_shared::panda::limits::FINGER_PAD_WIDTH {
+        return 1.0;
+    }
+    let off = (0.5 * (plus - minus)).abs() / half;
+    (1.0 - (1.0 - END_QUALITY) * off).clamp(END_QUALITY, 1.0)
+}
+
+/// The last reading `(distance out, height)` of the surface connected to the
+/// top, from readings sorted outwards: `None` if none is near the top.
+fn connected_end(pts: &[(f64, f64)], top: f64) -> Option<(f64, f64)> {
+    let mut last: Option<(f64, f64)> = None;
+    for &(x, z) in pts {
+        match last {
+            None if (z - top).abs() <= JUMP => last = Some((x, z)),
+            None => {}
+            Some((lx, lz)) => {
+                if x - lx > GAP || (z - lz).abs() > JUMP {
+                    break;
+                }
+                last = Some((x, z));
+            }
+        }
+    }
+    last
+}
+
 /// The height (m) of the object's widest section on the line through
 /// `centre` along the unit closing direction `a`, within `reach` of the
 /// centre: the lower of the two sides'. `top` is the object's top there.
@@ -92,20 +150,7 @@ pub(crate) fn widest_height(
 /// sorted outwards: walk out while the surface stays connected, then judge
 /// the part walked.
 fn widest_on_side(pts: &[(f64, f64)], top: f64) -> Option<f64> {
-    let mut last: Option<(f64, f64)> = None;
-    for &(x, z) in pts {
-        match last {
-            None if (z - top).abs() <= JUMP => last = Some((x, z)),
-            None => {}
-            Some((lx, lz)) => {
-                if x - lx > GAP || (z - lz).abs() > JUMP {
-                    break;
-                }
-                last = Some((x, z));
-            }
-        }
-    }
-    let (edge, edge_z) = last?;
+    let (edge, edge_z) = connected_end(pts, top)?;
     let half = edge.max(0.0);
     let fall = top - edge_z;
     Some(if fall > CURVED * half {
@@ -166,6 +211,15 @@ fn profile(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_extent_ends_where_the_surface_drops() {
+        let mut pts: Vec<(f64, f64)> = (0..30).map(|k| (k as f64 * 0.0015, 0.045)).collect();
+        pts.push((0.046, 0.01));
+        pts.push((0.05, 0.045));
+        let (e, z) = connected_end(&pts, 0.045).unwrap();
+        assert!((e - 29.0 * 0.0015).abs() < 1e-9 && z == 0.045, "{e} {z}");
+    }
 
     fn circle(r: f64, axis_z: f64, step: f64) -> Vec<(f64, f64)> {
         let mut pts = Vec::new();

@@ -8,7 +8,8 @@
 //!   vets the grasp network's grasps ([`crate::grasp_net`]) as well;
 //! - [`contact`]: whether the pads reach the object's widest section (a
 //!   round object closed above it is squeezed out of the fingers): quality
-//!   falls where they do not;
+//!   falls where they do not, and where they hold a long object off its
+//!   middle;
 //! - [`analytic`]: the analytic detector, up to two candidates per detected
 //!   object, with the network's contract; quality falls near the end of the
 //!   stroke, with a shallow contact, pads only partly on the object and unseen
@@ -24,7 +25,7 @@ pub mod hand;
 pub mod height_map;
 
 pub use analytic::candidates_in_box;
-pub(crate) use contact::widest_factor;
+pub(crate) use contact::{balance_factor, widest_factor};
 pub(crate) use hand::{Placement, candidate, hand_fits};
 pub use height_map::HeightMap;
 
