@@ -24,7 +24,9 @@ use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
 use crate::frame::{FrameView, SELF_RANGE};
-use crate::grasp::{GraspConfig, HeightMap, Placement, balance_factor, candidate, hand_fits, widest_factor};
+use crate::grasp::{
+    GraspConfig, HeightMap, Placement, balance_factor, candidate, hand_fits, widest_factor,
+};
 use crate::runtime;
 
 /// The model's name in contract errors.

@@ -487,7 +487,10 @@ mod tests {
         let want = [0.1, 0.1, 0.8, 0.7];
         assert_eq!(q.len(), want.len());
         for (got, want) in q.iter().zip(want) {
-            assert!((got - want).abs() < 1e-6, "two failures cost a ninth: {q:?}");
+            assert!(
+                (got - want).abs() < 1e-6,
+                "two failures cost a ninth: {q:?}"
+            );
         }
     }
 }

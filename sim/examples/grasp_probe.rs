@@ -99,7 +99,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         run(&mut w, &lifted, 200)?;
         let z_lift = w.object_position(0).ok_or("lost")?.z as f64;
         // Joint 1 by 1 rad in 1.2 s, smooth (about the carry's 0.4 speed).
-        let swing_ms: usize = std::env::var("SWING_MS").ok().and_then(|s| s.parse().ok()).unwrap_or(1200);
+        let swing_ms: usize = std::env::var("SWING_MS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1200);
         for k in 1..=swing_ms {
             let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / swing_ms as f64).cos();
             let mut qd = lifted;

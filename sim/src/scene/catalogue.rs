@@ -200,7 +200,7 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
                 &[Plain, Stripes],
                 true,
                 Role::Top,
-                )
+            )
         },
         // A paste tube (plastic or aluminium): it dents, it does not break.
         fam(

@@ -209,7 +209,7 @@ fn breaks_when_dropped(name: &str, height: f32) -> bool {
         family: "explicit".into(),
         seed: 0,
         objects: vec![crate::scene::PlacedObject {
-            position: Vec3::new(0.5, 0.0, BIN.centre.z as f32 + h.x + 0.001),
+            position: Vec3::new(0.5, 0.0, BIN.centre.z + h.x + 0.001),
             rotation: glam::Quat::from_rotation_y(core::f32::consts::FRAC_PI_2),
             spec,
         }],
@@ -228,8 +228,11 @@ fn breaks_when_dropped(name: &str, height: f32) -> bool {
 #[test]
 fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
     // The carry passes 15 cm over the drop-off rim: 21 cm over its floor.
-    let carry = (DROP_OFF.wall_height + 0.15) as f32;
-    assert!(breaks_when_dropped("bottle", carry), "a bottle from {carry} m");
+    let carry = DROP_OFF.wall_height + 0.15;
+    assert!(
+        breaks_when_dropped("bottle", carry),
+        "a bottle from {carry} m"
+    );
     // The set-down leaves an object at most 1.2 cm above what is under it.
     assert!(!breaks_when_dropped("bottle", 0.012), "a bottle set down");
     assert!(!breaks_when_dropped("bottle", 0.05), "a bottle from 5 cm");
