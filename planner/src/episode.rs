@@ -399,6 +399,11 @@ impl<'a> Episode<'a> {
             .then(|| push_target(&round.positions, &cfg.cell.bin, &self.pushed))
             .flatten();
         let Some((p, away)) = target else {
+            tracing::info!(
+                "no grasp for any of the {} objects seen, and no push ({} of {MAX_PUSHES} made; none of the objects left lies within reach of a wall or each was pushed twice)",
+                round.positions.iter().flatten().count(),
+                self.pushed.len()
+            );
             self.no_grasp += 1;
             return Ok(Next::Look);
         };

@@ -227,6 +227,8 @@ pub struct PhaseSeen {
 const EMPTY_WIDTH: f64 = 0.004;
 /// An object that rose this much (m) during the lift was lifted.
 const LIFTED: f64 = 0.03;
+/// Objects this close to the TCP (m) are logged at each grasp phase.
+const NEAR_HAND: f64 = 0.15;
 
 /// Why a grasp attempt failed, from how it ended, the hand at each phase and
 /// (for a neighbour that rose with it) the truth when it began; `None` when it
@@ -305,6 +307,8 @@ pub struct EpisodeScore {
     pub cleared: usize,
     /// Objects still in the bin at the end.
     pub remaining: usize,
+    /// Their ids (the simulator's object order), to look up what was left.
+    pub left_in_bin: Vec<u32>,
     /// Objects that fell outside both containers.
     pub spilled: u32,
     /// Fragile objects broken.
@@ -433,6 +437,26 @@ fn attribute(
 impl GraspWatch for Scorer {
     fn reached(&mut self, phase: GraspPhase, state: &JointState) -> Result<()> {
         let truth = self.refresh()?.copied();
+        if let Some(gt) = &truth {
+            // For reading a failure afterwards (RUST_LOG=duqim_planner::score=debug):
+            // where each object near the hand is, relative to the TCP.
+            let tcp = duqim_shared::panda::tcp_pose(&state.q).translation;
+            for o in gt.objects() {
+                let p = DVec3::from_array(o.pose.position) - tcp;
+                if p.length() < NEAR_HAND {
+                    let axis = glam::DQuat::from_array(o.pose.orientation) * DVec3::Z;
+                    tracing::debug!(
+                        "{phase:?}: object {} ({:?}) at ({:.3}, {:.3}, {:.3}) from the TCP, its axis {:.0}° from vertical",
+                        o.id,
+                        o.half_extents,
+                        p.x,
+                        p.y,
+                        p.z,
+                        axis.z.abs().min(1.0).acos().to_degrees()
+                    );
+                }
+            }
+        }
         self.phases.push(PhaseSeen {
             phase,
             width: state.gripper_width,
@@ -620,10 +644,12 @@ impl Scorer {
                 .iter()
                 .filter(|o| o.flags & object_flags::CLEARED != 0)
                 .count();
-            s.remaining = objs
+            s.left_in_bin = objs
                 .iter()
                 .filter(|o| o.flags & object_flags::IN_BIN != 0)
-                .count();
+                .map(|o| o.id)
+                .collect();
+            s.remaining = s.left_in_bin.len();
             s.spilled = t.fell_events;
             s.broken = t.broken_events;
             s.completed = s.remaining == 0;

@@ -170,3 +170,30 @@ fn fusing_two_uncertain_but_right_views_after_association_gives_a_certain_poster
     }
     assert!(fused.max_entropy().unwrap().1 < single);
 }
+
+#[test]
+fn every_drop_slot_keeps_the_longest_object_inside_the_drop_off_box_and_is_reachable() {
+    use duqim_planner::skills::grasp::DROP_SLOTS;
+    use duqim_planner::workcell::{Poses, solve_tcp};
+    let cell = Workcell::default();
+    let box_ = cell.drop_off;
+    // The drop pose closes the fingers along y: a long object held across its
+    // narrow side lies along x, at most the hand's opening wide along y.
+    let longest = default_catalogue()
+        .iter()
+        .flat_map(|f| f.half_max)
+        .fold(0.0f32, f32::max);
+    let poses = Poses::new(&cell).unwrap();
+    let high = panda::tcp_pose(&poses.drop);
+    for (dx, dy) in DROP_SLOTS {
+        assert!(
+            dx.abs() + f64::from(longest) < box_.half_inner[0],
+            "slot ({dx}, {dy}): a {longest} m half-length reaches a wall"
+        );
+        assert!(dy.abs() + 0.5 * limits::GRIPPER_MAX_WIDTH < box_.half_inner[1]);
+        let mut low = high;
+        low.translation += DVec3::new(dx, dy, 0.0);
+        low.translation.z = box_.centre.z + 0.03;
+        assert!(solve_tcp(&low, &poses.drop).is_ok(), "slot ({dx}, {dy}) out of reach");
+    }
+}

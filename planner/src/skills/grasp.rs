@@ -51,12 +51,20 @@ impl GraspWatch for () {
 }
 
 /// Where the `k`-th delivered object is set down, relative to the drop-off
-/// box's centre: spread across the box's short side (y) only. The drop pose
-/// closes the fingers along y, so a long object, held across its narrow
-/// side, lies along x, the box's long side; held near one end it reaches
-/// 10 cm or more from the fingers, and a slot off-centre in x (the former
-/// ±6 cm) put that end over a wall.
-const DROP_SLOTS: [(f64, f64); 3] = [(0.0, -0.04), (0.0, 0.04), (0.0, 0.0)];
+/// box's centre: six spots over the box, each next one far from the last,
+/// so that objects do not heap on one spot (on a heap a set-down touches
+/// early and the object rolls off it). Off-centre by 3 cm only in x: the
+/// drop pose closes the fingers along y, so a long object, held across its
+/// narrow side, lies along x and, held near one end, reaches 10 cm or more
+/// from the fingers.
+pub const DROP_SLOTS: [(f64, f64); 6] = [
+    (-0.03, -0.08),
+    (0.03, 0.08),
+    (0.03, -0.08),
+    (-0.03, 0.08),
+    (-0.03, 0.0),
+    (0.03, 0.0),
+];
 
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
 /// with the hand open above the bin. `watch` hears each phase reached.
@@ -172,7 +180,15 @@ pub fn execute_grasp(
             // which is as good as arriving.
             match robot.move_to(q, 0.1) {
                 Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
-                Err(e) => tracing::warn!("set down stopped early: {e}"),
+                Err(e) => {
+                    let z = duqim_shared::panda::tcp_pose(&robot.state()?.q)
+                        .translation
+                        .z;
+                    tracing::warn!(
+                        "set down stopped early, {:.1} cm above its end: {e}",
+                        100.0 * (z - low_z)
+                    );
+                }
                 Ok(_) => {}
             }
         }

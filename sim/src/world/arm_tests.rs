@@ -235,6 +235,13 @@ fn gripper_moves_to_a_width_and_rejects_bad_commands() {
 /// `depth` below its top, lifts 15 cm and swings joint 1 by a radian as the
 /// carry does; whether it is still between the fingers.
 fn lying_bottle_held_after_carry(depth: f64) -> bool {
+    lying_bottle_after_carry(depth, 0.0, 40.0).is_some()
+}
+
+/// As [`lying_bottle_held_after_carry`], closing `offset` (m) along the
+/// bottle's axis from its middle with `force` (N): `None` when it was lost,
+/// else how far its axis then is from level (degrees).
+fn lying_bottle_after_carry(depth: f64, offset: f64, force: f64) -> Option<f64> {
     use duqim_shared::msg::{GripperAction, GripperCommand};
     let (r, axis_z) = (0.023, 0.034);
     let text = format!(
@@ -245,13 +252,12 @@ fn lying_bottle_held_after_carry(depth: f64) -> bool {
     let cfg = panda::IkConfig::default();
     let top = w.object_position(0).unwrap().z as f64 + r;
     let z = top - depth + panda::limits::FINGERTIP_BELOW_TCP;
-    let pre = panda::solve_ik(&top_down(0.5, 0.0, z + 0.12), &READY, &cfg)
+    let x = 0.5 + offset;
+    let pre = panda::solve_ik(&top_down(x, 0.0, z + 0.12), &READY, &cfg)
         .unwrap()
         .q;
-    let grasp = panda::solve_ik(&top_down(0.5, 0.0, z), &pre, &cfg)
-        .unwrap()
-        .q;
-    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z + 0.15), &grasp, &cfg)
+    let grasp = panda::solve_ik(&top_down(x, 0.0, z), &pre, &cfg).unwrap().q;
+    let lifted = panda::solve_ik(&top_down(x, 0.0, z + 0.15), &grasp, &cfg)
         .unwrap()
         .q;
     w.add_arm(&model, &pre).unwrap();
@@ -281,7 +287,7 @@ fn lying_bottle_held_after_carry(depth: f64) -> bool {
     run(&mut w, &pre, 400);
     go(&mut w, &pre, &grasp, 800);
     run(&mut w, &grasp, 200);
-    let mut cmd = GripperCommand::new(2, GripperAction::Grasp, 0.034, 0.05, 40.0);
+    let mut cmd = GripperCommand::new(2, GripperAction::Grasp, 0.034, 0.05, force);
     cmd.epsilon_inner = 0.034;
     cmd.epsilon_outer = 0.02;
     w.gripper_command(&cmd).unwrap();
@@ -294,7 +300,13 @@ fn lying_bottle_held_after_carry(depth: f64) -> bool {
     let (q, _) = w.arm_state().unwrap();
     let tcp = panda::tcp_pose(&q).translation;
     let p = w.object_position(0).unwrap().as_dvec3();
-    (p - tcp).length() < 0.06
+    // Its middle is `offset` from the fingers when it is held level.
+    if (p - tcp).length() > offset.abs() + 0.06 || !w.gripper_state().unwrap().1 {
+        return None;
+    }
+    let q = glam::DQuat::from_array(w.ground_truth().objects[0].pose.orientation);
+    let axis = q * glam::DVec3::Z;
+    Some(axis.z.abs().min(1.0).asin().to_degrees())
 }
 
 #[test]
@@ -306,5 +318,21 @@ fn a_lying_bottle_holds_closed_at_its_widest_section_and_slips_from_its_shoulder
     assert!(
         !lying_bottle_held_after_carry(0.010),
         "closed on the shoulder"
+    );
+}
+
+#[test]
+fn a_lying_bottle_held_off_its_middle_stays_level_until_friction_gives_way() {
+    // Held 4 cm off its middle it does not pivot about the closing axis: the
+    // pads' friction resists spin (`world::twist`), as a real pad's does.
+    let level = lying_bottle_after_carry(0.024, 0.04, 40.0).expect("held at 40 N");
+    assert!(level < 10.0, "turned {level:.0}° in the fingers at 40 N");
+    // At 5 N the same grasp holds the bottle up (friction 2 × 0.9 × 5 N
+    // against its 1.4 N weight) but not level: the spin it resists is
+    // bounded by the force pressing it, nothing else holds it.
+    let loose = lying_bottle_after_carry(0.024, 0.04, 5.0);
+    assert!(
+        loose.is_none_or(|t| t > 20.0),
+        "at 5 N it stayed within {loose:?}° of level"
     );
 }

@@ -8,6 +8,7 @@ pub(crate) mod environment;
 mod hand;
 pub(crate) mod snapshot;
 mod truth;
+mod twist;
 
 pub use arm::{ARMATURE, VISCOUS_FRICTION};
 pub use snapshot::Snapshot;
@@ -64,6 +65,10 @@ pub struct World {
     fell_events: u32,
     arm: Option<arm::Arm>,
     hand: Option<hand::Hand>,
+    /// Torsional friction of the pads, carried from step to step.
+    twist: twist::Twist,
+    /// The scene is still settling: impacts are not part of the episode.
+    settling: bool,
     /// Joint torques applied every step until replaced (N·m).
     tau: Joints,
 }
@@ -112,6 +117,8 @@ impl World {
             fell_events: 0,
             arm: None,
             hand: None,
+            twist: twist::Twist::default(),
+            settling: true,
             tau: [0.0; JOINTS],
         };
         for placed in &scene.objects {
@@ -135,6 +142,7 @@ impl World {
         }
         world.broken_events = 0;
         world.fell_events = 0;
+        world.settling = false;
         Ok(world)
     }
 
@@ -282,6 +290,8 @@ impl World {
             arm.apply_torques(&mut self.physics, &self.tau);
             if let Some(hand) = &mut self.hand {
                 hand.apply(&mut self.physics, arm.hand_body(), DT);
+                self.twist
+                    .apply(&mut self.physics, hand.finger_bodies(), arm.hand_body(), DT);
             }
         }
         self.physics.step();
@@ -342,17 +352,26 @@ impl World {
             {
                 o.sticky_flags |= object_flags::BROKEN;
                 self.broken_events += 1;
-                tracing::info!(
-                    "tick {}: {} broke at ({:.3}, {:.3}, {:.3}): velocity changed by {dv:.2} m/s (survives {:.2}), from {:.2?} to {:.2?}",
-                    self.tick,
-                    o.spec.family,
-                    p.x,
-                    p.y,
-                    p.z,
-                    o.spec.max_impact_speed,
-                    o.last_velocity,
-                    v
-                );
+                if self.settling {
+                    // Cleared once the scene has settled (see `World::new`).
+                    tracing::debug!(
+                        "tick {}: {} hit at {dv:.2} m/s while the scene settled (not counted)",
+                        self.tick,
+                        o.spec.family
+                    );
+                } else {
+                    tracing::info!(
+                        "tick {}: {} broke at ({:.3}, {:.3}, {:.3}): velocity changed by {dv:.2} m/s (survives {:.2}), from {:.2?} to {:.2?}",
+                        self.tick,
+                        o.spec.family,
+                        p.x,
+                        p.y,
+                        p.z,
+                        o.spec.max_impact_speed,
+                        o.last_velocity,
+                        v
+                    );
+                }
             }
             o.last_velocity = v;
         }

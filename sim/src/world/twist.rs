@@ -1,0 +1,166 @@
+//! Torsional friction at the finger pads: a pad pressed on an object resists
+//! the object's spin about the contact normal, up to a torque proportional
+//! to the normal force (the soft-finger contact model of grasp analysis;
+//! MuJoCo's `condim` 4).
+//!
+//! Rapier applies friction at each contact point only. A flat pad on a
+//! round object touches it along a line, and once the object turns a little
+//! that line meets the pad in a single point, about which nothing resists
+//! spinning: an object held off its middle pivoted about the closing axis
+//! and hung from the fingers (in the experiment's random piles, a third of
+//! the objects lost in the lift or the carry turned so in the fingers first).
+//! A real pad is not rigid: pressed on a cylinder it flattens into a patch
+//! some millimetres wide, and friction over that patch resists spin.
+//!
+//! Each step, for each object the pads touch, the torque about the mean pad
+//! normal that would stop its spin relative to the hand within the step is
+//! found from the last step's torque and the spin left over, and clamped to
+//! [`TORSIONAL_FRICTION`] times the pads' normal force (from the solver's
+//! impulses of the last step). It is applied to the object and, opposite,
+//! to the hand: momentum is kept, and nothing beyond friction's limit holds
+//! the object.
+
+use glam::Vec3;
+use rapier3d::prelude::*;
+
+use super::environment::{self, Tag};
+
+/// Torque a pad's friction resists about its normal per newton pressing it
+/// (m). A flat pad pressed on a cylinder lying across it bears on a line as
+/// long as the pad is wide (22 mm); friction spread evenly along a line of
+/// length `L` resists a spin about its middle up to μ·N·L/4, with μ = 0.9
+/// (pad 1.0, objects 0.8, averaged as rapier does): 0.005 m, which is also
+/// MuJoCo's default torsional coefficient. At the 40 N grasp force the two
+/// pads resist 0.4 N·m.
+pub(crate) const TORSIONAL_FRICTION: f32 = 0.005;
+
+/// One object the pads touch this step.
+#[derive(Debug, Clone, Copy)]
+struct Touch {
+    body: RigidBodyHandle,
+    /// Sum of the pads' normals (pointing from finger 0 towards finger 1),
+    /// each weighted by its normal impulse.
+    axis: Vec3,
+    /// The pads' normal impulse of the last step (N·s).
+    impulse: f32,
+}
+
+/// The torsional friction the pads applied in the last step, per object, to
+/// start the next step from (the static torque a held object needs).
+#[derive(Debug, Default)]
+pub(crate) struct Twist {
+    last: Vec<(RigidBodyHandle, Vec3)>,
+}
+
+impl Twist {
+    /// Applies this step's torsional friction between the pads of `fingers`
+    /// (finger 0 first) and the objects they touch; the reaction goes to
+    /// `hand_body`, which the fingers' joints hold rigidly in rotation.
+    pub(crate) fn apply(
+        &mut self,
+        world: &mut PhysicsWorld,
+        fingers: [RigidBodyHandle; 2],
+        hand_body: RigidBodyHandle,
+        dt: f32,
+    ) {
+        let touches = touching(world, fingers);
+        let hand_spin = world
+            .bodies
+            .get(hand_body)
+            .map_or(Vec3::ZERO, |b| b.angvel());
+        let mut applied = Vec::with_capacity(touches.len());
+        let mut reaction = Vec3::ZERO;
+        for t in touches {
+            let Some(axis) = t.axis.try_normalize() else {
+                continue;
+            };
+            let Some(rb) = world.bodies.get_mut(t.body) else {
+                continue;
+            };
+            if !rb.is_dynamic() {
+                continue;
+            }
+            let inv = rb.mass_properties().effective_world_inv_inertia * axis;
+            let inv = axis.dot(inv);
+            if !(inv.is_finite() && inv > 0.0) {
+                continue;
+            }
+            let spin = (rb.angvel() - hand_spin).dot(axis);
+            let before = self
+                .last
+                .iter()
+                .find(|(b, _)| *b == t.body)
+                .map_or(0.0, |(_, tau)| tau.dot(axis));
+            let limit = TORSIONAL_FRICTION * t.impulse / dt;
+            let torque = (before - spin / (inv * dt)).clamp(-limit, limit);
+            if torque == 0.0 || !torque.is_finite() {
+                continue;
+            }
+            rb.apply_torque_impulse(axis * torque * dt, true);
+            reaction -= axis * torque;
+            applied.push((t.body, axis * torque));
+        }
+        if reaction != Vec3::ZERO
+            && let Some(hand) = world.bodies.get_mut(hand_body)
+        {
+            hand.apply_torque_impulse(reaction * dt, true);
+        }
+        self.last = applied;
+    }
+}
+
+/// The objects the pads of `fingers` touch, with their pad normals and impulses.
+fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2]) -> Vec<Touch> {
+    let mut out: Vec<Touch> = Vec::new();
+    for (k, finger) in fingers.into_iter().enumerate() {
+        let Some(fb) = world.bodies.get(finger) else {
+            continue;
+        };
+        // Finger 0's normal towards the object, finger 1's away from it: both
+        // then point the same way, from finger 0 towards finger 1.
+        let side = if k == 0 { 1.0 } else { -1.0 };
+        for &pad in fb.colliders() {
+            for pair in world.narrow_phase.contact_pairs_with(pad) {
+                if !pair.has_any_active_contact() {
+                    continue;
+                }
+                // Manifold normals point from collider 1 to collider 2.
+                let (other, towards) = if pair.collider1 == pad {
+                    (pair.collider2, side)
+                } else {
+                    (pair.collider1, -side)
+                };
+                let Some(oc) = world.colliders.get(other) else {
+                    continue;
+                };
+                if !matches!(environment::tag(oc.user_data), Tag::Object(_)) {
+                    continue;
+                }
+                let Some(body) = oc.parent() else {
+                    continue;
+                };
+                let (mut axis, mut impulse) = (Vec3::ZERO, 0.0);
+                for m in pair.manifolds() {
+                    let i: f32 = m.points.iter().map(|p| p.data.impulse).sum();
+                    axis += m.data.normal * (towards * i);
+                    impulse += i;
+                }
+                if impulse <= 0.0 {
+                    continue;
+                }
+                match out.iter_mut().find(|t| t.body == body) {
+                    Some(t) => {
+                        t.axis += axis;
+                        t.impulse += impulse;
+                    }
+                    None => out.push(Touch {
+                        body,
+                        axis,
+                        impulse,
+                    }),
+                }
+            }
+        }
+    }
+    out
+}
