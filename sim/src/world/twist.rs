@@ -7,8 +7,8 @@
 //! round object touches it along a line, and once the object turns a little
 //! that line meets the pad in a single point, about which nothing resists
 //! spinning: an object held off its middle pivoted about the closing axis
-//! and hung from the fingers (in the experiment's random piles, a third of
-//! the objects lost in the lift or the carry turned so in the fingers first).
+//! and hung from the fingers (bottles and cans lost in the lift or the carry
+//! had turned 17–51° in the fingers first, by the scorer's debug log).
 //! A real pad is not rigid: pressed on a cylinder it flattens into a patch
 //! some millimetres wide, and friction over that patch resists spin.
 //!
