@@ -194,6 +194,9 @@ fn every_drop_slot_keeps_the_longest_object_inside_the_drop_off_box_and_is_reach
         let mut low = high;
         low.translation += DVec3::new(dx, dy, 0.0);
         low.translation.z = box_.centre.z + 0.03;
-        assert!(solve_tcp(&low, &poses.drop).is_ok(), "slot ({dx}, {dy}) out of reach");
+        assert!(
+            solve_tcp(&low, &poses.drop).is_ok(),
+            "slot ({dx}, {dy}) out of reach"
+        );
     }
 }
