@@ -40,6 +40,9 @@ pub enum PlannerError {
         id: u64,
         /// The controller's error.
         reason: String,
+        /// The tracking guard stopped the arm: it met something (the
+        /// controller assumes a collision), as opposed to a refused request.
+        contact: bool,
     },
     /// A signal asked the planner to stop.
     #[error("stopped by a signal")]

@@ -254,6 +254,8 @@ impl Robot {
                         return Err(PlannerError::Motion {
                             id,
                             reason: format!("{state:?}: {error:?}"),
+                            contact: state == MotionState::Aborted
+                                && error == MotionError::TrackingError,
                         });
                     }
                     MotionState::Idle | MotionState::Running => {}
@@ -262,6 +264,7 @@ impl Robot {
                     return Err(PlannerError::Motion {
                         id,
                         reason: format!("{error:?}"),
+                        contact: false,
                     });
                 }
             }

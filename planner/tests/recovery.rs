@@ -115,10 +115,14 @@ fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
     let err = robot
         .move_to(&q, 0.3)
         .expect_err("the floor stops the arm and the guard aborts the motion");
-    let PlannerError::Motion { reason, .. } = &err else {
+    let PlannerError::Motion {
+        reason, contact, ..
+    } = &err
+    else {
         panic!("expected an aborted motion, got {err}");
     };
     assert!(reason.to_lowercase().contains("tracking"), "{reason}");
+    assert!(*contact, "a tracking abort is a contact: {err}");
     let stopped = robot.state().unwrap().q;
     let tcp_z = duqim_shared::panda::tcp_pose(&stopped).translation.z;
     assert!(
@@ -193,6 +197,86 @@ fn a_killed_controller_is_named_within_seconds_not_at_the_timeout() {
         t.elapsed() < Duration::from_secs(10),
         "named after {:?}",
         t.elapsed()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Where object 0 is now, from the simulator's ground truth.
+fn object_position(
+    truth: &iceoryx2::port::subscriber::Subscriber<
+        duqim_shared::services::Ipc,
+        duqim_shared::msg::GroundTruth,
+        (),
+    >,
+) -> DVec3 {
+    let t = Instant::now();
+    let mut latest = None;
+    while latest.is_none() || t.elapsed() < Duration::from_millis(200) {
+        while let Some(s) = truth.receive().unwrap() {
+            latest = Some(DVec3::from_array(s.payload().objects[0].pose.position));
+        }
+        assert!(t.elapsed() < Duration::from_secs(10), "no ground truth");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    latest.unwrap()
+}
+
+#[test]
+fn a_push_beside_a_wall_keeps_the_pads_off_the_wall_and_slides_the_tube_away() {
+    use duqim_planner::skills::execute_push;
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("test-push-{}/", std::process::id());
+    let dir = std::env::temp_dir().join(format!("duqim-push-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A paste tube (a capsule 26 mm across) lying along the bin's -x wall, 7 mm
+    // from it: no pad fits between, so it has no grasp and is pushed.
+    let cell = Workcell::default();
+    let x = cell.bin.centre.x - cell.bin.half_inner[0] + 0.02;
+    let scene = dir.join("tube.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[[objects]]\nshape = \"tube\"\nhalf_extents = [0.013, 0.013, 0.06]\nposition = [{x}, 0.0, 0.024]\nrpy = [1.5708, 0.0, 0.0]\n"
+        ),
+    )
+    .unwrap();
+    let _sim = start(
+        "duqim-sim",
+        &[
+            "run",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--camera-period",
+            "0",
+        ],
+        &prefix,
+        &dir.join("sim.log"),
+    );
+    let _controller = start(
+        "duqim-controller",
+        &["run", "--robot", "sim", "--lockstep"],
+        &prefix,
+        &dir.join("controller.log"),
+    );
+    let node = duqim_shared::services::node("duqim-push-test").unwrap();
+    let truth =
+        duqim_shared::services::subscriber(&node, &prefix, &duqim_shared::services::GROUND_TRUTH)
+            .unwrap();
+    let mut robot = Robot::open(&prefix).unwrap();
+    robot.timeout = Duration::from_secs(60);
+    let poses = Poses::new(&cell).unwrap();
+    robot.move_to(&poses.observe, 0.6).unwrap();
+    let before = object_position(&truth);
+    // Its top, as perception reports an object's position.
+    let top = before + DVec3::new(0.0, 0.0, 0.013);
+    let skipped = execute_push(&mut robot, &cell, &poses, top, DVec3::X, 0.6)
+        .expect("the push runs to the end, not aborted on the wall");
+    assert_eq!(skipped, None);
+    let after = object_position(&truth);
+    assert!(
+        after.x - before.x > 0.02,
+        "the tube moved {:.3} m from the wall",
+        after.x - before.x
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

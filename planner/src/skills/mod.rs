@@ -24,9 +24,14 @@ pub(crate) const EPS: (f64, f64) = (0.005, 0.005);
 /// Names the grasp phase in a motion error.
 pub(crate) fn phase(name: &'static str) -> impl Fn(PlannerError) -> PlannerError {
     move |e| match e {
-        PlannerError::Motion { id, reason } => PlannerError::Motion {
+        PlannerError::Motion {
+            id,
+            reason,
+            contact,
+        } => PlannerError::Motion {
             id,
             reason: format!("{name}: {reason}"),
+            contact,
         },
         other => other,
     }

@@ -14,6 +14,8 @@ use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
 /// Objects whose centre is this close to a wall (m) and that have no grasp
 /// are slid away from it.
 const PUSH_NEAR_WALL: f64 = 0.08;
+/// How far (mm) the push's start may move off the wall to clear it.
+const MAX_START_SHIFT_MM: u32 = 20;
 /// How far a push slides an object (m).
 pub const PUSH_DISTANCE: f64 = 0.07;
 /// Pushes per episode at most.
@@ -62,7 +64,8 @@ pub fn push_target(
 
 /// Slides the object whose top is at `p` by [`PUSH_DISTANCE`] along `away`:
 /// closed fingertips pressed just into its top, on the wall side of its
-/// centre, dragged straight, lifted straight. The hand's housing runs along
+/// centre as far as the pads clear the wall, dragged straight, lifted
+/// straight. The hand's housing runs along
 /// the wall, so it stays over the bin.
 pub fn execute_push(
     robot: &mut Robot,
@@ -73,7 +76,22 @@ pub fn execute_push(
     speed: f64,
 ) -> Result<Option<String>> {
     let closing = DVec3::new(-away.y, away.x, 0.0);
-    let start = p - away * 0.01;
+    // From 1 cm on the wall side of the top, moved away from the wall until
+    // the closed pads (22 mm wide along `away`) clear it: an object close to
+    // a wall is pressed nearer its top (before, a pad came down on the wall
+    // and the tracking guard stopped the push).
+    let mut start = p - away * 0.01;
+    let mut shifted = 0;
+    while !cell
+        .bin
+        .pads_inside(start.truncate(), closing.truncate(), 0.0)
+    {
+        if shifted == MAX_START_SHIFT_MM {
+            return Ok(Some("the fingertips do not fit beside the wall".into()));
+        }
+        start += away * 0.001;
+        shifted += 1;
+    }
     let floor = cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.003;
     let tcp_z = (p.z - 0.005 + FINGERTIP_BELOW_TCP).max(floor);
     let end = start + away * PUSH_DISTANCE;
