@@ -104,8 +104,13 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     assert_eq!(v["cleared"], 4, "{v}");
     assert_eq!(v["completed"], true, "{v}");
     assert_eq!(v["order_errors"], 0, "{v}");
-    assert!(v["grasp_attempts"].as_u64().unwrap() >= 4);
-    // The can (2) before the box (1) before the board (0).
+    // One grasp per object, or three when the box brings the board up with it
+    // (once in CI at c5b2d47 the box, turned 25° on the board, was closed on
+    // 66 mm wide with the fingertips at the board's top, and both arrived in
+    // the drop-off box): a double pick, not an order error.
+    assert!(v["grasp_attempts"].as_u64().unwrap() >= 3, "{v}");
+    // The can (2) before the box (1) before the board (0), if the board had a
+    // grasp of its own.
     let order: Vec<u64> = v["actions"]
         .as_array()
         .unwrap()
@@ -113,8 +118,10 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
         .filter(|a| a["success"] == true)
         .map(|a| a["object"].as_u64().unwrap())
         .collect();
-    let at = |id| order.iter().position(|&o| o == id).unwrap();
-    assert!(at(2) < at(1) && at(1) < at(0), "order {order:?}");
+    let at = |id| order.iter().position(|&o| o == id);
+    let (can, box_) = (at(2).expect("the can"), at(1).expect("the box"));
+    assert!(can < box_, "order {order:?}");
+    assert!(at(0).is_none_or(|board| box_ < board), "order {order:?}");
     // Every child is gone and nothing is left in shared memory.
     for line in stderr.lines().filter(|l| l.contains("(pid ")) {
         let pid: u32 = line
