@@ -73,6 +73,35 @@ fn start(name: &str, args: &[&str], prefix: &str, log: &std::path::Path) -> Proc
     p
 }
 
+/// duqim-sim serving `scene` (no camera) and duqim-controller on it in
+/// lockstep, under `prefix`, logging into `dir`; both stop when dropped.
+fn sim_and_controller(
+    scene: &std::path::Path,
+    prefix: &str,
+    dir: &std::path::Path,
+) -> [Process; 2] {
+    let sim = start(
+        "duqim-sim",
+        &[
+            "run",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--camera-period",
+            "0",
+        ],
+        prefix,
+        &dir.join("sim.log"),
+    );
+    let controller = start(
+        "duqim-controller",
+        &["run", "--robot", "sim", "--lockstep"],
+        prefix,
+        &dir.join("controller.log"),
+    );
+    // Dropped in order: the controller stops before the simulator it drives.
+    [controller, sim]
+}
+
 #[test]
 fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -86,24 +115,7 @@ fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
         "[[objects]]\nshape = \"box\"\nhalf_extents = [0.02, 0.02, 0.02]\nposition = [0.62, 0.17, 0.031]\n",
     )
     .unwrap();
-    let _sim = start(
-        "duqim-sim",
-        &[
-            "run",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--camera-period",
-            "0",
-        ],
-        &prefix,
-        &dir.join("sim.log"),
-    );
-    let _controller = start(
-        "duqim-controller",
-        &["run", "--robot", "sim", "--lockstep"],
-        &prefix,
-        &dir.join("controller.log"),
-    );
+    let _processes = sim_and_controller(&scene, &prefix, &dir);
     let mut robot = Robot::open(&prefix).unwrap();
     robot.timeout = Duration::from_secs(60);
     let cell = Workcell::default();
@@ -240,24 +252,7 @@ fn a_push_beside_a_wall_keeps_the_pads_off_the_wall_and_slides_the_tube_away() {
         ),
     )
     .unwrap();
-    let _sim = start(
-        "duqim-sim",
-        &[
-            "run",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--camera-period",
-            "0",
-        ],
-        &prefix,
-        &dir.join("sim.log"),
-    );
-    let _controller = start(
-        "duqim-controller",
-        &["run", "--robot", "sim", "--lockstep"],
-        &prefix,
-        &dir.join("controller.log"),
-    );
+    let _processes = sim_and_controller(&scene, &prefix, &dir);
     let node = duqim_shared::services::node("duqim-push-test").unwrap();
     let truth =
         duqim_shared::services::subscriber(&node, &prefix, &duqim_shared::services::GROUND_TRUTH)

@@ -5,15 +5,9 @@
 
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY};
+use duqim_sim::probe::joint_impedance as impedance;
 use duqim_sim::world::World;
 use glam::{DMat3, DVec3};
-
-fn impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints) -> Joints {
-    const K: Joints = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0];
-    const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
-    let g = model.gravity(q);
-    core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<f64> = std::env::args()

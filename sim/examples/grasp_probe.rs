@@ -8,21 +8,8 @@
 
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY};
+use duqim_sim::probe::{joint_impedance as impedance, top_down};
 use duqim_sim::world::World;
-
-fn impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints) -> Joints {
-    const K: Joints = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0];
-    const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
-    let g = model.gravity(q);
-    core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
-}
-
-fn top_down(x: f64, y: f64, z: f64) -> glam::DAffine3 {
-    glam::DAffine3 {
-        matrix3: glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0)),
-        translation: glam::DVec3::new(x, y, z),
-    }
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();

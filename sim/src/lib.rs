@@ -15,6 +15,7 @@ pub mod camera;
 pub mod dataset;
 pub mod error;
 pub mod grasp_labels;
+pub mod probe;
 pub mod scene;
 pub mod server;
 pub mod world;

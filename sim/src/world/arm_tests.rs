@@ -1,4 +1,5 @@
 use super::*;
+use crate::probe::{joint_impedance as impedance, top_down};
 use duqim_shared::panda::{self, READY};
 
 fn arm_world() -> World {
@@ -129,21 +130,6 @@ fn nan_torques_are_rejected() {
     };
     let mut w2 = World::new(&scene).unwrap();
     assert!(w2.add_arm(&PandaModel::default(), &bad).is_err());
-}
-
-/// Joint impedance with gravity, as the controller will do it (Franka's gains).
-fn impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints) -> Joints {
-    const K: Joints = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0];
-    const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
-    let g = model.gravity(q);
-    core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
-}
-
-fn top_down(x: f64, y: f64, z: f64) -> glam::DAffine3 {
-    glam::DAffine3 {
-        matrix3: glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0)),
-        translation: glam::DVec3::new(x, y, z),
-    }
 }
 
 #[test]

@@ -50,6 +50,11 @@ struct Touch {
 #[derive(Debug, Default)]
 pub(crate) struct Twist {
     last: Vec<(RigidBodyHandle, Vec3)>,
+    /// This step's torques, swapped into `last` at its end (kept to reuse
+    /// the allocation: this runs every simulated millisecond).
+    applied: Vec<(RigidBodyHandle, Vec3)>,
+    /// This step's touches (reused likewise).
+    touches: Vec<Touch>,
 }
 
 impl Twist {
@@ -63,14 +68,14 @@ impl Twist {
         hand_body: RigidBodyHandle,
         dt: f32,
     ) {
-        let touches = touching(world, fingers);
+        touching(world, fingers, &mut self.touches);
         let hand_spin = world
             .bodies
             .get(hand_body)
             .map_or(Vec3::ZERO, |b| b.angvel());
-        let mut applied = Vec::with_capacity(touches.len());
+        self.applied.clear();
         let mut reaction = Vec3::ZERO;
-        for t in touches {
+        for &t in &self.touches {
             let Some(axis) = t.axis.try_normalize() else {
                 continue;
             };
@@ -98,20 +103,21 @@ impl Twist {
             }
             rb.apply_torque_impulse(axis * torque * dt, true);
             reaction -= axis * torque;
-            applied.push((t.body, axis * torque));
+            self.applied.push((t.body, axis * torque));
         }
         if reaction != Vec3::ZERO
             && let Some(hand) = world.bodies.get_mut(hand_body)
         {
             hand.apply_torque_impulse(reaction * dt, true);
         }
-        self.last = applied;
+        core::mem::swap(&mut self.last, &mut self.applied);
     }
 }
 
-/// The objects the pads of `fingers` touch, with their pad normals and impulses.
-fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2]) -> Vec<Touch> {
-    let mut out: Vec<Touch> = Vec::new();
+/// The objects the pads of `fingers` touch, with their pad normals and
+/// impulses, into `out`.
+fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2], out: &mut Vec<Touch>) {
+    out.clear();
     for (k, finger) in fingers.into_iter().enumerate() {
         let Some(fb) = world.bodies.get(finger) else {
             continue;
@@ -162,5 +168,4 @@ fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2]) -> Vec<Touch> {
             }
         }
     }
-    out
 }

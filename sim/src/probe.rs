@@ -1,0 +1,22 @@
+//! Driving the simulated arm without the controller process, for the
+//! simulator's tests and the probes in `examples/`: a joint impedance law
+//! and the top-down TCP pose they aim at.
+
+use duqim_shared::panda::{Joints, PandaModel};
+
+/// Joint impedance with gravity compensation at Franka's default gains:
+/// the torques that pull the arm at `q`, moving at `dq`, towards `qd`.
+pub fn joint_impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints) -> Joints {
+    const K: Joints = [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0];
+    const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
+    let g = model.gravity(q);
+    core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
+}
+
+/// The TCP at `(x, y, z)` pointing down, fingers closing along base y.
+pub fn top_down(x: f64, y: f64, z: f64) -> glam::DAffine3 {
+    glam::DAffine3 {
+        matrix3: glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0)),
+        translation: glam::DVec3::new(x, y, z),
+    }
+}
