@@ -9,7 +9,12 @@
 #                     [--grasps network|analytic] [--grasp-model FILE.onnx]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
-#                     [--robot sim|fci] [--robot-ip ADDR]
+#                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock]
+#
+# Lockstep (the default) runs with the planner holding the simulator's clock:
+# simulated time stops while perception and the planner think, so the same
+# scene, run and seeds give the same episode file at any load. --free-clock
+# lets simulated time run on meanwhile (the arm holding), as a robot would.
 #
 # --robot fci drives a real Franka (or franka-sim) over FCI instead of starting
 # duqim-sim: realtime only, Adj-Net perception only, no scoring (no ground
@@ -46,6 +51,7 @@ SCENE=""
 ORACLE_SEED=""
 RUN=0
 LATENCY_FRAMES=0
+FREE_CLOCK=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -67,7 +73,8 @@ while [[ $# -gt 0 ]]; do
     --no-build) build=0; shift ;;
     --robot) ROBOT="$2"; shift 2 ;;
     --robot-ip) ROBOT_IP="$2"; shift 2 ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    --free-clock) FREE_CLOCK=1; shift ;;
+    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -180,13 +187,15 @@ wait_ready() { # name logfile
 }
 
 status=0
-clock=(); ctl_clock=(--lockstep)
-if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); fi
+clock=(--planner-clock); ctl_clock=(--lockstep); planner_clock=(--planner-clock)
+if [[ "$FREE_CLOCK" == 1 ]]; then clock=(); planner_clock=(); fi
+if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); planner_clock=(); fi
+clock_name=$([[ $REALTIME == 1 ]] && echo realtime || { [[ $FREE_CLOCK == 1 ]] && echo lockstep-free || echo lockstep-planner; })
 for ((k = 0; k < EPISODES; k++)); do
   seed=$((SEED + k))
   prefix="launch-$$-$k/"
   ep="$out/episode-$POLICY-$FAMILY-$seed$([[ $RUN -gt 0 ]] && echo "-run$RUN").json"
-  echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $([[ $REALTIME == 1 ]] && echo realtime || echo lockstep)" >&2
+  echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $clock_name" >&2
   scene=(--family "$FAMILY" --seed "$seed" --run "$RUN")
   [[ -n "$SCENE" ]] && scene=(--scene "$SCENE" --run "$RUN")
   unscored=()
@@ -223,7 +232,8 @@ for ((k = 0; k < EPISODES; k++)); do
       --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
       --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
       --label "perception=$PERCEPTION" \
-      --label "grasp_model=$(basename "$GRASP_MODEL")" "${unscored[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+      --label "grasp_model=$(basename "$GRASP_MODEL")" --label "clock=$clock_name" --label "host=$(hostname)" \
+      "${unscored[@]}" "${planner_clock[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   fi
   planner=$!
   while running "$planner"; do

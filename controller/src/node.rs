@@ -166,6 +166,28 @@ impl Drop for GuardLog {
     }
 }
 
+/// Outside the tick: new motion requests in, the motion status out (when it
+/// changed, and every 100 ticks). `ticks` counts the tick just run.
+fn serve_requests(ports: &mut Ports, ctl: &mut Controller, ticks: u64) -> Result<()> {
+    while let Some(r) = ports
+        .requests
+        .receive()
+        .map_err(ipc("motion request receive"))?
+    {
+        if let Err(e) = ctl.request(r.payload()) {
+            tracing::warn!("{e}");
+        }
+    }
+    let (status, changed) = ctl.take_status();
+    if changed || ticks.is_multiple_of(100) {
+        ports
+            .status
+            .send_copy(status)
+            .map_err(ipc("motion status send"))?;
+    }
+    Ok(())
+}
+
 /// Wall time without a joint state, once they flowed, after which the
 /// controller gives up on its robot link (the simulator or robot is gone).
 const STATE_LOST: Duration = Duration::from_secs(2);
@@ -181,6 +203,7 @@ fn control_loop(
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
+    let mut idle = false;
     let (mut guard_events, _guard_log) = GuardLog::start();
     // Hands the controller's guard trips to the logging thread (lock-free,
     // bounded: a full queue drops the event rather than wait).
@@ -193,7 +216,44 @@ fn control_loop(
         if cfg.until.is_some_and(|t| Instant::now() >= t) {
             break;
         }
-        let Some(state) = link.receive_state(Duration::from_millis(2))? else {
+        // Lockstep, once a wait has outlasted one spin: the simulator holds
+        // (the planner thinks, perception works), so look and sleep instead.
+        let spin = if cfg.lockstep && idle {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(2)
+        };
+        let Some(state) = link.receive_state(spin)? else {
+            idle = true;
+            if cfg.lockstep {
+                // The simulator waits for us, and holds while the planner
+                // thinks: nothing moves, so a wall-clock gap is no stale
+                // state. Sleep (watching for signals) rather than spin the
+                // core perception needs; the spin above covers short holds.
+                if !services::keep_running(node, Duration::from_micros(500)) {
+                    break;
+                }
+                let limit = if ticks == 0 {
+                    Duration::from_secs(30)
+                } else {
+                    STATE_LOST
+                };
+                if waited.elapsed() > limit {
+                    // Holding or gone? The node registry tells.
+                    if services::peers(&cfg.prefix, &["duqim-sim"])?[0] == services::Peer::Alive {
+                        waited = Instant::now();
+                        continue;
+                    }
+                    tracing::warn!(
+                        "no joint state for {} ms after tick {ticks}, and duqim-sim is not running; stopping",
+                        limit.as_millis()
+                    );
+                    return Err(ControllerError::NoState {
+                        ms: limit.as_millis() as u64,
+                    });
+                }
+                continue;
+            }
             ctl.stale_tick();
             forward(ctl);
             if !services::keep_running(node, Duration::ZERO) {
@@ -215,6 +275,7 @@ fn control_loop(
             }
             continue;
         };
+        idle = false;
         let t0 = monotonic_ns();
         if cfg.lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
             tracing::warn!("the trajectory planner did not answer within 5 s");
@@ -222,9 +283,20 @@ fn control_loop(
         let cmd = ctl.tick(&state);
         let t1 = monotonic_ns();
         forward(ctl);
+        // In lockstep the torque is the simulator's signal that this tick is
+        // done, so the requests and status that belong to it go first: a
+        // planner holding the clock then sees every status of the ticks run,
+        // and a request it sends while the clock is held takes effect at the
+        // next tick, whatever the load. In realtime the torque goes first.
+        if cfg.lockstep {
+            serve_requests(ports, ctl, ticks + 1)?;
+        }
         link.send_torque(&cmd)?;
         let sent = monotonic_ns();
         ticks += 1;
+        if !cfg.lockstep {
+            serve_requests(ports, ctl, ticks)?;
+        }
         if let Some(bridge) = &mut ports.bridge {
             bridge.pass(state, link)?;
         }
@@ -247,23 +319,7 @@ fn control_loop(
             }
             last_state_ns = state.stamp_ns;
         }
-        // Outside the tick: requests, status, health, signals.
-        while let Some(r) = ports
-            .requests
-            .receive()
-            .map_err(ipc("motion request receive"))?
-        {
-            if let Err(e) = ctl.request(r.payload()) {
-                tracing::warn!("{e}");
-            }
-        }
-        let (status, changed) = ctl.take_status();
-        if changed || ticks.is_multiple_of(100) {
-            ports
-                .status
-                .send_copy(status)
-                .map_err(ipc("motion status send"))?;
-        }
+        // Outside the tick: health, signals.
         if ticks.is_multiple_of(1000) {
             let health = ControllerStatus {
                 stamp_ns: sent,

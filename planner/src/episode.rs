@@ -44,6 +44,9 @@ pub struct EpisodeConfig {
     pub timeout: Duration,
     /// Score against the simulator's ground truth; false in a real cell.
     pub scored: bool,
+    /// Hold the simulator's clock (lockstep: `duqim-sim run --planner-clock`),
+    /// so that the episode repeats exactly at any load.
+    pub planner_clock: bool,
 }
 
 impl Default for EpisodeConfig {
@@ -59,6 +62,7 @@ impl Default for EpisodeConfig {
             cell: Workcell::default(),
             timeout: Duration::from_secs(60),
             scored: true,
+            planner_clock: false,
         }
     }
 }
@@ -152,6 +156,9 @@ impl<'a> Episode<'a> {
     fn open(cfg: &'a EpisodeConfig) -> Result<Self> {
         let mut robot = Robot::open(&cfg.prefix)?;
         robot.timeout = cfg.timeout;
+        if cfg.planner_clock {
+            robot.hold_clock()?;
+        }
         let scorer = if cfg.scored {
             Scorer::open(&cfg.prefix, cfg.timeout)?
         } else {

@@ -56,6 +56,11 @@ enum Command {
         /// the gripper's judgement; order error and clearing stay unknown.
         #[arg(long)]
         unscored: bool,
+        /// Hold the simulator's clock (it runs with `--planner-clock`):
+        /// simulated time stops while perception and the planner think, so
+        /// the episode repeats exactly at any load.
+        #[arg(long)]
+        planner_clock: bool,
     },
     /// Time frames from capture to decision (simulator in --realtime mode);
     /// prints a percentile table. The arm stays where it is.
@@ -152,6 +157,7 @@ fn episode(command: Command) -> Result<()> {
         json,
         label,
         unscored,
+        planner_clock,
     } = command
     else {
         return Err(PlannerError::Config("not a run command".into()));
@@ -169,6 +175,7 @@ fn episode(command: Command) -> Result<()> {
         max_actions,
         timeout,
         scored: !unscored,
+        planner_clock,
         ..EpisodeConfig::default()
     };
     let score = run_episode(&cfg)?;

@@ -5,13 +5,20 @@
 //! 250 ms of robot time, the controller's heartbeat (its watchdog stops a
 //! motion after 1 s without one). Robot time comes from the joint-state
 //! stamps, so lockstep and realtime runs behave alike.
+//!
+//! With the planner-held clock ([`Robot::hold_clock`]) the simulator runs only
+//! the ticks the planner grants, [`CLOCK_CHUNK`] at a time while the planner
+//! waits on the robot, and none while it waits on perception or thinks. Every
+//! wait ends with the simulator held, so whatever the planner reads and sends
+//! next belongs to a tick that does not depend on the machine's load, and an
+//! episode repeats exactly.
 
 use std::time::{Duration, Instant};
 
 use duqim_shared::clock::monotonic_ns;
 use duqim_shared::msg::{
-    CameraRequest, GripperAction, GripperCommand, JointState, MotionError, MotionKind,
-    MotionRequest, MotionState, MotionStatus, SceneEstimate,
+    CameraRequest, ClockGrant, ClockHeld, GripperAction, GripperCommand, JointState, MotionError,
+    MotionKind, MotionRequest, MotionState, MotionStatus, SceneEstimate,
 };
 use duqim_shared::panda::Joints;
 use duqim_shared::services::{self, Ipc};
@@ -22,6 +29,28 @@ use iceoryx2::prelude::*;
 use crate::error::{PlannerError, Result, ipc};
 
 const HEARTBEAT_NS: u64 = 250_000_000;
+
+/// Ticks granted at a time while the planner waits on the robot: it notices
+/// the end of a motion at most 20 ms of robot time late, and a grant's round
+/// trip (about 0.1 ms of wall time) is small beside the 20 ticks it buys.
+pub const CLOCK_CHUNK: u64 = 20;
+
+/// The planner's side of the held clock.
+struct HeldClock {
+    grant: Publisher<Ipc, ClockGrant, ()>,
+    held: Subscriber<Ipc, ClockHeld, ()>,
+    /// The state before which the simulator last said it holds.
+    held_at: u64,
+}
+
+impl HeldClock {
+    fn receive(&mut self) -> Result<()> {
+        while let Some(h) = self.held.receive().map_err(ipc("clock held receive"))? {
+            self.held_at = self.held_at.max(h.next_seq);
+        }
+        Ok(())
+    }
+}
 
 /// Ports to the controller, the simulator (or robot) and perception.
 pub struct Robot {
@@ -49,6 +78,8 @@ pub struct Robot {
     seen: [bool; PEERS.len()],
     /// When the node registry was last read.
     peers_read: Option<Instant>,
+    /// The planner-held clock, when it holds it.
+    clock: Option<HeldClock>,
 }
 
 /// The processes the planner waits on.
@@ -93,7 +124,57 @@ impl Robot {
             prefix: prefix.to_owned(),
             seen: [false; PEERS.len()],
             peers_read: None,
+            clock: None,
         })
+    }
+
+    /// Holds the simulator's clock from now on (`duqim-sim run
+    /// --planner-clock`): the simulator runs only while the planner waits on
+    /// the robot.
+    pub fn hold_clock(&mut self) -> Result<()> {
+        let mut clock = HeldClock {
+            grant: services::publisher(&self.node, &self.prefix, &services::CLOCK_GRANT)?,
+            held: services::subscriber(&self.node, &self.prefix, &services::CLOCK_HELD)?,
+            held_at: 0,
+        };
+        clock.receive()?;
+        self.clock = Some(clock);
+        Ok(())
+    }
+
+    /// One step of a wait on the robot (`since`: when the wait began).
+    /// Holding the clock: grants the next [`CLOCK_CHUNK`] ticks and returns
+    /// once the simulator holds again, with every message of those ticks in.
+    /// Otherwise: a short sleep while the robot runs on.
+    fn advance(&mut self, since: Instant, what: &'static str) -> Result<()> {
+        let Some(clock) = &mut self.clock else {
+            std::thread::sleep(Duration::from_micros(200));
+            return Ok(());
+        };
+        clock.receive()?;
+        let until = clock.held_at + CLOCK_CHUNK;
+        clock
+            .grant
+            .send_copy(ClockGrant { until_seq: until })
+            .map_err(ipc("clock grant send"))?;
+        loop {
+            if let Some(clock) = &mut self.clock {
+                clock.receive()?;
+                if clock.held_at >= until {
+                    return Ok(());
+                }
+            }
+            self.check_signal()?;
+            self.check_peers(since)?;
+            if since.elapsed() > self.timeout {
+                return Err(PlannerError::Timeout {
+                    what,
+                    seconds: since.elapsed().as_secs_f64(),
+                    process: "duqim-sim (holding for the planner's clock)",
+                });
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
     }
 
     /// During a wait begun at `since`: once it has lasted
@@ -186,7 +267,7 @@ impl Robot {
                     process: "duqim-sim (or the robot link)",
                 });
             }
-            std::thread::sleep(Duration::from_micros(200));
+            self.advance(t, "a joint state")?;
         }
     }
 
@@ -213,7 +294,7 @@ impl Robot {
                     process: "duqim-sim",
                 });
             }
-            std::thread::sleep(Duration::from_micros(200));
+            self.advance(t, what)?;
         }
     }
 
@@ -283,7 +364,7 @@ impl Robot {
                     process: "duqim-controller",
                 });
             }
-            std::thread::sleep(Duration::from_micros(200));
+            self.advance(t, "the end of a motion")?;
         }
     }
 
@@ -339,6 +420,11 @@ impl Robot {
             })
             .map_err(ipc("camera request send"))?;
         let t = Instant::now();
+        // Holding the clock: the frame is taken in the first granted tick, and
+        // no robot time passes while perception works on it.
+        if self.clock.is_some() {
+            self.advance(t, "a camera frame")?;
+        }
         loop {
             while let Some(s) = self.scenes.receive().map_err(ipc("scene receive"))? {
                 if s.source_stamp_ns >= since {
@@ -348,7 +434,9 @@ impl Robot {
                 }
             }
             // Keep the state fresh (and the sim's queue drained) while waiting.
-            self.poll_state()?;
+            if self.clock.is_none() {
+                self.poll_state()?;
+            }
             self.check_signal()?;
             self.check_peers(t)?;
             if t.elapsed() > self.timeout {

@@ -141,6 +141,93 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     );
 }
 
+/// The episode JSON that `launch` left in `out`, parsed.
+fn episode_json(out: &Path) -> serde_json::Value {
+    let json = std::fs::read_dir(out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.file_name().to_string_lossy().ends_with(".json"))
+        .expect("episode JSON");
+    serde_json::from_str(&std::fs::read_to_string(json.path()).unwrap()).unwrap()
+}
+
+/// Busy threads on every core until dropped: a loaded machine.
+struct Load {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Load {
+    fn start() -> Self {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let threads = (0..cores)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        x = std::hint::black_box(
+                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
+                        );
+                    }
+                })
+            })
+            .collect();
+        Self { stop, threads }
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[test]
+fn a_lockstep_episode_repeats_exactly_on_a_loaded_machine() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let run = |name: &str| {
+        let out = out_dir(name);
+        let result = launch(
+            &out,
+            &["--scene", "planner/tests/stack.toml", "--max-actions", "12"],
+        )
+        .output()
+        .unwrap();
+        assert!(
+            result.status.success(),
+            "launcher failed: {}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        let mut v = episode_json(&out);
+        let wall = v["wall_seconds"].as_f64().unwrap();
+        // The one figure of wall time; everything else is the robot's.
+        v.as_object_mut().unwrap().remove("wall_seconds");
+        (v, wall)
+    };
+    let (quiet, quiet_wall) = run("repeat-quiet");
+    let (loaded, loaded_wall) = {
+        let _load = Load::start();
+        run("repeat-loaded")
+    };
+    let (a, b) = (quiet.as_object().unwrap(), loaded.as_object().unwrap());
+    let differ: Vec<String> = a
+        .keys()
+        .chain(b.keys())
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| format!("{k}: {:?} then {:?}", a.get(k), b.get(k)))
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "the episode differs on a loaded machine (wall {quiet_wall:.1} s, then {loaded_wall:.1} s): {differ:#?}"
+    );
+    assert!(a["grasp_attempts"].as_u64().unwrap() >= 3, "{quiet}");
+}
+
 #[test]
 fn a_crashed_child_stops_everything_with_exit_code_3() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

@@ -20,9 +20,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::error::{Error, Result};
 use crate::msg::{
-    CameraFrameHeader, CameraRequest, ControllerStatus, GraspMapHeader, GripperCommand,
-    GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES, MotionRequest, MotionStatus,
-    SceneEstimate, TorqueCommand,
+    CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, ControllerStatus, GraspMapHeader,
+    GripperCommand, GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES, MotionRequest,
+    MotionStatus, SceneEstimate, TorqueCommand,
 };
 
 /// The shared-memory service type every process uses.
@@ -198,6 +198,15 @@ pub const CONTROLLER_STATUS: ServiceSpec<ControllerStatus> = fixed(
     4,
 );
 
+/// Lockstep with a planner-held clock: the ticks the simulator may run.
+/// Publisher: planner; subscriber: sim.
+pub const CLOCK_GRANT: ServiceSpec<ClockGrant> =
+    fixed("duqim/v1/sim/clock_grant", "duqim::v1::ClockGrant", 1, 4);
+/// Lockstep with a planner-held clock: where the simulator holds.
+/// Publisher: sim; subscriber: planner.
+pub const CLOCK_HELD: ServiceSpec<ClockHeld> =
+    fixed("duqim/v1/sim/clock_held", "duqim::v1::ClockHeld", 1, 4);
+
 /// Every service, for tools and tests.
 pub const ALL: &[ServiceInfo] = &[
     PANDA_STATE.info(),
@@ -211,6 +220,8 @@ pub const ALL: &[ServiceInfo] = &[
     MOTION_REQUEST.info(),
     MOTION_STATUS.info(),
     CONTROLLER_STATUS.info(),
+    CLOCK_GRANT.info(),
+    CLOCK_HELD.info(),
 ];
 
 /// The one adapter from an iceoryx2 error to [`Error::Ipc`]: `what` names the
@@ -500,6 +511,8 @@ mod tests {
             GripperCommand::new(3, GripperAction::Grasp, 0.03, 0.05, 20.0),
         );
         round_trip(&node, &p, &CAMERA_REQUEST, CameraRequest { seq: 9 });
+        round_trip(&node, &p, &CLOCK_GRANT, ClockGrant { until_seq: 20 });
+        round_trip(&node, &p, &CLOCK_HELD, ClockHeld { next_seq: 20 });
         let mut scene = SceneEstimate::empty();
         scene.n_objects = 2;
         scene.adjacency[0][1] = 0.75;

@@ -93,6 +93,10 @@ struct RunArgs {
     /// Wall-clock 1 kHz instead of lockstep.
     #[arg(long)]
     realtime: bool,
+    /// Lockstep: run only the ticks the planner grants (`duqim-planner run
+    /// --planner-clock`), so that an episode repeats exactly at any load.
+    #[arg(long, conflicts_with = "realtime")]
+    planner_clock: bool,
     /// Ticks between camera frames (0: only on request).
     #[arg(long, default_value_t = 100)]
     camera_period: u64,
@@ -146,6 +150,7 @@ fn run(args: &RunArgs) -> Result<()> {
         camera: CameraConfig::d435_like(args.width, args.height),
         camera_period: args.camera_period,
         max_ticks: args.max_ticks,
+        planner_clock: args.planner_clock,
         ..ServerConfig::default()
     };
     tracing::info!("ready ({:?}, {} objects)", cfg.clock, world.objects().len());

@@ -4,9 +4,12 @@
 //! command answering it, like the Franka Control Interface. Two clocks:
 //! - **lockstep**: each tick waits for the command that answers its state, so
 //!   the simulator and controller are deterministic and as fast as the
-//!   processes allow. Perception and the planner are not in the lockstep:
-//!   simulated time passes (the arm holding) while they work, so a whole
-//!   episode can differ between repeats where contacts are chaotic;
+//!   processes allow. With the planner holding the clock
+//!   (`planner_clock`), simulated time also stops while perception and the
+//!   planner think: the simulator runs only the ticks the planner granted
+//!   (`duqim/v1/sim/clock_grant`), then holds and says so
+//!   (`duqim/v1/sim/clock_held`), so an episode repeats exactly at any load.
+//!   Without it, simulated time passes (the arm holding) while they work;
 //! - **realtime**: wall-clock 1 kHz. A late or missing command is handled as
 //!   the robot does: the last torque is held; after `max_missed` ticks in a
 //!   row the arm brakes (gravity plus damping), the state reports `Reflex`, and
@@ -21,8 +24,8 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{
-    CameraFrameHeader, CameraRequest, FrameLayout, GripperCommand, GroundTruth, JointState,
-    RobotMode, TorqueCommand,
+    CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, FrameLayout, GripperCommand,
+    GroundTruth, JointState, RobotMode, TorqueCommand,
 };
 use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
 use duqim_shared::services::{self, Ipc, ipc};
@@ -39,6 +42,10 @@ use crate::world::World;
 /// Wall time a lockstep simulator waits for the controller's next command,
 /// once commands flowed, before it reports the controller gone.
 const COMMAND_LOST: Duration = Duration::from_secs(5);
+
+/// A hold this long (wall time) starts reading the node registry, once a
+/// second, for a planner that died or stopped.
+const PLANNER_CHECK_AFTER: Duration = Duration::from_secs(2);
 
 /// The clock the simulator runs on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,6 +73,9 @@ pub struct ServerConfig {
     pub max_ticks: Option<u64>,
     /// Damping (N·m·s/rad) while braking.
     pub brake_damping: f64,
+    /// Lockstep only: run just the ticks the planner grants, and hold between
+    /// grants (camera requests are served in the granted ticks).
+    pub planner_clock: bool,
 }
 
 impl Default for ServerConfig {
@@ -78,6 +88,7 @@ impl Default for ServerConfig {
             max_missed: 20,
             max_ticks: None,
             brake_damping: 20.0,
+            planner_clock: false,
         }
     }
 }
@@ -105,6 +116,101 @@ struct Ports {
     torque: Subscriber<Ipc, TorqueCommand, ()>,
     gripper: Subscriber<Ipc, GripperCommand, ()>,
     camera_request: Subscriber<Ipc, CameraRequest, ()>,
+}
+
+/// The simulator's side of the planner-held clock.
+struct HeldClock {
+    grants: Subscriber<Ipc, ClockGrant, ()>,
+    held: Publisher<Ipc, ClockHeld, ()>,
+    /// First state not granted yet.
+    until: u64,
+    /// The planner's node was seen alive (only then can it be missed).
+    planner_seen: bool,
+}
+
+impl HeldClock {
+    fn open(node: &Node<Ipc>, prefix: &str) -> Result<Self> {
+        Ok(Self {
+            grants: services::subscriber(node, prefix, &services::CLOCK_GRANT)?,
+            held: services::publisher(node, prefix, &services::CLOCK_HELD)?,
+            until: 0,
+            planner_seen: false,
+        })
+    }
+
+    fn receive(&mut self) -> Result<()> {
+        while let Some(g) = self.grants.receive().map_err(ipc("clock grant receive"))? {
+            self.until = self.until.max(g.until_seq);
+        }
+        Ok(())
+    }
+
+    /// Before state `seq`: returns at once if it was granted; otherwise says
+    /// where it holds and sleeps (watching for signals) until the planner
+    /// grants more. `false`: a signal arrived. A planner that dies while the
+    /// clock is held is named instead of waited on for ever.
+    fn hold(&mut self, seq: u64, ports: &Ports, prefix: &str) -> Result<bool> {
+        self.receive()?;
+        if seq < self.until {
+            return Ok(true);
+        }
+        self.held
+            .send_copy(ClockHeld { next_seq: seq })
+            .map_err(ipc("clock held send"))?;
+        let since = Instant::now();
+        let mut registry_read: Option<Instant> = None;
+        let mut cycles = 0u32;
+        loop {
+            // Short holds are the planner's grants; long ones its thinking
+            // or perception's, which need the cores more than we need to
+            // wake within 50 µs.
+            let nap = if since.elapsed() < Duration::from_millis(5) {
+                Duration::from_micros(50)
+            } else {
+                Duration::from_micros(500)
+            };
+            if !services::keep_running(&ports.node, nap) {
+                return Ok(false);
+            }
+            // iceoryx2 hands a late subscriber its history when the publisher
+            // next acts: nothing is sent while held, so connect them here (a
+            // planner or scorer that starts while the clock is held).
+            if cycles.is_multiple_of(20) {
+                self.held
+                    .update_connections()
+                    .map_err(ipc("clock held connections"))?;
+                ports
+                    .truth
+                    .update_connections()
+                    .map_err(ipc("ground truth connections"))?;
+                ports
+                    .state
+                    .update_connections()
+                    .map_err(ipc("state connections"))?;
+            }
+            cycles = cycles.wrapping_add(1);
+            self.receive()?;
+            if seq < self.until {
+                return Ok(true);
+            }
+            if since.elapsed() > PLANNER_CHECK_AFTER
+                && registry_read.is_none_or(|t| t.elapsed() > Duration::from_secs(1))
+            {
+                registry_read = Some(Instant::now());
+                // A planner that stopped cleanly ended its episode: hold on
+                // (another may take the clock) until told to stop.
+                match services::peers(prefix, &["duqim-planner"])?[0] {
+                    services::Peer::Alive => self.planner_seen = true,
+                    services::Peer::Dead if self.planner_seen => {
+                        return Err(SimError::PeerGone(format!(
+                            "duqim-planner died while it held the clock before tick {seq} (lockstep, planner clock)"
+                        )));
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
 }
 
 impl Ports {
@@ -179,6 +285,16 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         ));
     }
     let ports = Ports::open(&cfg.prefix)?;
+    let mut clock = match (cfg.clock, cfg.planner_clock) {
+        (Clock::Lockstep, true) => Some(HeldClock::open(&ports.node, &cfg.prefix)?),
+        (Clock::Realtime, true) => {
+            return Err(SimError::Config(
+                "the planner can hold only a lockstep clock: drop --planner-clock or --realtime"
+                    .into(),
+            ));
+        }
+        (_, false) => None,
+    };
     let mut report = ServeReport::default();
     let mut tau: Joints = world
         .arm_state()
@@ -198,6 +314,11 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
     loop {
         if cfg.max_ticks.is_some_and(|m| seq >= m) {
             break;
+        }
+        if let Some(clock) = &mut clock
+            && !clock.hold(seq, &ports, &cfg.prefix)?
+        {
+            return Ok(finish(report, seq));
         }
         let (q, dq) = world.arm_state().unwrap_or(([0.0; JOINTS], [0.0; JOINTS]));
         let (width, grasped, busy) = world.gripper_state().unwrap_or((0.0, false, false));

@@ -12,6 +12,7 @@
 //! [`ZeroCopySend`]: iceoryx2::prelude::ZeroCopySend
 
 mod camera;
+mod clock;
 mod geometry;
 mod grasp_map;
 mod motion;
@@ -20,6 +21,7 @@ mod scene;
 mod truth;
 
 pub use camera::*;
+pub use clock::*;
 pub use geometry::*;
 pub use grasp_map::*;
 pub use motion::*;
