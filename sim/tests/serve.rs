@@ -270,3 +270,77 @@ fn a_malformed_scene_file_is_refused_with_exit_code_2() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.toml") && err.contains("sede"), "{err}");
 }
+
+#[test]
+fn with_the_planner_clock_it_runs_only_granted_ticks_and_holds_for_a_frame() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("it-{}-held/", std::process::id());
+    let sim = Sim::start(
+        &prefix,
+        &[
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--camera-period",
+            "0",
+            "--planner-clock",
+        ],
+    );
+    let ctl = Controller::new(&prefix);
+    let node = services::node("test-planner").unwrap();
+    let grant: Publisher<Ipc, ClockGrant, ()> =
+        services::publisher(&node, &prefix, &services::CLOCK_GRANT).unwrap();
+    let held: Subscriber<Ipc, ClockHeld, ()> =
+        services::subscriber(&node, &prefix, &services::CLOCK_HELD).unwrap();
+    let wait_held = |at: u64| {
+        let t = Instant::now();
+        loop {
+            if let Some(h) = held.receive().unwrap()
+                && h.next_seq == at
+            {
+                return;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(20),
+                "the simulator never said it holds before state {at}"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    // Nothing granted: it holds before the first state, and publishes none.
+    wait_held(0);
+    assert!(ctl.next_state(Duration::from_millis(300)).is_none());
+    // Granted 25: exactly states 0..25, each answered, then it holds.
+    grant.send_copy(ClockGrant { until_seq: 25 }).unwrap();
+    for want in 0..25 {
+        let s = ctl
+            .next_state(Duration::from_secs(20))
+            .expect("a granted state");
+        assert_eq!(s.seq, want);
+        ctl.answer(&s);
+    }
+    wait_held(25);
+    assert!(
+        ctl.next_state(Duration::from_millis(300)).is_none(),
+        "a state beyond the grant"
+    );
+    // A frame asked for while it holds is taken in the next granted tick,
+    // and nothing runs on while it is looked at.
+    ctl.request.send_copy(CameraRequest { seq: 1 }).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(
+        ctl.camera.receive().unwrap().is_none(),
+        "rendered while held"
+    );
+    grant.send_copy(ClockGrant { until_seq: 26 }).unwrap();
+    let s = ctl.next_state(Duration::from_secs(20)).expect("state 25");
+    assert_eq!(s.seq, 25);
+    ctl.answer(&s);
+    wait_held(26);
+    let frame = ctl.camera.receive().unwrap().expect("the frame of tick 25");
+    assert_eq!(frame.user_header().joint_state_seq, 26);
+    assert!(ctl.next_state(Duration::from_millis(300)).is_none());
+    // A signal ends a held simulator cleanly.
+    assert!(sim.stop().success());
+}
