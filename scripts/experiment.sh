@@ -6,8 +6,11 @@
 #   scripts/experiment.sh [--scenes 10] [--runs 5] [--perception adjnet|oracle|both]
 #                         [--out runs/experiment] [--seed 100] [--families "orderly random"]
 #                         [--grasp-model models/grasp.onnx] [--results results/bin_clearing]
-#                         [--policies "duqim baseline"] [--bin-dir DIR]
+#                         [--policies "duqim baseline"] [--bin-dir DIR] [--jobs N]
 #
+# --jobs N runs N episodes at once, each under its own iceoryx2 prefix and
+# folder (xargs -P). In lockstep the planner holds the simulator's clock, so an
+# episode's file does not depend on N or on the load; only wall_seconds does.
 # --bin-dir runs the episodes with the four binaries in DIR instead of building
 # target/release (another commit's build, to compare two commits on the same
 # seeds: `cargo build --release` there, then copy its four binaries to DIR).
@@ -18,8 +21,7 @@
 # baseline, each optionally with @MODEL.onnx for a grasp network of its own
 # (its episodes are named with @<model name> after the policy).
 #
-# Lockstep makes the simulator and controller deterministic (perception and
-# the planner are not in the lockstep, so a repeat can still differ), and run
+# Lockstep with the planner-held clock makes every episode repeat exactly, and run
 # r of a scene sets it up again with millimetre differences (`--run r`, as a
 # person rebuilding it would) and gives the oracle its own noise seed. The table is written from whatever
 # episodes finished; finished episodes are skipped when it is run again.
@@ -30,7 +32,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
 families="orderly random"; grasp_model=models/grasp.onnx; results=results/bin_clearing
-policies="duqim baseline"; bin_dir=""
+policies="duqim baseline"; bin_dir=""; jobs=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenes) scenes="$2"; shift 2 ;;
@@ -43,12 +45,14 @@ while [[ $# -gt 0 ]]; do
     --results) results="$2"; shift 2 ;;
     --policies) policies="$2"; shift 2 ;;
     --bin-dir) bin_dir="$2"; shift 2 ;;
-    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
+    --jobs) jobs="$2"; shift 2 ;;
+    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
 case "$perception" in adjnet) kinds=(adjnet) ;; oracle) kinds=(oracle) ;; both) kinds=(adjnet oracle) ;;
   *) echo "experiment: --perception must be adjnet, oracle or both" >&2; exit 2 ;; esac
+[[ "$jobs" =~ ^[1-9][0-9]*$ && "$jobs" -le 64 ]] || { echo "experiment: --jobs must be a whole number in 1..=64 (episodes at once)" >&2; exit 2; }
 read -r -a family_list <<< "$families"
 for family in "${family_list[@]}"; do
   case "$family" in orderly|random|hierarchy) ;; *) echo "experiment: family $family must be orderly, random or hierarchy" >&2; exit 2 ;; esac
@@ -67,9 +71,12 @@ for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
   if [[ ! -x "$bin_dir/$b" ]]; then echo "experiment: --bin-dir $bin_dir has no executable $b" >&2; exit 2; fi
 done
 total=$(( ${#kinds[@]} * ${#family_list[@]} * ${#policy_list[@]} * scenes * runs ))
-n=0; ran=0; started=$(date +%s)
-# Run-major: an interrupted experiment has every cell at (almost) the same
-# number of runs, and the same command resumes it.
+# The episodes still to run, one line each, run-major: an interrupted
+# experiment has every cell at (almost) the same number of runs, and the same
+# command resumes it.
+todo=$(mktemp); started=$(mktemp)
+trap 'rm -f "$todo" "$started"' EXIT
+n=0
 for ((r = 0; r < runs; r++)); do
   for kind in "${kinds[@]}"; do
     for family in "${family_list[@]}"; do
@@ -80,22 +87,31 @@ for ((r = 0; r < runs; r++)); do
           n=$((n + 1))
           dir="$out/$kind/$family/$row/scene$((seed + s))-run$r"
           if [[ -f "$dir/done" ]]; then continue; fi
-          # Progress: done, left, and an ETA from this invocation's episodes so far.
-          eta="?"
-          if ((ran > 0)); then
-            left=$((total - n + 1)); per=$(( ($(date +%s) - started) / ran ))
-            eta="$((left * per / 60)) min"
-          fi
-          printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$((seed + s))" "$r" "$eta" >&2
-          bash scripts/launch.sh --bin-dir "$bin_dir" --policy "$policy" --family "$family" --seed "$((seed + s))" \
-            --perception "$kind" --grasp-model "$model" --oracle-seed "$(( (seed + s) * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
-          touch "$dir/done"
-          ran=$((ran + 1))
+          printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$n" "$kind" "$family" "$row" "$policy" "$model" "$((seed + s))" "$r" "$dir" >> "$todo"
         done
       done
     done
   done
 done
+pending=$(wc -l < "$todo")
+# One episode: progress (done, left, an ETA from this invocation's episodes
+# so far), the launcher, its summary line, and the mark that it is done.
+episode() {
+  local n=$1 kind=$2 family=$3 row=$4 policy=$5 model=$6 scene=$7 r=$8 dir=$9
+  local finished eta="?"
+  finished=$(find "$out" -name done -newer "$started" 2>/dev/null | wc -l)
+  if ((finished > 0)); then
+    eta="$(( (pending - finished) * ($(date +%s) - $(stat -c %Y "$started")) / finished / jobs / 60 )) min"
+  fi
+  printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$scene" "$r" "$eta" >&2
+  bash scripts/launch.sh --bin-dir "$bin_dir" --policy "$policy" --family "$family" --seed "$scene" \
+    --perception "$kind" --grasp-model "$model" --oracle-seed "$(( scene * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
+  touch "$dir/done"
+}
+export -f episode
+export out started pending total jobs bin_dir
+# shellcheck disable=SC2016
+tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _
 python3 - "$out" "$results" <<'PY' || exit 2
 import json, pathlib, shutil, sys
 src, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])

@@ -75,6 +75,7 @@ impl SimLink {
 impl RobotLink for SimLink {
     fn receive_state(&mut self, timeout: Duration) -> Result<Option<JointState>> {
         let start = Instant::now();
+        let mut polls = 0u32;
         loop {
             // Only the newest state matters: answer it, drop what we missed.
             let mut newest = None;
@@ -87,7 +88,16 @@ impl RobotLink for SimLink {
             if start.elapsed() >= timeout {
                 return Ok(None);
             }
-            core::hint::spin_loop();
+            // Spin, but give the core away now and then: where processes
+            // outnumber cores (episodes side by side) the simulator we wait
+            // for may need this one. With a core to spare, yielding returns
+            // at once.
+            polls = polls.wrapping_add(1);
+            if polls.is_multiple_of(64) {
+                std::thread::yield_now();
+            } else {
+                core::hint::spin_loop();
+            }
         }
     }
 

@@ -351,6 +351,11 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                         break Some(c);
                     }
                     spins += 1;
+                    // Give the core away now and then: where processes
+                    // outnumber cores, the controller may need this one.
+                    if spins.is_multiple_of(64) {
+                        std::thread::yield_now();
+                    }
                     if spins.is_multiple_of(4096) {
                         if !ports.alive() {
                             return Ok(finish(report, seq));
@@ -370,7 +375,6 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                             .state
                             .update_connections()
                             .map_err(ipc("state connections"))?;
-                        std::thread::yield_now();
                     }
                     core::hint::spin_loop();
                 }
