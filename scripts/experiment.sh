@@ -11,6 +11,8 @@
 # --jobs N runs N episodes at once, each under its own iceoryx2 prefix and
 # folder (xargs -P). In lockstep the planner holds the simulator's clock, so an
 # episode's file does not depend on N or on the load; only wall_seconds does.
+# --collect runs nothing: it writes the results and the table from the
+# episodes under --out (scripts/ray_experiment.py ran them elsewhere).
 # --bin-dir runs the episodes with the four binaries in DIR instead of building
 # target/release (another commit's build, to compare two commits on the same
 # seeds: `cargo build --release` there, then copy its four binaries to DIR).
@@ -32,7 +34,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 scenes=10; runs=5; perception=both; out=runs/experiment; seed=100
 families="orderly random"; grasp_model=models/grasp.onnx; results=results/bin_clearing
-policies="duqim baseline"; bin_dir=""; jobs=1
+policies="duqim baseline"; bin_dir=""; jobs=1; collect=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenes) scenes="$2"; shift 2 ;;
@@ -46,7 +48,8 @@ while [[ $# -gt 0 ]]; do
     --policies) policies="$2"; shift 2 ;;
     --bin-dir) bin_dir="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
+    --collect) collect=1; shift ;;
+    -h|--help) sed -n '2,32p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -111,7 +114,7 @@ episode() {
 export -f episode
 export out started pending total jobs bin_dir
 # shellcheck disable=SC2016
-tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _
+((collect)) || tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _
 python3 - "$out" "$results" <<'PY' || exit 2
 import json, pathlib, shutil, sys
 src, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])

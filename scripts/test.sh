@@ -47,6 +47,10 @@ cargo build --locked -p duqim-sim
 cargo test --workspace --doc --locked 2>&1 | tee -a "$log"
 cargo test --workspace --all-targets --locked --no-fail-fast 2>&1 | tee -a "$log"
 
+# The Ray driver on a local Ray instance: a sharded data set, two episodes
+# and a failing one, with the binaries the workspace tests just built.
+DUQIM_BIN_DIR=target/debug "$py" -m unittest discover -s scripts/tests -t scripts/tests -v 2>&1 | tee -a "$log"
+
 # Hardware-in-the-loop rehearsal: the controller's FCI link against franka-sim
 # on loopback, beside the official libfranka (its own venv, .venv-hil).
 bash scripts/hil.sh 2>&1 | tee -a "$log"

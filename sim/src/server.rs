@@ -164,11 +164,19 @@ impl HeldClock {
             // Short holds are the planner's grants; long ones its thinking
             // or perception's, which need the cores more than we need to
             // wake within 50 µs.
-            let nap = if since.elapsed() < Duration::from_millis(5) {
+            // The planner's next grant comes within about 0.1 ms: watch for
+            // it (yielding the core) that long, then nap.
+            let held_for = since.elapsed();
+            let nap = if held_for < Duration::from_micros(200) {
+                Duration::ZERO
+            } else if held_for < Duration::from_millis(5) {
                 Duration::from_micros(50)
             } else {
                 Duration::from_micros(500)
             };
+            if nap.is_zero() {
+                std::thread::yield_now();
+            }
             if !services::keep_running(&ports.node, nap) {
                 return Ok(false);
             }
