@@ -11,6 +11,8 @@
 # --jobs N runs N episodes at once, each under its own iceoryx2 prefix and
 # folder (xargs -P). In lockstep the planner holds the simulator's clock, so an
 # episode's file does not depend on N or on the load; only wall_seconds does.
+# With N > 1 the simulator and controller of each episode sleep through each
+# other's turn (launch.sh --lockstep-sleep) instead of spinning.
 # --collect runs nothing: it writes the results and the table from the
 # episodes under --out (scripts/ray_experiment.py ran them elsewhere).
 # --bin-dir runs the episodes with the four binaries in DIR instead of building
@@ -49,7 +51,7 @@ while [[ $# -gt 0 ]]; do
     --bin-dir) bin_dir="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
     --collect) collect=1; shift ;;
-    -h|--help) sed -n '2,32p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -101,14 +103,15 @@ pending=$(wc -l < "$todo")
 # so far), the launcher, its summary line, and the mark that it is done.
 episode() {
   local n=$1 kind=$2 family=$3 row=$4 policy=$5 model=$6 scene=$7 r=$8 dir=$9
-  local finished eta="?"
+  local finished eta="?" sleep=()
+  ((jobs > 1)) && sleep=(--lockstep-sleep)
   finished=$(find "$out" -name done -newer "$started" 2>/dev/null | wc -l)
   if ((finished > 0)); then
     eta="$(( (pending - finished) * ($(date +%s) - $(stat -c %Y "$started")) / finished / jobs / 60 )) min"
   fi
   printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$scene" "$r" "$eta" >&2
   bash scripts/launch.sh --bin-dir "$bin_dir" --policy "$policy" --family "$family" --seed "$scene" \
-    --perception "$kind" --grasp-model "$model" --oracle-seed "$(( scene * 100 + r ))" --run "$r" --out "$dir" | tail -n 1 >&2
+    --perception "$kind" --grasp-model "$model" --oracle-seed "$(( scene * 100 + r ))" --run "$r" --out "$dir" "${sleep[@]}" | tail -n 1 >&2
   touch "$dir/done"
 }
 export -f episode

@@ -9,12 +9,15 @@
 #                     [--grasps network|analytic] [--grasp-model FILE.onnx]
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
-#                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock]
+#                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock] [--lockstep-sleep]
 #
 # Lockstep (the default) runs with the planner holding the simulator's clock:
 # simulated time stops while perception and the planner think, so the same
 # scene, run and seeds give the same episode file at any load. --free-clock
 # lets simulated time run on meanwhile (the arm holding), as a robot would.
+# --lockstep-sleep has the simulator and the controller sleep through each
+# other's turn instead of spinning: a pair then takes about one core, for
+# episodes side by side (scripts/experiment.sh --jobs N); alone it is slower.
 #
 # --robot fci drives a real Franka (or franka-sim) over FCI instead of starting
 # duqim-sim: realtime only, Adj-Net perception only, no scoring (no ground
@@ -52,6 +55,7 @@ ORACLE_SEED=""
 RUN=0
 LATENCY_FRAMES=0
 FREE_CLOCK=0
+LOCKSTEP_SLEEP=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -74,7 +78,8 @@ while [[ $# -gt 0 ]]; do
     --robot) ROBOT="$2"; shift 2 ;;
     --robot-ip) ROBOT_IP="$2"; shift 2 ;;
     --free-clock) FREE_CLOCK=1; shift ;;
-    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
+    --lockstep-sleep) LOCKSTEP_SLEEP=1; shift ;;
+    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -189,6 +194,7 @@ wait_ready() { # name logfile
 status=0
 clock=(--planner-clock); ctl_clock=(--lockstep); planner_clock=(--planner-clock)
 if [[ "$FREE_CLOCK" == 1 ]]; then clock=(); planner_clock=(); fi
+if [[ "$LOCKSTEP_SLEEP" == 1 ]]; then clock+=(--lockstep-sleep); ctl_clock+=(--lockstep-sleep); fi
 if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); planner_clock=(); fi
 clock_name=$([[ $REALTIME == 1 ]] && echo realtime || { [[ $FREE_CLOCK == 1 ]] && echo lockstep-free || echo lockstep-planner; })
 for ((k = 0; k < EPISODES; k++)); do

@@ -90,7 +90,7 @@ def episode_list(a: argparse.Namespace) -> list[dict]:
     return out
 
 
-def launch_command(e: dict, bin_dir: str, out: str, max_actions: int | None) -> list[str]:
+def launch_command(e: dict, bin_dir: str, out: str, max_actions: int | None, spin: bool) -> list[str]:
     cmd = [
         "bash", "scripts/launch.sh", "--bin-dir", bin_dir, "--policy", e["policy"],
         "--family", e["family"], "--seed", str(e["scene"]), "--perception", e["kind"],
@@ -99,16 +99,19 @@ def launch_command(e: dict, bin_dir: str, out: str, max_actions: int | None) -> 
     ]  # fmt: skip
     if max_actions is not None:
         cmd += ["--max-actions", str(max_actions)]
+    if not spin:
+        # Episodes share the node's cores: each pair sleeps through the other's turn.
+        cmd += ["--lockstep-sleep"]
     return cmd
 
 
-def run_episode(e: dict, root: str, bin_dir: str, max_actions: int | None) -> dict:
+def run_episode(e: dict, root: str, bin_dir: str, max_actions: int | None, spin: bool) -> dict:
     """One episode on this node; tried twice. Runs inside a Ray task."""
     logs: dict[str, str] = {}
     for attempt in (1, 2):
         with tempfile.TemporaryDirectory(prefix="duqim-ray-") as tmp:
             proc = subprocess.run(
-                launch_command(e, bin_dir, tmp, max_actions),
+                launch_command(e, bin_dir, tmp, max_actions, spin),
                 cwd=root, capture_output=True, text=True, check=False,
             )  # fmt: skip
             found = sorted(Path(tmp).glob("episode-*.json"))
@@ -151,7 +154,7 @@ def episodes(a: argparse.Namespace, ray) -> int:
     init(ray, a)
     task = ray.remote(num_cpus=a.cpus_per_episode, max_retries=1)(run_episode)
     pending = {
-        task.remote(e, str(root), a.bin_dir, a.max_actions): e for e in todo
+        task.remote(e, str(root), a.bin_dir, a.max_actions, a.spin): e for e in todo
     }
     print(f"ray_experiment: {len(todo)} episode(s) to run, {len(pending)} submitted", file=sys.stderr)
     failed, done, started = 0, 0, time.time()
@@ -301,6 +304,8 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("--policies", default="duqim baseline")
     e.add_argument("--max-actions", type=int, help="end each episode after this many actions (default: the launcher's)")
     e.add_argument("--cpus-per-episode", type=float, default=1.0, help="Ray CPUs each episode asks for")
+    e.add_argument("--spin", action="store_true",
+                   help="the simulator and controller spin in lockstep (fastest with two cores per episode)")
     d = sub.add_parser("dataset", parents=[common], help="a data set in shards of scene seeds")
     d.add_argument("--family", choices=["orderly", "random", "isolated", "hierarchy"], required=True)
     d.add_argument("--scenes", type=int, required=True)

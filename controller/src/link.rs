@@ -9,6 +9,8 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{GripperCommand, JointState, TorqueCommand};
 use duqim_shared::services::{self, Ipc, ipc};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -60,14 +62,33 @@ pub enum LinkKind {
 pub struct SimLink {
     state: Subscriber<Ipc, JointState, ()>,
     torque: Publisher<Ipc, TorqueCommand, ()>,
+    /// Lockstep, sleeping: wait on the simulator's "state out" event between
+    /// ticks and say "answered" with ours; `None` spins.
+    events: Option<(Listener<Ipc>, Notifier<Ipc>)>,
 }
 
+/// Lockstep: how long the sim link spins for a state before it sleeps on the
+/// simulator's event (a physics step takes about 0.1 ms).
+const SPIN_FOR_STATE: Duration = Duration::from_micros(10);
+
 impl SimLink {
-    /// Opens the robot services under `prefix` on `node`.
-    pub fn open(node: &Node<Ipc>, prefix: &str) -> Result<Self> {
+    /// Opens the robot services under `prefix` on `node`: spinning for each
+    /// state, or with `sleep` (lockstep only: the simulator notifies each
+    /// state) sleeping between the simulator's steps, so that a lockstep pair
+    /// takes about one core, not two.
+    pub fn open(node: &Node<Ipc>, prefix: &str, sleep: bool) -> Result<Self> {
+        let events = if sleep {
+            Some((
+                services::listener(node, prefix, &services::STATE_READY)?,
+                services::notifier(node, prefix, &services::TORQUE_READY)?,
+            ))
+        } else {
+            None
+        };
         Ok(Self {
             state: services::subscriber(node, prefix, &services::PANDA_STATE)?,
             torque: services::publisher(node, prefix, &services::TORQUE_COMMAND)?,
+            events,
         })
     }
 }
@@ -75,7 +96,6 @@ impl SimLink {
 impl RobotLink for SimLink {
     fn receive_state(&mut self, timeout: Duration) -> Result<Option<JointState>> {
         let start = Instant::now();
-        let mut polls = 0u32;
         loop {
             // Only the newest state matters: answer it, drop what we missed.
             let mut newest = None;
@@ -85,18 +105,19 @@ impl RobotLink for SimLink {
             if newest.is_some() {
                 return Ok(newest);
             }
-            if start.elapsed() >= timeout {
+            let waited = start.elapsed();
+            if waited >= timeout {
                 return Ok(None);
             }
-            // Spin, but give the core away now and then: where processes
-            // outnumber cores (episodes side by side) the simulator we wait
-            // for may need this one. With a core to spare, yielding returns
-            // at once.
-            polls = polls.wrapping_add(1);
-            if polls.is_multiple_of(64) {
-                std::thread::yield_now();
-            } else {
-                core::hint::spin_loop();
+            match &self.events {
+                Some((listener, _)) if waited >= SPIN_FOR_STATE => {
+                    // Notifications latch: one sent since the look above
+                    // ends this wait at once.
+                    listener
+                        .timed_wait(|_| {}, timeout - waited)
+                        .map_err(ipc("state event wait"))?;
+                }
+                _ => core::hint::spin_loop(),
             }
         }
     }
@@ -107,6 +128,9 @@ impl RobotLink for SimLink {
             .write_payload(*command)
             .send()
             .map_err(ipc("send torque"))?;
+        if let Some((_, answered)) = &self.events {
+            answered.notify().map_err(ipc("torque event notify"))?;
+        }
         Ok(())
     }
 

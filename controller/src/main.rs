@@ -43,6 +43,12 @@ enum Command {
         /// (deterministic runs; never with a real robot).
         #[arg(long)]
         lockstep: bool,
+        /// Lockstep: sleep between the simulator's steps (woken by its event)
+        /// instead of spinning, so that a simulator and controller pair takes
+        /// about one core: for episodes side by side. Costs about 30 % of a
+        /// lone episode's speed.
+        #[arg(long, requires = "lockstep")]
+        lockstep_sleep: bool,
     },
     /// Hardware-in-the-loop rehearsal against an FCI robot (franka-sim on
     /// loopback, or the real one): hold, a multi-joint motion, the gripper.
@@ -122,19 +128,33 @@ fn try_realtime() -> bool {
     }
 }
 
-/// The control loop on the chosen link until a signal or `until`.
+/// How a lockstep controller waits for the simulator's next state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LockstepWait {
+    /// Spinning: the fastest, with a core to itself.
+    Spin,
+    /// Sleeping on the simulator's event, for pairs that share cores.
+    Sleep,
+}
+
+/// The control loop on the chosen link until a signal or `until`;
+/// `lockstep` is `None` on the wall clock.
 fn control(
     prefix: &str,
     link_kind: LinkKind,
     fci: Option<&FciArgs>,
     realtime: bool,
-    lockstep: bool,
+    lockstep: Option<LockstepWait>,
     until: Option<Instant>,
     stats: &mut LoopStats,
 ) -> Result<u64> {
     let node = services::process_node("duqim-controller", prefix)?;
     let mut link: Box<dyn RobotLink> = match link_kind {
-        LinkKind::Sim => Box::new(SimLink::open(&node, prefix)?),
+        LinkKind::Sim => Box::new(SimLink::open(
+            &node,
+            prefix,
+            lockstep == Some(LockstepWait::Sleep),
+        )?),
         #[cfg(feature = "fci")]
         LinkKind::Fci => {
             let args =
@@ -154,7 +174,7 @@ fn control(
     let cfg = NodeConfig {
         prefix: prefix.to_owned(),
         realtime,
-        lockstep,
+        lockstep: lockstep.is_some(),
         until,
     };
     let result = node::run(&node, &mut *link, &cfg, stats);
@@ -203,7 +223,7 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
         LinkKind::Sim,
         None,
         rt,
-        false,
+        None,
         Some(Instant::now() + Duration::from_secs(seconds + 3)),
         &mut stats,
     );
@@ -308,6 +328,7 @@ fn main() -> ExitCode {
             prefix,
             rt,
             lockstep,
+            lockstep_sleep,
         } => (|| {
             let kind = robot;
             if kind == LinkKind::Fci && lockstep {
@@ -322,7 +343,11 @@ fn main() -> ExitCode {
                 kind,
                 Some(&fci),
                 realtime,
-                lockstep,
+                match (lockstep, lockstep_sleep) {
+                    (false, _) => None,
+                    (true, false) => Some(LockstepWait::Spin),
+                    (true, true) => Some(LockstepWait::Sleep),
+                },
                 None,
                 &mut stats,
             )?;

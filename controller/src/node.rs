@@ -203,7 +203,6 @@ fn control_loop(
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
-    let mut idle = false;
     let (mut guard_events, _guard_log) = GuardLog::start();
     // Hands the controller's guard trips to the logging thread (lock-free,
     // bounded: a full queue drops the event rather than wait).
@@ -216,21 +215,13 @@ fn control_loop(
         if cfg.until.is_some_and(|t| Instant::now() >= t) {
             break;
         }
-        // Lockstep, once a wait has outlasted one spin: the simulator holds
-        // (the planner thinks, perception works), so look and sleep instead.
-        let spin = if cfg.lockstep && idle {
-            Duration::ZERO
-        } else {
-            Duration::from_millis(2)
-        };
-        let Some(state) = link.receive_state(spin)? else {
-            idle = true;
+        // In lockstep the sim link sleeps between the simulator's steps.
+        let Some(state) = link.receive_state(Duration::from_millis(2))? else {
             if cfg.lockstep {
                 // The simulator waits for us, and holds while the planner
                 // thinks: nothing moves, so a wall-clock gap is no stale
-                // state. Sleep (watching for signals) rather than spin the
-                // core perception needs; the spin above covers short holds.
-                if !services::keep_running(node, Duration::from_micros(500)) {
+                // state.
+                if !services::keep_running(node, Duration::ZERO) {
                     break;
                 }
                 let limit = if ticks == 0 {
@@ -275,7 +266,6 @@ fn control_loop(
             }
             continue;
         };
-        idle = false;
         let t0 = monotonic_ns();
         if cfg.lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
             tracing::warn!("the trajectory planner did not answer within 5 s");

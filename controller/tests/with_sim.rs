@@ -75,7 +75,7 @@ fn control(
     mut each: impl FnMut(u64, &JointState, &mut Controller, &[f64; JOINTS]),
 ) {
     let node = services::node("test-ctl").unwrap();
-    let mut link = SimLink::open(&node, prefix).unwrap();
+    let mut link = SimLink::open(&node, prefix, false).unwrap();
     let mut ctl = Controller::new(
         PandaModel::default(),
         Gains::default(),

@@ -190,14 +190,11 @@ impl Drop for Load {
 #[test]
 fn a_lockstep_episode_repeats_exactly_on_a_loaded_machine() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let run = |name: &str| {
+    let run = |name: &str, extra: &[&str]| {
         let out = out_dir(name);
-        let result = launch(
-            &out,
-            &["--scene", "planner/tests/stack.toml", "--max-actions", "12"],
-        )
-        .output()
-        .unwrap();
+        let mut args = vec!["--scene", "planner/tests/stack.toml", "--max-actions", "12"];
+        args.extend_from_slice(extra);
+        let result = launch(&out, &args).output().unwrap();
         assert!(
             result.status.success(),
             "launcher failed: {}",
@@ -209,10 +206,12 @@ fn a_lockstep_episode_repeats_exactly_on_a_loaded_machine() {
         v.as_object_mut().unwrap().remove("wall_seconds");
         (v, wall)
     };
-    let (quiet, quiet_wall) = run("repeat-quiet");
+    // Spinning on a quiet machine, then sleeping between turns (as episodes
+    // side by side do) on a loaded one.
+    let (quiet, quiet_wall) = run("repeat-quiet", &[]);
     let (loaded, loaded_wall) = {
         let _load = Load::start();
-        run("repeat-loaded")
+        run("repeat-loaded", &["--lockstep-sleep"])
     };
     let (a, b) = (quiet.as_object().unwrap(), loaded.as_object().unwrap());
     let differ: Vec<String> = a

@@ -13,6 +13,8 @@ use core::fmt::Debug;
 use core::marker::PhantomData;
 
 use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -223,6 +225,49 @@ pub const ALL: &[ServiceInfo] = &[
     CLOCK_GRANT.info(),
     CLOCK_HELD.info(),
 ];
+
+/// An event service: a wake-up without a payload, sent beside a
+/// publish-subscribe service so that its reader can sleep instead of poll.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventSpec {
+    /// Versioned name, e.g. `duqim/v1/panda/state/ready`.
+    pub name: &'static str,
+}
+
+/// Lockstep: "a new joint state is out". Notifier: sim; listener: controller.
+pub const STATE_READY: EventSpec = EventSpec {
+    name: "duqim/v1/panda/state/ready",
+};
+/// Lockstep: "the torque answering the state is out". Notifier: the
+/// controller's sim link; listener: sim.
+pub const TORQUE_READY: EventSpec = EventSpec {
+    name: "duqim/v1/panda/torque_command/ready",
+};
+
+/// Every event service, for tools and tests.
+pub const EVENTS: &[EventSpec] = &[STATE_READY, TORQUE_READY];
+
+/// A notifier on the event service `spec`.
+pub fn notifier(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Notifier<Ipc>> {
+    node.service_builder(&service_name(prefix, spec.name)?)
+        .event()
+        .open_or_create()
+        .map_err(ipc(spec.name))?
+        .notifier_builder()
+        .create()
+        .map_err(ipc(spec.name))
+}
+
+/// A listener on the event service `spec`.
+pub fn listener(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Listener<Ipc>> {
+    node.service_builder(&service_name(prefix, spec.name)?)
+        .event()
+        .open_or_create()
+        .map_err(ipc(spec.name))?
+        .listener_builder()
+        .create()
+        .map_err(ipc(spec.name))
+}
 
 /// The one adapter from an iceoryx2 error to [`Error::Ipc`]: `what` names the
 /// operation (`"send state"`, `"torque subscriber"`).

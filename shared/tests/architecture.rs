@@ -2,7 +2,7 @@
 //! `duqim_shared::services::ALL` with their payloads, and the process crates
 //! import no other project crate than `duqim-shared`.
 
-use duqim_shared::services::ALL;
+use duqim_shared::services::{ALL, EVENTS};
 
 const DOC: &str = include_str!("../../ARCHITECTURE.md");
 
@@ -32,9 +32,16 @@ fn the_service_table_lists_every_service_and_its_payload() {
             spec.payload
         );
     }
+    for spec in EVENTS {
+        let row = rows
+            .iter()
+            .find(|r| r.starts_with(&format!("| `{}` |", spec.name)))
+            .unwrap_or_else(|| panic!("ARCHITECTURE.md has no row for the event {}", spec.name));
+        assert!(row.contains("| event |"), "{}: {row}", spec.name);
+    }
     assert_eq!(
         rows.len(),
-        ALL.len(),
+        ALL.len() + EVENTS.len(),
         "rows for services that do not exist: {rows:#?}"
     );
 }

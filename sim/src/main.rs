@@ -97,6 +97,11 @@ struct RunArgs {
     /// --planner-clock`), so that an episode repeats exactly at any load.
     #[arg(long, conflicts_with = "realtime")]
     planner_clock: bool,
+    /// Lockstep: sleep while the controller computes (it runs with
+    /// `--lockstep-sleep` too) instead of spinning, so that a pair takes about
+    /// one core: for episodes side by side.
+    #[arg(long, conflicts_with = "realtime")]
+    lockstep_sleep: bool,
     /// Ticks between camera frames (0: only on request).
     #[arg(long, default_value_t = 100)]
     camera_period: u64,
@@ -151,6 +156,7 @@ fn run(args: &RunArgs) -> Result<()> {
         camera_period: args.camera_period,
         max_ticks: args.max_ticks,
         planner_clock: args.planner_clock,
+        lockstep_sleep: args.lockstep_sleep,
         ..ServerConfig::default()
     };
     tracing::info!("ready ({:?}, {} objects)", cfg.clock, world.objects().len());

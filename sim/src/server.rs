@@ -30,6 +30,8 @@ use duqim_shared::msg::{
 use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
 use duqim_shared::services::{self, Ipc, ipc};
 use glam::DAffine3;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -42,6 +44,11 @@ use crate::world::World;
 /// Wall time a lockstep simulator waits for the controller's next command,
 /// once commands flowed, before it reports the controller gone.
 const COMMAND_LOST: Duration = Duration::from_secs(5);
+
+/// Lockstep: how long the simulator spins for the controller's answer before
+/// it sleeps on the controller's event (a sleeping controller's wake-up takes
+/// about 20 µs).
+const SPIN_FOR_ANSWER: Duration = Duration::from_micros(50);
 
 /// A hold this long (wall time) starts reading the node registry, once a
 /// second, for a planner that died or stopped.
@@ -76,6 +83,10 @@ pub struct ServerConfig {
     /// Lockstep only: run just the ticks the planner grants, and hold between
     /// grants (camera requests are served in the granted ticks).
     pub planner_clock: bool,
+    /// Lockstep only: sleep while the controller computes, woken by its
+    /// event (`duqim-controller run --lockstep-sleep`), instead of spinning;
+    /// for episodes side by side.
+    pub lockstep_sleep: bool,
 }
 
 impl Default for ServerConfig {
@@ -89,6 +100,7 @@ impl Default for ServerConfig {
             max_ticks: None,
             brake_damping: 20.0,
             planner_clock: false,
+            lockstep_sleep: false,
         }
     }
 }
@@ -116,6 +128,10 @@ struct Ports {
     torque: Subscriber<Ipc, TorqueCommand, ()>,
     gripper: Subscriber<Ipc, GripperCommand, ()>,
     camera_request: Subscriber<Ipc, CameraRequest, ()>,
+    /// Lockstep: wakes the controller for each state.
+    state_ready: Notifier<Ipc>,
+    /// Lockstep: the controller's "answered".
+    torque_ready: Listener<Ipc>,
 }
 
 /// The simulator's side of the planner-held clock.
@@ -231,6 +247,8 @@ impl Ports {
             torque: services::subscriber(&node, prefix, &services::TORQUE_COMMAND)?,
             gripper: services::subscriber(&node, prefix, &services::GRIPPER_COMMAND)?,
             camera_request: services::subscriber(&node, prefix, &services::CAMERA_REQUEST)?,
+            state_ready: services::notifier(&node, prefix, &services::STATE_READY)?,
+            torque_ready: services::listener(&node, prefix, &services::TORQUE_READY)?,
             node,
         })
     }
@@ -348,23 +366,37 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
             _pad: [0; 2],
         };
         ports.publish_state(&state)?;
+        if cfg.lockstep_sleep {
+            ports
+                .state_ready
+                .notify()
+                .map_err(ipc("state event notify"))?;
+        }
 
         // The command answering this state.
         let command = match cfg.clock {
             Clock::Lockstep => {
-                let mut spins = 0u32;
                 let waiting = Instant::now();
+                let mut checked = waiting;
                 loop {
                     if let Some(c) = newest_answer(&ports.torque, seq, &mut report)? {
                         break Some(c);
                     }
-                    spins += 1;
-                    // Give the core away now and then: where processes
-                    // outnumber cores, the controller may need this one.
-                    if spins.is_multiple_of(64) {
-                        std::thread::yield_now();
+                    // An awake controller answers within microseconds; one
+                    // that slept through the step needs a wake-up first.
+                    // Sleeping: spin that long, then sleep until it says it
+                    // answered, leaving the core to others (episodes side by
+                    // side).
+                    if !cfg.lockstep_sleep || waiting.elapsed() < SPIN_FOR_ANSWER {
+                        core::hint::spin_loop();
+                    } else {
+                        ports
+                            .torque_ready
+                            .timed_wait(|_| {}, Duration::from_millis(1))
+                            .map_err(ipc("torque event wait"))?;
                     }
-                    if spins.is_multiple_of(4096) {
+                    if checked.elapsed() >= Duration::from_millis(1) {
+                        checked = Instant::now();
                         if !ports.alive() {
                             return Ok(finish(report, seq));
                         }
@@ -384,7 +416,6 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                             .update_connections()
                             .map_err(ipc("state connections"))?;
                     }
-                    core::hint::spin_loop();
                 }
             }
             Clock::Realtime => {
