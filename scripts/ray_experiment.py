@@ -105,6 +105,17 @@ def launch_command(e: dict, bin_dir: str, out: str, max_actions: int | None, spi
     return cmd
 
 
+def die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the Ray worker that started
+    it dies (its node lost), so that the launcher stops its four processes
+    instead of running on, orphaned, beside the retry."""
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 def run_episode(e: dict, root: str, bin_dir: str, max_actions: int | None, spin: bool) -> dict:
     """One episode on this node; tried twice. Runs inside a Ray task."""
     logs: dict[str, str] = {}
@@ -112,7 +123,7 @@ def run_episode(e: dict, root: str, bin_dir: str, max_actions: int | None, spin:
         with tempfile.TemporaryDirectory(prefix="duqim-ray-") as tmp:
             proc = subprocess.run(
                 launch_command(e, bin_dir, tmp, max_actions, spin),
-                cwd=root, capture_output=True, text=True, check=False,
+                cwd=root, capture_output=True, text=True, check=False, preexec_fn=die_with_parent,
             )  # fmt: skip
             found = sorted(Path(tmp).glob("episode-*.json"))
             if proc.returncode == 0 and found:

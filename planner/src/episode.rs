@@ -462,8 +462,9 @@ pub fn run_episode(cfg: &EpisodeConfig) -> Result<EpisodeScore> {
         }
     };
     let robot_s = ep.robot.state()?.stamp_ns.saturating_sub(t0) as f64 * 1e-9;
+    let guards = ep.robot.guards()?;
     ep.scorer
-        .finish(&end, robot_s, wall.elapsed().as_secs_f64())
+        .finish(&end, robot_s, wall.elapsed().as_secs_f64(), guards)
 }
 
 #[cfg(test)]

@@ -17,8 +17,9 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::clock::monotonic_ns;
 use duqim_shared::msg::{
-    CameraRequest, ClockGrant, ClockHeld, GripperAction, GripperCommand, JointState, MotionError,
-    MotionKind, MotionRequest, MotionState, MotionStatus, SceneEstimate,
+    CameraRequest, ClockGrant, ClockHeld, ControllerStatus, GripperAction, GripperCommand,
+    JointState, MotionError, MotionKind, MotionRequest, MotionState, MotionStatus, RobotMode,
+    SceneEstimate,
 };
 use duqim_shared::panda::Joints;
 use duqim_shared::services::{self, Ipc};
@@ -52,6 +53,44 @@ impl HeldClock {
     }
 }
 
+/// What the controller's guards did, as the planner saw it: motions ended
+/// other than as asked, by cause; reflexes seen in the robot's state; and
+/// the controller's own count of ticks its watchdog held the arm.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GuardCounts {
+    /// Motions aborted on a tracking error (a collision assumed).
+    pub tracking_error: u32,
+    /// Motions stopped by the watchdog (no fresh state or no heartbeat).
+    pub watchdog: u32,
+    /// Motions stopped by a joint position or velocity limit guard.
+    pub limit_guard: u32,
+    /// Motions refused because the robot was in reflex mode.
+    pub robot_not_ready: u32,
+    /// Motions refused or failed otherwise (invalid, out of limits, no
+    /// trajectory, a stop).
+    pub other: u32,
+    /// Times the robot's state entered reflex mode.
+    pub reflexes: u32,
+    /// Ticks the controller's watchdog held the arm (its health message).
+    pub controller_watchdog_ticks: u64,
+}
+
+impl GuardCounts {
+    fn motion_ended(&mut self, error: MotionError) {
+        match error {
+            MotionError::None => {}
+            MotionError::TrackingError => self.tracking_error += 1,
+            MotionError::Watchdog => self.watchdog += 1,
+            MotionError::LimitGuard => self.limit_guard += 1,
+            MotionError::RobotNotReady => self.robot_not_ready += 1,
+            MotionError::InvalidRequest
+            | MotionError::TargetOutOfLimits
+            | MotionError::TrajectoryFailed
+            | MotionError::Stopped => self.other += 1,
+        }
+    }
+}
+
 /// Ports to the controller, the simulator (or robot) and perception.
 pub struct Robot {
     node: Node<Ipc>,
@@ -61,7 +100,9 @@ pub struct Robot {
     gripper: Publisher<Ipc, GripperCommand, ()>,
     camera: Publisher<Ipc, CameraRequest, ()>,
     scenes: Subscriber<Ipc, SceneEstimate, ()>,
+    health: Subscriber<Ipc, ControllerStatus, ()>,
     last: Option<JointState>,
+    guards: GuardCounts,
     next_id: u64,
     gripper_seq: u64,
     camera_seq: u64,
@@ -106,6 +147,7 @@ impl Robot {
         let gripper = services::publisher(&node, prefix, &services::GRIPPER_COMMAND)?;
         let camera = services::publisher(&node, prefix, &services::CAMERA_REQUEST)?;
         let scenes = services::subscriber(&node, prefix, &services::SCENE)?;
+        let health = services::subscriber(&node, prefix, &services::CONTROLLER_STATUS)?;
         Ok(Self {
             node,
             state,
@@ -114,7 +156,9 @@ impl Robot {
             gripper,
             camera,
             scenes,
+            health,
             last: None,
+            guards: GuardCounts::default(),
             next_id: 1,
             gripper_seq: 0,
             camera_seq: 0,
@@ -245,10 +289,27 @@ impl Robot {
 
     /// Reads every waiting state; returns the newest seen so far.
     fn poll_state(&mut self) -> Result<Option<JointState>> {
+        let reflex = RobotMode::Reflex.code();
         while let Some(s) = self.state.receive().map_err(ipc("state receive"))? {
-            self.last = Some(*s.payload());
+            let s = *s.payload();
+            if s.robot_mode == reflex && self.last.is_none_or(|l| l.robot_mode != reflex) {
+                self.guards.reflexes += 1;
+            }
+            self.last = Some(s);
         }
         Ok(self.last)
+    }
+
+    /// What the guards did so far.
+    pub fn guards(&mut self) -> Result<GuardCounts> {
+        while let Some(h) = self
+            .health
+            .receive()
+            .map_err(ipc("controller status receive"))?
+        {
+            self.guards.controller_watchdog_ticks = h.watchdog_ticks;
+        }
+        Ok(self.guards)
     }
 
     /// The newest joint state, waiting for a first one.
@@ -329,6 +390,11 @@ impl Robot {
                     continue;
                 }
                 let (state, error) = st.decode()?;
+                if matches!(state, MotionState::Failed | MotionState::Aborted)
+                    || (error != MotionError::None && state != MotionState::Running)
+                {
+                    self.guards.motion_ended(error);
+                }
                 match state {
                     MotionState::Finished => return self.state(),
                     MotionState::Failed | MotionState::Aborted => {

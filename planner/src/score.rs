@@ -321,6 +321,8 @@ pub struct EpisodeScore {
     pub robot_seconds: f64,
     /// Wall-clock seconds.
     pub wall_seconds: f64,
+    /// What the controller's guards did.
+    pub guards: crate::robot::GuardCounts,
     /// Every action, in order.
     pub actions: Vec<ActionRecord>,
 }
@@ -635,6 +637,7 @@ impl Scorer {
         end: &str,
         robot_seconds: f64,
         wall_seconds: f64,
+        guards: crate::robot::GuardCounts,
     ) -> Result<EpisodeScore> {
         self.refresh()?;
         let mut s = self.score;
@@ -667,6 +670,7 @@ impl Scorer {
         s.end = end.to_owned();
         s.robot_seconds = robot_seconds;
         s.wall_seconds = wall_seconds;
+        s.guards = guards;
         Ok(s)
     }
 }

@@ -135,6 +135,19 @@ fn after_a_tracking_abort_against_the_bin_floor_the_arm_returns_to_observe() {
     };
     assert!(reason.to_lowercase().contains("tracking"), "{reason}");
     assert!(*contact, "a tracking abort is a contact: {err}");
+    // Counted for the episode file: one tracking abort, nothing else.
+    let guards = robot.guards().unwrap();
+    assert_eq!(guards.tracking_error, 1, "{guards:?}");
+    assert_eq!(
+        (
+            guards.watchdog,
+            guards.limit_guard,
+            guards.other,
+            guards.reflexes
+        ),
+        (0, 0, 0, 0),
+        "{guards:?}"
+    );
     let stopped = robot.state().unwrap().q;
     let tcp_z = duqim_shared::panda::tcp_pose(&stopped).translation.z;
     assert!(

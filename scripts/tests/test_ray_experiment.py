@@ -10,9 +10,11 @@ target/debug), else target/release.
 import filecmp
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 from pathlib import Path
 
@@ -116,6 +118,43 @@ class RayExperiment(unittest.TestCase):
         self.assertEqual(list(d.glob("episode-*.json")), [])
         self.assertIn("duqim-perception.log", [p.name for p in d.iterdir()])
         self.assertIn("no result", r.stderr)
+
+    def test_a_node_that_disappears_loses_only_its_running_episodes(self):
+        from ray.cluster_utils import Cluster
+
+        # A head without CPUs and two one-CPU worker nodes on this machine.
+        cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False})
+        try:
+            doomed = cluster.add_node(num_cpus=1)
+            cluster.add_node(num_cpus=1)
+            out, results = self.dir / "runs", self.dir / "results"
+            cmd = [sys.executable, str(DRIVER), "episodes", "--address", cluster.address, "--bin-dir", BIN,
+                   "--scenes", "3", "--runs", "1", "--perception", "oracle", "--families", "orderly",
+                   "--policies", "baseline", "--grasp-model", GRASP_MODEL, "--seed", "100", "--max-actions", "2",
+                   "--out", str(out), "--results", str(results)]  # fmt: skip
+            driver_proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            # Lose a node while the first two episodes run (each takes longer than this).
+            deadline = time.time() + 120
+            launched = Path(tempfile.gettempdir())
+            before = set(launched.glob("duqim-ray-*/duqim-sim.log"))
+            while not set(launched.glob("duqim-ray-*/duqim-sim.log")) - before:
+                self.assertLess(time.time(), deadline, "no episode started in 120 s")
+                time.sleep(0.5)
+            time.sleep(3)
+            cluster.remove_node(doomed)
+            _, stderr = driver_proc.communicate(timeout=900)
+            self.assertEqual(driver_proc.returncode, 0, stderr)
+            self.assertEqual(len(list(results.glob("episode-*.json"))), 3, stderr)
+            # The lost episode's folder stayed behind (its worker was killed),
+            # and its processes stopped with the worker instead of running on.
+            lost = [d.parent for d in set(launched.glob("duqim-ray-*/duqim-sim.log")) - before]
+            self.assertEqual(len(lost), 1, f"{lost}\n{stderr}")
+            time.sleep(2)
+            left = subprocess.run(["pgrep", "-f", str(lost[0])], capture_output=True, text=True).stdout
+            self.assertEqual(left, "", f"processes of the lost episode still run: {left}")
+            shutil.rmtree(lost[0], ignore_errors=True)
+        finally:
+            cluster.shutdown()
 
     def test_bad_usage_exits_2_before_starting_ray(self):
         for args in (["episodes", "--families", "tidy"], ["episodes", "--policies", "greedy"],
