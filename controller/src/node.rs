@@ -203,6 +203,7 @@ fn control_loop(
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
+    let mut idle = false;
     let (mut guard_events, _guard_log) = GuardLog::start();
     // Hands the controller's guard trips to the logging thread (lock-free,
     // bounded: a full queue drops the event rather than wait).
@@ -215,13 +216,21 @@ fn control_loop(
         if cfg.until.is_some_and(|t| Instant::now() >= t) {
             break;
         }
-        // In lockstep the sim link sleeps between the simulator's steps.
-        let Some(state) = link.receive_state(Duration::from_millis(2))? else {
+        // Lockstep, once a wait has outlasted one 2 ms look: the simulator
+        // holds (the planner thinks, perception works), so look and nap
+        // instead, leaving the cores to them.
+        let look = if cfg.lockstep && idle {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(2)
+        };
+        let Some(state) = link.receive_state(look)? else {
             if cfg.lockstep {
+                idle = true;
                 // The simulator waits for us, and holds while the planner
                 // thinks: nothing moves, so a wall-clock gap is no stale
                 // state.
-                if !services::keep_running(node, Duration::ZERO) {
+                if !services::keep_running(node, Duration::from_micros(500)) {
                     break;
                 }
                 let limit = if ticks == 0 {
@@ -266,6 +275,7 @@ fn control_loop(
             }
             continue;
         };
+        idle = false;
         let t0 = monotonic_ns();
         if cfg.lockstep && !ctl.wait_for_due_plan(Duration::from_secs(5)) {
             tracing::warn!("the trajectory planner did not answer within 5 s");
