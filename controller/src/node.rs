@@ -226,51 +226,43 @@ fn control_loop(
         };
         let Some(state) = link.receive_state(look)? else {
             if cfg.lockstep {
-                idle = true;
                 // The simulator waits for us, and holds while the planner
                 // thinks: nothing moves, so a wall-clock gap is no stale
                 // state.
+                idle = true;
                 if !services::keep_running(node, Duration::from_micros(500)) {
                     break;
                 }
-                let limit = if ticks == 0 {
-                    Duration::from_secs(30)
-                } else {
-                    STATE_LOST
-                };
-                if waited.elapsed() > limit {
-                    // Holding or gone? The node registry tells.
-                    if services::peers(&cfg.prefix, &["duqim-sim"])?[0] == services::Peer::Alive {
-                        waited = Instant::now();
-                        continue;
-                    }
-                    tracing::warn!(
-                        "no joint state for {} ms after tick {ticks}, and duqim-sim is not running; stopping",
-                        limit.as_millis()
-                    );
-                    return Err(ControllerError::NoState {
-                        ms: limit.as_millis() as u64,
-                    });
+            } else {
+                ctl.stale_tick();
+                forward(ctl);
+                if !services::keep_running(node, Duration::ZERO) {
+                    break;
                 }
-                continue;
             }
-            ctl.stale_tick();
-            forward(ctl);
-            if !services::keep_running(node, Duration::ZERO) {
-                break;
-            }
-            if ticks == 0 && waited.elapsed() > Duration::from_secs(30) {
-                return Err(ControllerError::NoState { ms: 30_000 });
-            }
-            // States stopped after they had flowed: the robot (or the
-            // simulator) is gone. The stale ticks above already hold the arm.
-            if ticks > 0 && waited.elapsed() > STATE_LOST {
+            // No state at all, or states stopped after they had flowed: the
+            // robot (or the simulator) is gone. The stale ticks above already
+            // hold the arm.
+            let limit = if ticks == 0 {
+                Duration::from_secs(30)
+            } else {
+                STATE_LOST
+            };
+            if waited.elapsed() > limit {
+                // In lockstep the simulator may be holding for the planner:
+                // the node registry tells holding from gone.
+                if cfg.lockstep
+                    && services::peers(&cfg.prefix, &["duqim-sim"])?[0] == services::Peer::Alive
+                {
+                    waited = Instant::now();
+                    continue;
+                }
                 tracing::warn!(
                     "no joint state for {} ms after tick {ticks}; the robot link is gone, stopping",
-                    STATE_LOST.as_millis()
+                    limit.as_millis()
                 );
                 return Err(ControllerError::NoState {
-                    ms: STATE_LOST.as_millis() as u64,
+                    ms: limit.as_millis() as u64,
                 });
             }
             continue;

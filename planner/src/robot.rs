@@ -186,6 +186,26 @@ impl Robot {
         Ok(())
     }
 
+    /// Between two looks of a wait begun at `since` for `what` from
+    /// `process`: errors on a signal, a peer that died, or the timeout.
+    fn keep_waiting(
+        &mut self,
+        since: Instant,
+        what: &'static str,
+        process: &'static str,
+    ) -> Result<()> {
+        self.check_signal()?;
+        self.check_peers(since)?;
+        if since.elapsed() > self.timeout {
+            return Err(PlannerError::Timeout {
+                what,
+                seconds: since.elapsed().as_secs_f64(),
+                process,
+            });
+        }
+        Ok(())
+    }
+
     /// One step of a wait on the robot (`since`: when the wait began).
     /// Holding the clock: grants the next [`CLOCK_CHUNK`] ticks and returns
     /// once the simulator holds again, with every message of those ticks in.
@@ -208,15 +228,7 @@ impl Robot {
                     return Ok(());
                 }
             }
-            self.check_signal()?;
-            self.check_peers(since)?;
-            if since.elapsed() > self.timeout {
-                return Err(PlannerError::Timeout {
-                    what,
-                    seconds: since.elapsed().as_secs_f64(),
-                    process: "duqim-sim (holding for the planner's clock)",
-                });
-            }
+            self.keep_waiting(since, what, "duqim-sim (holding for the planner's clock)")?;
             std::thread::sleep(Duration::from_micros(50));
         }
     }
@@ -319,15 +331,7 @@ impl Robot {
             if let Some(s) = self.poll_state()? {
                 return Ok(s);
             }
-            self.check_signal()?;
-            self.check_peers(t)?;
-            if t.elapsed() > self.timeout {
-                return Err(PlannerError::Timeout {
-                    what: "a joint state",
-                    seconds: t.elapsed().as_secs_f64(),
-                    process: "duqim-sim (or the robot link)",
-                });
-            }
+            self.keep_waiting(t, "a joint state", "duqim-sim (or the robot link)")?;
             self.advance(t, "a joint state")?;
         }
     }
@@ -346,15 +350,7 @@ impl Robot {
             if pred(&s) || s.stamp_ns.saturating_sub(start) >= robot_ns {
                 return Ok(s);
             }
-            self.check_signal()?;
-            self.check_peers(t)?;
-            if t.elapsed() > self.timeout {
-                return Err(PlannerError::Timeout {
-                    what,
-                    seconds: t.elapsed().as_secs_f64(),
-                    process: "duqim-sim",
-                });
-            }
+            self.keep_waiting(t, what, "duqim-sim")?;
             self.advance(t, what)?;
         }
     }
@@ -421,15 +417,7 @@ impl Robot {
                 send(&self.requests)?;
                 last_beat = s.stamp_ns;
             }
-            self.check_signal()?;
-            self.check_peers(t)?;
-            if t.elapsed() > self.timeout {
-                return Err(PlannerError::Timeout {
-                    what: "the end of a motion",
-                    seconds: t.elapsed().as_secs_f64(),
-                    process: "duqim-controller",
-                });
-            }
+            self.keep_waiting(t, "the end of a motion", "duqim-controller")?;
             self.advance(t, "the end of a motion")?;
         }
     }
@@ -503,15 +491,7 @@ impl Robot {
             if self.clock.is_none() {
                 self.poll_state()?;
             }
-            self.check_signal()?;
-            self.check_peers(t)?;
-            if t.elapsed() > self.timeout {
-                return Err(PlannerError::Timeout {
-                    what: "a scene estimate",
-                    seconds: t.elapsed().as_secs_f64(),
-                    process: "duqim-perception",
-                });
-            }
+            self.keep_waiting(t, "a scene estimate", "duqim-perception")?;
             std::thread::sleep(Duration::from_micros(200));
         }
     }

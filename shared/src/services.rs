@@ -247,12 +247,20 @@ pub const TORQUE_READY: EventSpec = EventSpec {
 /// Every event service, for tools and tests.
 pub const EVENTS: &[EventSpec] = &[STATE_READY, TORQUE_READY];
 
-/// A notifier on the event service `spec`.
-pub fn notifier(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Notifier<Ipc>> {
+fn open_event(
+    node: &Node<Ipc>,
+    prefix: &str,
+    spec: &EventSpec,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
     node.service_builder(&service_name(prefix, spec.name)?)
         .event()
         .open_or_create()
-        .map_err(ipc(spec.name))?
+        .map_err(ipc(spec.name))
+}
+
+/// A notifier on the event service `spec`.
+pub fn notifier(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Notifier<Ipc>> {
+    open_event(node, prefix, spec)?
         .notifier_builder()
         .create()
         .map_err(ipc(spec.name))
@@ -260,10 +268,7 @@ pub fn notifier(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Noti
 
 /// A listener on the event service `spec`.
 pub fn listener(node: &Node<Ipc>, prefix: &str, spec: &EventSpec) -> Result<Listener<Ipc>> {
-    node.service_builder(&service_name(prefix, spec.name)?)
-        .event()
-        .open_or_create()
-        .map_err(ipc(spec.name))?
+    open_event(node, prefix, spec)?
         .listener_builder()
         .create()
         .map_err(ipc(spec.name))
