@@ -14,8 +14,8 @@ use duqim_shared::MAX_OBJECTS;
 use duqim_shared::clock::monotonic_ns;
 use duqim_shared::grasp::MAP_PLANES;
 use duqim_shared::msg::{
-    BoundingBox, CameraFrameHeader, GraspMapHeader, GroundTruth, MAX_CLASSES, MAX_GRASPS,
-    PerceptionBackend, SceneEstimate,
+    BoundingBox, CameraFrameHeader, FrameRefusal, GraspMapHeader, GroundTruth, MAX_CLASSES,
+    MAX_GRASPS, PerceptionBackend, SceneEstimate,
 };
 use duqim_shared::services::{self, Ipc};
 use hdrhistogram::Histogram;
@@ -232,6 +232,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         None
     };
     let scene = services::publisher(&node, &cfg.prefix, &services::SCENE)?;
+    let refusals = services::publisher(&node, &cfg.prefix, &services::FRAME_REFUSAL)?;
     let maps_pub = if matches!(cfg.grasps, GraspSource::Network { .. }) {
         Some(services::slice_publisher(
             &node,
@@ -300,7 +301,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
         let view = match FrameView::new(header, sample.payload()) {
             Ok(v) => v,
             Err(e) => {
-                refuse(&mut report, header.seq, &e);
+                refuse(&mut report, &refusals, &header, &e)?;
                 continue;
             }
         };
@@ -341,7 +342,7 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
             // A frame the models cannot take, or one they answered with
             // non-finite values: refused and counted, the next one may do.
             Err(e @ (PerceptionError::Frame(_) | PerceptionError::Inference(_))) => {
-                refuse(&mut report, header.seq, &e);
+                refuse(&mut report, &refusals, &header, &e)?;
             }
             Err(e) => return Err(e),
         }
@@ -352,14 +353,25 @@ pub fn serve(mut cfg: ServeConfig) -> Result<ServeReport> {
     Ok(report)
 }
 
-/// Counts a refused frame and says why, at once for the first and then for
-/// every hundredth: a camera that sends frames the models cannot take shows
-/// in the log while it happens, not only in the final report.
-fn refuse(report: &mut ServeReport, seq: u64, why: &dyn core::fmt::Display) {
+/// Counts a refused frame and says why: to the planner, which waits for this
+/// frame's estimate (`duqim/v1/perception/refusal`), and in the log, at once
+/// for the first and then for every hundredth, so that a camera whose frames
+/// the models cannot take shows while it happens, not only in the report.
+fn refuse(
+    report: &mut ServeReport,
+    refusals: &Publisher<Ipc, FrameRefusal, ()>,
+    frame: &CameraFrameHeader,
+    why: &dyn core::fmt::Display,
+) -> Result<()> {
     report.refused += 1;
     let why = why.to_string();
+    let seq = frame.seq;
     if report.refused == 1 || report.refused.is_multiple_of(100) {
         tracing::warn!("frame {seq} refused ({} so far): {why}", report.refused);
     }
+    refusals
+        .send_copy(FrameRefusal::new(seq, frame.stamp_ns, &why))
+        .map_err(ipc("send frame refusal"))?;
     report.last_refusal = Some(why);
+    Ok(())
 }

@@ -46,6 +46,10 @@ unsafe fn libc_kill(pid: i32) {
 }
 
 fn start_sim(prefix: &str) -> Process {
+    start_sim_with(prefix, &[])
+}
+
+fn start_sim_with(prefix: &str, extra: &[&str]) -> Process {
     Process(
         Command::new(sim_binary())
             .args([
@@ -59,6 +63,7 @@ fn start_sim(prefix: &str) -> Process {
                 "150",
             ])
             .args(["--max-ticks", "20000", "--prefix", prefix])
+            .args(extra)
             .spawn()
             .expect("start duqim-sim"),
     )
@@ -168,9 +173,7 @@ fn the_oracle_serves_labelled_estimates_with_the_frames_camera_pose() {
     );
 }
 
-#[test]
-fn adjnet_serves_estimates_from_sim_frames() {
-    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+fn tiny_model() -> PathBuf {
     let dir = std::env::var("DUQIM_PARITY_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/parity"));
@@ -180,6 +183,53 @@ fn adjnet_serves_estimates_from_sim_frames() {
         "{} is missing: run `bash scripts/test.sh`",
         model.display()
     );
+    model
+}
+
+#[test]
+fn a_frame_the_model_cannot_take_is_refused_to_the_planner_with_the_reason() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let model = tiny_model();
+    let prefix = format!("test-perc-refusal-{}/", std::process::id());
+    let node = services::node("test-refusal").unwrap();
+    let refusals = services::subscriber(&node, &prefix, &services::FRAME_REFUSAL).unwrap();
+    let scenes = services::subscriber(&node, &prefix, &services::SCENE).unwrap();
+    let _perception = start_perception(
+        &prefix,
+        &[
+            "--backend",
+            "adjnet",
+            "--model",
+            model.to_str().unwrap(),
+            "--grasps",
+            "analytic",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    // The model takes 320×240; this camera sends 640×480.
+    let _sim = start_sim_with(&prefix, &["--width", "640", "--height", "480"]);
+    let mut got = Vec::new();
+    let t = Instant::now();
+    while got.len() < 2 && t.elapsed() < Duration::from_secs(40) {
+        while let Some(r) = refusals.receive().unwrap() {
+            got.push(*r.payload());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(got.len() >= 2, "only {} refusals in 40 s", got.len());
+    assert!(got[0].frame_seq < got[1].frame_seq && got[0].frame_stamp_ns > 0);
+    let why = got[0].reason();
+    assert!(why.contains("640") && why.contains("320"), "{why}");
+    assert!(
+        scenes.receive().unwrap().is_none(),
+        "a refused frame gave an estimate"
+    );
+}
+
+#[test]
+fn adjnet_serves_estimates_from_sim_frames() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let model = tiny_model();
     let prefix = format!("test-perc-adjnet-{}/", std::process::id());
     let _perception = start_perception(
         &prefix,

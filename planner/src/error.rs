@@ -44,6 +44,18 @@ pub enum PlannerError {
         /// controller assumes a collision), as opposed to a refused request.
         contact: bool,
     },
+    /// Perception answered frames with a refusal instead of an estimate.
+    #[error(
+        "duqim-perception refused {tries} frames in a row, the last ({frame}) because: {reason}"
+    )]
+    FrameRefused {
+        /// Frames asked for and refused.
+        tries: u32,
+        /// The last refused frame's sequence number.
+        frame: u64,
+        /// Perception's reason.
+        reason: String,
+    },
     /// A signal asked the planner to stop.
     #[error("stopped by a signal")]
     Interrupted,
@@ -79,7 +91,10 @@ impl ExitStatus for PlannerError {
             Self::Timeout { .. } | Self::PeerGone { .. } => exit::PEER,
             Self::Interrupted => exit::INTERRUPTED,
             Self::Shared(e) => e.exit_code(),
-            Self::Unreachable(_) | Self::Motion { .. } | Self::Io { .. } => exit::FAILED,
+            Self::Unreachable(_)
+            | Self::Motion { .. }
+            | Self::FrameRefused { .. }
+            | Self::Io { .. } => exit::FAILED,
         }
     }
 }

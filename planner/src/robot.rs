@@ -17,9 +17,9 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::clock::monotonic_ns;
 use duqim_shared::msg::{
-    CameraRequest, ClockGrant, ClockHeld, ControllerStatus, GripperAction, GripperCommand,
-    JointState, MotionError, MotionKind, MotionRequest, MotionState, MotionStatus, RobotMode,
-    SceneEstimate,
+    CameraRequest, ClockGrant, ClockHeld, ControllerStatus, FrameRefusal, GripperAction,
+    GripperCommand, JointState, MotionError, MotionKind, MotionRequest, MotionState, MotionStatus,
+    RobotMode, SceneEstimate,
 };
 use duqim_shared::panda::Joints;
 use duqim_shared::services::{self, Ipc};
@@ -71,6 +71,9 @@ pub struct GuardCounts {
     pub other: u32,
     /// Times the robot's state entered reflex mode.
     pub reflexes: u32,
+    /// Motions refused in reflex mode that the planner sent again once the
+    /// robot was ready (the reflex cleared), instead of ending the episode.
+    pub recoveries: u32,
     /// Ticks the controller's watchdog held the arm (its health message).
     pub controller_watchdog_ticks: u64,
 }
@@ -100,6 +103,7 @@ pub struct Robot {
     gripper: Publisher<Ipc, GripperCommand, ()>,
     camera: Publisher<Ipc, CameraRequest, ()>,
     scenes: Subscriber<Ipc, SceneEstimate, ()>,
+    refusals: Subscriber<Ipc, FrameRefusal, ()>,
     health: Subscriber<Ipc, ControllerStatus, ()>,
     last: Option<JointState>,
     guards: GuardCounts,
@@ -121,8 +125,16 @@ pub struct Robot {
     peers_read: Option<Instant>,
     /// The planner-held clock, when it holds it.
     clock: Option<HeldClock>,
+    /// Why the last motion failed (`None` if it did not).
+    last_motion_error: MotionError,
 }
 
+/// Times a motion refused in reflex mode is sent again (see [`Robot::move_to`]).
+pub const NOT_READY_RETRIES: u32 = 3;
+/// Robot time a refused motion waits for the robot to be ready (ns).
+pub const READY_WAIT_NS: u64 = 2_000_000_000;
+/// Frames refused in a row before a capture gives up.
+const CAPTURE_TRIES: u32 = 3;
 /// The processes the planner waits on.
 const PEERS: [&str; 3] = ["duqim-sim", "duqim-controller", "duqim-perception"];
 /// A wait this long (wall time) starts reading the node registry, once a
@@ -147,6 +159,7 @@ impl Robot {
         let gripper = services::publisher(&node, prefix, &services::GRIPPER_COMMAND)?;
         let camera = services::publisher(&node, prefix, &services::CAMERA_REQUEST)?;
         let scenes = services::subscriber(&node, prefix, &services::SCENE)?;
+        let refusals = services::subscriber(&node, prefix, &services::FRAME_REFUSAL)?;
         let health = services::subscriber(&node, prefix, &services::CONTROLLER_STATUS)?;
         Ok(Self {
             node,
@@ -156,6 +169,7 @@ impl Robot {
             gripper,
             camera,
             scenes,
+            refusals,
             health,
             last: None,
             guards: GuardCounts::default(),
@@ -169,6 +183,7 @@ impl Robot {
             seen: [false; PEERS.len()],
             peers_read: None,
             clock: None,
+            last_motion_error: MotionError::None,
         })
     }
 
@@ -356,7 +371,52 @@ impl Robot {
     }
 
     /// Moves to `q` and waits until the controller reports the end; the state then.
+    ///
+    /// A motion refused because the robot is in reflex mode (in realtime, a
+    /// communication reflex: the robot braked on late commands and clears it
+    /// once they come on time again) is sent again once the robot reports
+    /// ready, up to [`NOT_READY_RETRIES`] times; a reflex that does not clear
+    /// within [`READY_WAIT_NS`] of robot time ends the motion with an error
+    /// that says so.
     pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
+        let mut refused = 0;
+        loop {
+            self.last_motion_error = MotionError::None;
+            match self.move_once(q, speed) {
+                Err(e @ PlannerError::Motion { .. })
+                    if self.last_motion_error == MotionError::RobotNotReady =>
+                {
+                    if refused == NOT_READY_RETRIES {
+                        return Err(e);
+                    }
+                    refused += 1;
+                    let s = self.wait_robot_time(READY_WAIT_NS, "the robot to be ready", |s| {
+                        matches!(s.mode(), Ok(RobotMode::Idle | RobotMode::Move))
+                    })?;
+                    if !matches!(s.mode(), Ok(RobotMode::Idle | RobotMode::Move)) {
+                        return Err(PlannerError::Motion {
+                            id: self.next_id - 1,
+                            reason: format!(
+                                "RobotNotReady: the robot stayed in mode {:?} for {} s; remove \
+                                 the cause and clear the reflex (a Franka: duqim-controller \
+                                 run --recover), then start again",
+                                s.mode(),
+                                READY_WAIT_NS / 1_000_000_000
+                            ),
+                            contact: false,
+                        });
+                    }
+                    self.guards.recoveries += 1;
+                    tracing::warn!(
+                        "motion refused in reflex mode; the robot is ready again: resent"
+                    );
+                }
+                r => return r,
+            }
+        }
+    }
+
+    fn move_once(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
         self.check_signal()?;
         let id = self.next_id;
         self.next_id += 1;
@@ -390,6 +450,7 @@ impl Robot {
                     || (error != MotionError::None && state != MotionState::Running)
                 {
                     self.guards.motion_ended(error);
+                    self.last_motion_error = error;
                 }
                 match state {
                     MotionState::Finished => return self.state(),
@@ -460,11 +521,40 @@ impl Robot {
 
     /// Takes a picture now and waits for perception's estimate of it.
     pub fn capture(&mut self) -> Result<SceneEstimate> {
+        // A refused frame may be a passing fault (a non-finite output); a
+        // camera the models cannot take refuses every one: then say why.
+        let mut refused = 0;
+        loop {
+            match self.capture_once()? {
+                Ok(scene) => return Ok(scene),
+                Err((frame, reason)) => {
+                    refused += 1;
+                    tracing::warn!("duqim-perception refused frame {frame}: {reason}");
+                    if refused == CAPTURE_TRIES {
+                        return Err(PlannerError::FrameRefused {
+                            tries: refused,
+                            frame,
+                            reason,
+                        });
+                    }
+                }
+            }
+        }
+    }
+
+    /// One frame: its estimate, or perception's refusal (frame, reason).
+    fn capture_once(&mut self) -> Result<core::result::Result<SceneEstimate, (u64, String)>> {
         let since = self.state()?.stamp_ns;
         while self
             .scenes
             .receive()
             .map_err(ipc("scene receive"))?
+            .is_some()
+        {}
+        while self
+            .refusals
+            .receive()
+            .map_err(ipc("refusal receive"))?
             .is_some()
         {}
         self.camera_seq += 1;
@@ -484,7 +574,12 @@ impl Robot {
                 if s.source_stamp_ns >= since {
                     self.received_ns = monotonic_ns();
                     s.validate()?;
-                    return Ok(*s.payload());
+                    return Ok(Ok(*s.payload()));
+                }
+            }
+            while let Some(r) = self.refusals.receive().map_err(ipc("refusal receive"))? {
+                if r.frame_stamp_ns >= since {
+                    return Ok(Err((r.frame_seq, r.reason().to_owned())));
                 }
             }
             // Keep the state fresh (and the sim's queue drained) while waiting.

@@ -520,3 +520,50 @@ fn bad_planner_settings_are_refused_before_any_process_starts() {
         let _ = std::fs::remove_file(&path);
     }
 }
+
+#[test]
+fn a_camera_the_model_cannot_take_is_named_at_once_not_after_the_reply_timeout() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let conf = std::fs::read_to_string(root().join("config/launch.conf")).unwrap();
+    assert!(conf.contains("CAMERA_WIDTH=320") && conf.contains("CAMERA_HEIGHT=240"));
+    assert!(conf.contains("REPLY_TIMEOUT=60"));
+    let path = std::env::temp_dir().join(format!("duqim-640-{}.conf", std::process::id()));
+    std::fs::write(
+        &path,
+        conf.replace("CAMERA_WIDTH=320", "CAMERA_WIDTH=640")
+            .replace("CAMERA_HEIGHT=240", "CAMERA_HEIGHT=480"),
+    )
+    .unwrap();
+    let out = out_dir("camera640");
+    let t = Instant::now();
+    let result = launch(
+        &out,
+        &[
+            "--config",
+            path.to_str().unwrap(),
+            "--perception",
+            "adjnet",
+            "--grasps",
+            "analytic",
+            "--scene",
+            "planner/tests/stack.toml",
+        ],
+    )
+    .output()
+    .unwrap();
+    let took = t.elapsed();
+    let _ = std::fs::remove_file(&path);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let planner = std::fs::read_to_string(out.join("duqim-planner.log")).unwrap_or_default();
+    // The episode fails (exit 1), with perception's reason, long before the
+    // 60 s the planner would wait for a silent perception.
+    assert_eq!(result.status.code(), Some(1), "{stderr}\n{planner}");
+    assert!(took < Duration::from_secs(45), "took {took:?}");
+    assert!(
+        planner.contains("duqim-perception refused 3 frames")
+            && planner.contains("640×480")
+            && planner.contains("320×240"),
+        "{planner}"
+    );
+    assert!(!planner.contains("is duqim-perception running"), "{planner}");
+}

@@ -22,9 +22,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::error::{Error, Result};
 use crate::msg::{
-    CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, ControllerStatus, GraspMapHeader,
-    GripperCommand, GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES, MotionRequest,
-    MotionStatus, SceneEstimate, TorqueCommand,
+    CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, ControllerStatus, FrameRefusal,
+    GraspMapHeader, GripperCommand, GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES,
+    MotionRequest, MotionStatus, SceneEstimate, TorqueCommand,
 };
 
 /// The shared-memory service type every process uses.
@@ -173,6 +173,14 @@ pub const SCENE: ServiceSpec<SceneEstimate> = fixed(
     1,
     4,
 );
+/// Frames perception could not use, and why. Publisher: perception;
+/// subscriber: planner (which then names the cause instead of timing out).
+pub const FRAME_REFUSAL: ServiceSpec<FrameRefusal> = fixed(
+    "duqim/v1/perception/refusal",
+    "duqim::v1::FrameRefusal",
+    1,
+    4,
+);
 /// Simulator ground truth. Subscribers: the scorer and the oracle only.
 pub const GROUND_TRUTH: ServiceSpec<GroundTruth> =
     fixed("duqim/v1/sim/ground_truth", "duqim::v1::GroundTruth", 1, 4);
@@ -217,6 +225,7 @@ pub const ALL: &[ServiceInfo] = &[
     CAMERA_FRAME.info(),
     CAMERA_REQUEST.info(),
     SCENE.info(),
+    FRAME_REFUSAL.info(),
     GRASP_MAPS.info(),
     GROUND_TRUTH.info(),
     MOTION_REQUEST.info(),
@@ -567,6 +576,12 @@ mod tests {
         scene.n_objects = 2;
         scene.adjacency[0][1] = 0.75;
         round_trip(&node, &p, &SCENE, scene);
+        round_trip(
+            &node,
+            &p,
+            &FRAME_REFUSAL,
+            FrameRefusal::new(3, 7, "image 640×480; the model takes 320×240"),
+        );
         let mut gt = GroundTruth::empty();
         gt.support[3][1] = 1;
         round_trip(&node, &p, &GROUND_TRUTH, gt);

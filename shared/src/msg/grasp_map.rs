@@ -58,9 +58,12 @@ pub struct GraspMapHeader {
 assert_layout!(GraspMapHeader, size = 136, align = 8);
 
 impl GraspMapHeader {
-    /// Values the slice holds for this header.
+    /// Values the slice holds for this header (saturating: a corrupt header
+    /// cannot overflow, and no slice is that long).
     pub fn values(&self) -> usize {
-        self.planes as usize * self.width as usize * self.height as usize
+        (self.planes as usize)
+            .saturating_mul(self.width as usize)
+            .saturating_mul(self.height as usize)
     }
 
     /// Checks the header and that a slice of `len` values matches it.
@@ -91,9 +94,11 @@ impl GraspMapHeader {
 
     /// The `plane` of a validated slice.
     pub fn plane<'a>(&self, slice: &'a [f32], plane: GraspPlane) -> &'a [f32] {
-        let n = self.width as usize * self.height as usize;
+        let n = (self.width as usize).saturating_mul(self.height as usize);
         let k = plane as usize;
-        slice.get(k * n..(k + 1) * n).unwrap_or(&[])
+        slice
+            .get(k.saturating_mul(n)..(k + 1).saturating_mul(n))
+            .unwrap_or(&[])
     }
 }
 

@@ -113,7 +113,8 @@ impl GroundTruth {
 
     /// True iff some object rests directly on `j`: grasping `j` now is an order error.
     pub fn supports_any(&self, j: usize) -> bool {
-        (0..self.n_objects as usize).any(|i| i != j && self.rests_on(i, j))
+        // Clamped: a corrupt count must not turn this into billions of looks.
+        (0..(self.n_objects as usize).min(MAX_OBJECTS)).any(|i| i != j && self.rests_on(i, j))
     }
 
     /// Checks counts, codes and poses.
