@@ -264,6 +264,9 @@ for ((k = 0; k < EPISODES; k++)); do
     status=1
   fi
 done
+# Children first: after a failed start some still run, and their files are
+# theirs, not stale.
+stop_all
 after=$(iox_files)
 if ((after > before)); then
   echo "launch: warning: $((after - before)) more iceoryx2 files than at the start (another run, or stale shared memory)" >&2

@@ -1,6 +1,5 @@
 //! The launcher (scripts/launch.sh) with all four processes in lockstep.
 
-use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -32,24 +31,12 @@ fn bin_dir() -> PathBuf {
     dir
 }
 
-/// The iceoryx2 files now in shared memory and the service and node registries.
-fn iceoryx_files() -> BTreeSet<String> {
-    let list = |dir: &str, keep: &dyn Fn(&str) -> bool| -> Vec<String> {
-        std::fs::read_dir(dir).map_or(Vec::new(), |d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| keep(n))
-                .map(|n| format!("{dir}/{n}"))
-                .collect()
-        })
-    };
-    let mut all = BTreeSet::new();
-    all.extend(list("/dev/shm", &|n| {
-        n.starts_with("iox2_") && !n.ends_with("global_mgmt")
-    }));
-    all.extend(list("/tmp/iceoryx2/services", &|_| true));
-    all.extend(list("/tmp/iceoryx2/nodes", &|_| true));
-    all
+/// The iceoryx2 files the launcher with PID `pid` left of its systems
+/// (`launch-<pid>-<episode>/`): another iceoryx2 user on the machine does not count.
+fn leftovers(pid: u32, episodes: usize) -> Vec<PathBuf> {
+    (0..episodes)
+        .flat_map(|k| duqim_shared::services::leftovers(&format!("launch-{pid}-{k}/")))
+        .collect()
 }
 
 fn out_dir(name: &str) -> PathBuf {
@@ -81,14 +68,17 @@ fn alive(pid: u32) -> bool {
 #[test]
 fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let before = iceoryx_files();
     let out = out_dir("stack");
-    let result = launch(
+    let child = launch(
         &out,
         &["--scene", "planner/tests/stack.toml", "--max-actions", "12"],
     )
-    .output()
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
     .unwrap();
+    let launcher = child.id();
+    let result = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert!(result.status.success(), "launcher failed: {stderr}");
     let stdout = String::from_utf8_lossy(&result.stdout);
@@ -133,11 +123,10 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
             .unwrap();
         assert!(!alive(pid), "pid {pid} still running: {line}");
     }
-    // Files a killed process left earlier may be cleaned up by this run; none may be added.
-    let added: Vec<String> = iceoryx_files().difference(&before).cloned().collect();
+    let left = leftovers(launcher, 1);
     assert!(
-        added.is_empty(),
-        "stale iceoryx2 files after the launcher: {added:?}"
+        left.is_empty(),
+        "stale iceoryx2 files after the launcher: {left:?}"
     );
 }
 
@@ -419,7 +408,6 @@ fn pointed_at_a_real_robot_the_launcher_refuses_what_a_real_cell_lacks() {
 #[test]
 fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_seconds() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let before = iceoryx_files();
     let out = out_dir("sigterm");
     let mut child = launch(
         &out,
@@ -486,8 +474,8 @@ fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_s
     assert!(planner.contains("stopped by a signal"), "{planner}");
     let after = planner.split("stopped by a signal").nth(1).unwrap_or("");
     assert!(!after.contains("grasp object"), "{planner}");
-    let added: Vec<String> = iceoryx_files().difference(&before).cloned().collect();
-    assert!(added.is_empty(), "stale iceoryx2 files: {added:?}");
+    let left = leftovers(child.id(), 1);
+    assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }
 
 #[test]
@@ -565,5 +553,53 @@ fn a_camera_the_model_cannot_take_is_named_at_once_not_after_the_reply_timeout()
             && planner.contains("320×240"),
         "{planner}"
     );
-    assert!(!planner.contains("is duqim-perception running"), "{planner}");
+    assert!(
+        !planner.contains("is duqim-perception running"),
+        "{planner}"
+    );
+}
+
+#[test]
+fn a_failed_start_stops_what_it_started_and_calls_none_of_its_files_stale() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // A grasp model that is not ONNX: perception exits before it is ready,
+    // after the simulator and the controller started.
+    let bad = std::env::temp_dir().join(format!("duqim-bad-model-{}.onnx", std::process::id()));
+    std::fs::write(&bad, b"not an onnx model").unwrap();
+    let out = out_dir("failedstart");
+    let child = launch(
+        &out,
+        &[
+            "--scene",
+            "planner/tests/stack.toml",
+            "--grasp-model",
+            bad.to_str().unwrap(),
+        ],
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let launcher = child.id();
+    let result = child.wait_with_output().unwrap();
+    let _ = std::fs::remove_file(&bad);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("duqim-perception exited before duqim-perception was ready"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("more iceoryx2 files"), "{stderr}");
+    for line in stderr.lines().filter(|l| l.contains("(pid ")) {
+        let pid: u32 = line
+            .rsplit("(pid ")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap();
+        assert!(!alive(pid), "pid {pid} still running: {line}");
+    }
+    let left = leftovers(launcher, 1);
+    assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }

@@ -437,22 +437,43 @@ pub enum Peer {
 /// The state of each of `processes` (as given to [`process_node`]) under
 /// `prefix`, in order. Reads the node registry: call it when a wait drags on,
 /// not in a loop that must be fast.
+///
+/// A dead node of `prefix` (its process killed or crashed) is reported
+/// [`Peer::Dead`] and its stale resources are removed on the way (its node
+/// files, and its ports in every service; a service only it held goes too),
+/// so that the process that notices a dead peer is also the one that cleans
+/// up after it, and a killed process leaves nothing behind once a peer has
+/// looked. Nodes of other prefixes are left alone.
 pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
     let names: Vec<String> = processes.iter().map(|p| format!("{p}@{prefix}")).collect();
+    let ours = format!("@{prefix}");
     let mut out = vec![Peer::Absent; processes.len()];
     Node::<Ipc>::list(&Config::default(), |state| {
-        let (details, seen) = match &state {
-            NodeState::Alive(v) => (v.details(), Peer::Alive),
-            NodeState::Dead(v) => (v.details(), Peer::Dead),
+        let (name, seen) = match &state {
+            NodeState::Alive(v) => (
+                v.details().as_ref().map(|d| d.name().to_string()),
+                Peer::Alive,
+            ),
+            NodeState::Dead(v) => (
+                v.details().as_ref().map(|d| d.name().to_string()),
+                Peer::Dead,
+            ),
             _ => return CallbackProgression::Continue,
         };
-        if let Some(d) = details {
-            for (slot, name) in out.iter_mut().zip(&names) {
-                // A restarted process leaves a dead node beside its live one.
-                if d.name().as_str() == name && *slot != Peer::Alive {
-                    *slot = seen;
-                }
+        let Some(name) = name else {
+            return CallbackProgression::Continue;
+        };
+        for (slot, wanted) in out.iter_mut().zip(&names) {
+            // A restarted process leaves a dead node beside its live one.
+            if &name == wanted && *slot != Peer::Alive {
+                *slot = seen;
             }
+        }
+        if let NodeState::Dead(view) = state
+            && name.ends_with(&ours)
+        {
+            // It fails only while another process cleans the same node up.
+            let _ = view.try_remove_stale_resources();
         }
         CallbackProgression::Continue
     })
@@ -461,6 +482,65 @@ pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
         detail: format!("{e:?}"),
     })?;
     Ok(out)
+}
+
+/// The iceoryx2 files that name the system under `prefix`: its services'
+/// static configs (`services/iox2_<hash>.service`, which name the service)
+/// and its nodes' registry entries (`nodes/<id>/`, whose details name the
+/// node `process@prefix`, and `nodes/iox2_<id>.*`). A service's shared
+/// memory lives and goes with them; its segment names carry only hashes and
+/// port ids, so they are not matched here. Empty once every process of the
+/// prefix stopped cleanly, or died and a peer cleaned up (see [`peers`]).
+/// Tests use it to check that a run left nothing behind without counting
+/// another run's files on the same machine.
+pub fn leftovers(prefix: &str) -> Vec<std::path::PathBuf> {
+    use std::path::{Path, PathBuf};
+    let root = Path::new("/tmp/iceoryx2");
+    let entries = |dir: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(dir).map_or(Vec::new(), |d| {
+            d.filter_map(|e| e.ok().map(|e| e.path())).collect()
+        })
+    };
+    let file_name = |p: &Path| {
+        p.file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+    };
+    let mut out = Vec::new();
+    // Services: `iox2_<hash>.service` names the service.
+    for f in entries(&root.join("services")) {
+        let text = std::fs::read_to_string(&f).unwrap_or_default();
+        if text.lines().any(|l| {
+            l.strip_prefix("service_name = \"")
+                .is_some_and(|n| n.starts_with(prefix))
+        }) {
+            out.push(f);
+        }
+    }
+    // Nodes: `nodes/<id>/iox2_node.details` names the node (`process@prefix`);
+    // beside the folder, `nodes/iox2_<id>.*`.
+    let ours = format!("@{prefix}");
+    for dir in entries(&root.join("nodes"))
+        .into_iter()
+        .filter(|d| d.is_dir())
+    {
+        let details = std::fs::read_to_string(dir.join("iox2_node.details")).unwrap_or_default();
+        if !details.lines().any(|l| {
+            l.starts_with("name = ") && l.trim_end().trim_end_matches('"').ends_with(&ours)
+        }) {
+            continue;
+        }
+        let id = file_name(&dir);
+        out.extend(entries(&dir));
+        for f in entries(&root.join("nodes")) {
+            if file_name(&f).starts_with(&format!("iox2_{id}.")) {
+                out.push(f);
+            }
+        }
+        out.push(dir);
+    }
+    out.sort();
+    out.dedup();
+    out
 }
 
 /// See [`node`]: SIGTERM when the supervisor named by `DUQIM_PARENT_PID` dies.

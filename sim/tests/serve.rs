@@ -63,7 +63,7 @@ struct Controller {
 
 impl Controller {
     fn new(prefix: &str) -> Self {
-        let node = services::node("test-controller").unwrap();
+        let node = services::process_node("test-controller", prefix).unwrap();
         Self {
             state: services::subscriber(&node, prefix, &services::PANDA_STATE).unwrap(),
             torque: services::publisher(&node, prefix, &services::TORQUE_COMMAND).unwrap(),
@@ -100,25 +100,9 @@ impl Controller {
     }
 }
 
-/// iceoryx2's files for nodes and services (its 16-byte global segment aside).
-fn iceoryx_files() -> usize {
-    let count = |dir: &str, keep: &dyn Fn(&str) -> bool| {
-        std::fs::read_dir(dir).map_or(0, |d| {
-            d.filter_map(|e| e.ok())
-                .filter(|e| keep(&e.file_name().to_string_lossy()))
-                .count()
-        })
-    };
-    count("/dev/shm", &|n| {
-        n.starts_with("iox2_") && !n.ends_with("global_mgmt")
-    }) + count("/tmp/iceoryx2/services", &|_| true)
-        + count("/tmp/iceoryx2/nodes", &|_| true)
-}
-
 #[test]
 fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let before = iceoryx_files();
     let prefix = format!("it-{}-lockstep/", std::process::id());
     let sim = Sim::start(
         &prefix,
@@ -195,49 +179,96 @@ fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
     drop(ctl);
     let status = sim.stop();
     assert!(status.success(), "clean exit on SIGTERM: {status:?}");
-    assert_eq!(
-        iceoryx_files(),
-        before,
-        "no stale shared memory or service files left"
-    );
+    // Only this run's files count: another iceoryx2 user may share the machine.
+    let left = services::leftovers(&prefix);
+    assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }
 
 #[test]
-fn realtime_runs_at_1khz_and_brakes_when_commands_stop() {
+fn a_killed_simulator_leaves_files_that_the_peer_who_notices_removes() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("it-{}-killed/", std::process::id());
+    let mut sim = Sim::start(
+        &prefix,
+        &["--family", "orderly", "--seed", "1", "--camera-period", "0"],
+    );
+    let ctl = Controller::new(&prefix);
+    let s = ctl
+        .next_state(Duration::from_secs(20))
+        .expect("a first state");
+    ctl.answer(&s);
+    sim.0.kill().unwrap(); // SIGKILL: no chance to clean up
+    sim.0.wait().unwrap();
+    // (The test's own node stays open: iceoryx2 also cleans dead nodes up
+    // when a node is dropped, which would hide what is checked here.)
+    let left = services::leftovers(&prefix);
+    let sim_node = |left: &[std::path::PathBuf]| {
+        left.iter().any(|f| {
+            f.ends_with("iox2_node.details")
+                && std::fs::read_to_string(f).is_ok_and(|d| d.contains("duqim-sim@"))
+        })
+    };
+    assert!(
+        sim_node(&left)
+            && left
+                .iter()
+                .any(|f| f.to_string_lossy().contains("/services/")),
+        "a killed process leaves its node and services behind: {left:?}"
+    );
+    // A peer asks the registry (as the controller, planner and simulator do
+    // when a wait drags on): the simulator is dead, and its files go.
+    let seen = services::peers(&prefix, &["duqim-sim"]).unwrap();
+    assert_eq!(seen, vec![services::Peer::Dead]);
+    let left = services::leftovers(&prefix);
+    assert!(!sim_node(&left), "the dead node is still there: {left:?}");
+    assert_eq!(
+        services::peers(&prefix, &["duqim-sim"]).unwrap(),
+        vec![services::Peer::Absent]
+    );
+    drop(ctl);
+    let left = services::leftovers(&prefix);
+    assert!(left.is_empty(), "stale after the test's node: {left:?}");
+}
+
+#[test]
+fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
+    // Behaviour only, counted in the simulator's ticks: how closely it keeps
+    // 1 kHz on this machine is the latency tools' figure (README), not a test's.
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("it-{}-realtime/", std::process::id());
-    // A settled random pile, served in realtime with frames every 100 ms.
     let sim = Sim::start(
         &prefix,
         &["--realtime", "--family", "random", "--seed", "2"],
     );
     let ctl = Controller::new(&prefix);
-    let first = ctl
-        .next_state(Duration::from_secs(20))
-        .expect("a first state");
-    ctl.answer(&first);
+    // Answer every state seen until the robot reports Move (answered in time).
+    let answer_until_moving = |what: &str| -> JointState {
+        let t = Instant::now();
+        loop {
+            let s = ctl
+                .next_state(Duration::from_secs(20))
+                .expect("states keep coming");
+            ctl.answer(&s);
+            if s.robot_mode == RobotMode::Move.code() {
+                return s;
+            }
+            assert!(t.elapsed() < Duration::from_secs(20), "{what}: never Move");
+        }
+    };
+    let first = answer_until_moving("at the start");
     let t = Instant::now();
-    let mut n = 0u64;
     let mut last = first;
-    while t.elapsed() < Duration::from_secs(1) {
+    while t.elapsed() < Duration::from_millis(300) {
         if let Some(s) = ctl.next_state(Duration::from_millis(100)) {
             ctl.answer(&s);
-            n += 1;
             last = s;
         }
     }
-    // 1 kHz of wall clock, within what a loaded 2-core machine allows.
-    assert!((800..=1100).contains(&n), "{n} states in 1 s");
-    assert_eq!(
-        last.robot_mode,
-        RobotMode::Move.code(),
-        "answered in time: no reflex"
-    );
-    // Stop answering: 20 missed ticks (max_missed) later the robot brakes.
+    assert!(last.seq > first.seq, "the clock runs in realtime");
+    // Stop answering: more than max_missed (20) ticks later the robot brakes.
     // Counted by state sequence numbers: this test may not see every state.
-    let last_answered = last.seq;
     let mut reflex_at = None;
-    for _ in 0..400 {
+    for _ in 0..2000 {
         let s = ctl
             .next_state(Duration::from_millis(100))
             .expect("states keep coming");
@@ -247,11 +278,14 @@ fn realtime_runs_at_1khz_and_brakes_when_commands_stop() {
         }
     }
     let at = reflex_at.expect("the robot brakes without commands");
-    let missed = at - last_answered;
+    // At least max_missed ticks without a command; more if an answer came late.
     assert!(
-        (20..=40).contains(&missed),
-        "braked {missed} ticks after the last answer"
+        at >= last.seq + 20 && at < last.seq + 200,
+        "braked at {at}, last answered {}",
+        last.seq
     );
+    // Commands again: the robot leaves the reflex and follows them.
+    answer_until_moving("after the reflex");
     let status = sim.stop();
     assert!(status.success(), "{status:?}");
 }
