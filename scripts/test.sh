@@ -51,6 +51,10 @@ cargo test --workspace --all-targets --locked --no-fail-fast 2>&1 | tee -a "$log
 # and a failing one, with the binaries the workspace tests just built.
 DUQIM_BIN_DIR=target/debug "$py" -m unittest discover -s scripts/tests -t scripts/tests -v 2>&1 | tee -a "$log"
 
+# The fault suite: each process killed (SIGKILL, SIGTERM) or frozen at a fixed
+# point of a lockstep episode; how every other process ends, and no file left.
+"$py" scripts/faults.py --bin-dir target/debug 2>&1 | tee -a "$log"
+
 # Hardware-in-the-loop rehearsal: the controller's FCI link against franka-sim
 # on loopback, beside the official libfranka (its own venv, .venv-hil).
 bash scripts/hil.sh 2>&1 | tee -a "$log"

@@ -140,7 +140,8 @@ struct HeldClock {
     held: Publisher<Ipc, ClockHeld, ()>,
     /// First state not granted yet.
     until: u64,
-    /// The planner's node was seen alive (only then can it be missed).
+    /// A planner took the clock (granted ticks) or its node was seen alive:
+    /// only then can it be missed.
     planner_seen: bool,
 }
 
@@ -157,6 +158,7 @@ impl HeldClock {
     fn receive(&mut self) -> Result<()> {
         while let Some(g) = self.grants.receive().map_err(ipc("clock grant receive"))? {
             self.until = self.until.max(g.until_seq);
+            self.planner_seen = true;
         }
         Ok(())
     }
