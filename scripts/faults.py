@@ -302,10 +302,24 @@ class Scenario:
         o.teardown_s = time.monotonic() - t if order else 0.0
         for p in order:
             if p.alive():
+                self._stack(p)
                 p.popen.kill()
                 p.stopped_by_suite = "SIGKILL (SIGTERM ignored for 5 s)"
             p.popen.wait()
         self._judge(o, order)
+
+    def _stack(self, p: Proc) -> None:
+        """Where a process that ignores SIGTERM is stuck: every thread's stack
+        (gdb, when installed) into `<name>.stack` beside its log."""
+        try:
+            out = subprocess.run(["gdb", "-p", str(p.popen.pid), "-batch", "-ex",
+                                  "thread apply all bt 30"], capture_output=True, text=True,
+                                 timeout=60).stdout
+        except (OSError, subprocess.TimeoutExpired):
+            return
+        (self.dir / f"{p.name}.stack").write_text(out)
+        print(f"faults: {p.name} ignored SIGTERM; its stacks: {self.dir / (p.name + '.stack')}",
+              file=sys.stderr)
 
     def _judge(self, o: Outcome, stopped: list[Proc]) -> None:
         expected = self.expected() if self.procs.keys() == set(PROCESSES) else {}

@@ -127,3 +127,55 @@ fn a_process_under_a_killed_supervisor_stops_instead_of_running_orphaned() {
     }
     let _ = std::fs::remove_file(&log);
 }
+
+#[test]
+fn a_sigterm_pending_beside_a_sigcont_stops_perception() {
+    // Stopped, then sent SIGTERM and SIGCONT: both are pending when it runs
+    // again. (The race that lost a SIGTERM, iceoryx2 clearing its one-signal
+    // slot while it works, cannot be timed from here; scripts/faults.py
+    // showed it, and checks every process's teardown.)
+    let prefix = format!("test-termcont-{}/", std::process::id());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
+        .args([
+            "run",
+            "--backend",
+            "oracle",
+            "--grasps",
+            "analytic",
+            "--prefix",
+            &prefix,
+        ])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("duqim-perception starts");
+    let pid = child.id();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("ready") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "ended before ready");
+    }
+    let log = std::thread::spawn(move || {
+        let mut rest = String::new();
+        while err.read_line(&mut rest).unwrap_or(0) > 0 {}
+        rest
+    });
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(50));
+    signal(pid, libc::SIGTERM);
+    signal(pid, libc::SIGCONT);
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t.elapsed() > Duration::from_secs(5) {
+            let _ = child.kill();
+            panic!("the SIGTERM was lost: still running 5 s later");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let log = log.join().unwrap();
+    assert_eq!(status.code(), Some(0), "{log}");
+}

@@ -409,11 +409,13 @@ pub fn node(name: &str) -> Result<Node<Ipc>> {
         service: "node",
         detail: format!("{name}: {e:?}"),
     })?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&node_name)
         .config(&Config::default())
         .create::<Ipc>()
-        .map_err(ipc("node"))
+        .map_err(ipc("node"))?;
+    watch_stop_signals(&node);
+    Ok(node)
 }
 
 /// The node of process `process` (e.g. `duqim-sim`) serving under `prefix`,
@@ -561,21 +563,50 @@ fn stop_with_parent() {
     }
 }
 
-/// Sleeps `cycle` on `node`; false once SIGINT or SIGTERM has arrived.
+/// Set for good by SIGINT or SIGTERM (see [`watch_stop_signals`]).
+static STOP: std::sync::LazyLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::LazyLock::new(Default::default);
+
+/// Makes SIGINT and SIGTERM sticky for this process.
+///
+/// iceoryx2 keeps only the last signal it caught, in one slot that reading
+/// clears: a SIGTERM followed by another handled signal before the process
+/// looks (SIGTERM and SIGCONT pending together are delivered lowest number
+/// first, so a stopped process sent both sees SIGCONT last) was lost, and
+/// the process ran on. A flag of our own, set by a handler chained after
+/// iceoryx2's, is never overwritten. iceoryx2's handler is installed first
+/// (by a zero wait, which also takes a stop that came during start-up).
+fn watch_stop_signals(node: &Node<Ipc>) {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) =
+            node.wait(core::time::Duration::ZERO)
+        {
+            STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // Fails only for a forbidden signal number; these are allowed.
+            let _ = signal_hook::flag::register(sig, std::sync::Arc::clone(&STOP));
+        }
+    });
+}
+
+/// Sleeps `cycle` on `node`; false once SIGINT or SIGTERM has arrived, and on
+/// every call after that.
 ///
 /// iceoryx2 reports any signal that cuts the sleep short as `Interrupt`,
 /// SIGCONT after a SIGSTOP included, and only a process that was told to stop
-/// may stop. Its termination flag stays set for SIGINT and SIGTERM, so a
-/// zero-length wait after an interrupted one tells the two apart.
+/// may stop: the sticky flag of [`watch_stop_signals`] says whether it was.
 pub fn keep_running(node: &Node<Ipc>, cycle: core::time::Duration) -> bool {
-    match node.wait(cycle) {
-        Ok(()) => true,
-        Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => false,
-        Err(iceoryx2::node::NodeWaitFailure::Interrupt) => !matches!(
-            node.wait(core::time::Duration::ZERO),
-            Err(iceoryx2::node::NodeWaitFailure::TerminationRequest)
-        ),
+    use std::sync::atomic::Ordering;
+    watch_stop_signals(node);
+    if STOP.load(Ordering::SeqCst) {
+        return false;
     }
+    if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = node.wait(cycle) {
+        STOP.store(true, Ordering::SeqCst);
+    }
+    !STOP.load(Ordering::SeqCst)
 }
 
 #[cfg(test)]
