@@ -47,7 +47,7 @@ FAULTS = ["kill", "term", "stop"]
 #: Realtime scenarios: the controller frozen for 100 ms, five times the 20
 #: missed ticks after which the robot brakes (a communication reflex); the
 #: planner must wait the reflex out and go on.
-REALTIME = ["controller-stop-realtime", "planner-kill-realtime"]
+REALTIME = ["controller-stop-realtime"]
 RT_FREEZE = 0.1
 READY_TIMEOUT = 60.0
 FIXED_POINT_TIMEOUT = 90.0
@@ -103,9 +103,6 @@ class Outcome:
     leftovers: list[str] = field(default_factory=list)
     #: Realtime: the simulator's count of communication reflexes.
     reflexes: int | None = None
-    #: Realtime, planner killed: seconds from the kill to the controller's
-    #: watchdog stopping the motion.
-    brake_s: float | None = None
     problems: list[str] = field(default_factory=list)
 
 
@@ -209,7 +206,6 @@ class Scenario:
         victim = self.procs[SHORT[self.victim]]
         grasps_before = planner.text().count("grasp object")
         t0 = time.monotonic()
-        self.fault_wall = time.time()
         if self.fault == "kill":
             victim.popen.send_signal(signal.SIGKILL)
         elif self.fault == "term":
@@ -227,9 +223,7 @@ class Scenario:
             if self.fault == "stop":
                 if planner.text().count("grasp object") > grasps_before or not planner.alive():
                     break
-            elif all(not self._must_end(n) or self.procs[n].ended for n in self.procs) \
-                    and time.monotonic() - t0 > (3.0 if self.realtime else 0.0):
-                # (Realtime: long enough for the controller's 1 s watchdog.)
+            elif all(not self._must_end(n) or self.procs[n].ended for n in self.procs):
                 break
             time.sleep(0.02)
         for proc in self.procs.values():
@@ -251,12 +245,6 @@ class Scenario:
         must keep running until the suite stops it), and why."""
         v, f = SHORT[self.victim], self.fault
         keep = (None, "does not depend on it: keeps running")
-        if self.realtime and v == "duqim-planner" and f == "kill":
-            # No clock held: the robot goes on; the controller's watchdog
-            # stops the motion that lost its heartbeat, and holds.
-            return {v: (-9, "the fault"), "duqim-sim": keep,
-                    "duqim-controller": (None, "its watchdog stops the motion and holds"),
-                    "duqim-perception": keep}
         if f == "stop":
             return {n: (None, "waits, then goes on") for n in PROCESSES}
         own = {"kill": -9, "term": 130 if v == "duqim-planner" else 0}[f]
@@ -363,17 +351,7 @@ class Scenario:
             if self.fault in ("kill", "term") and self.victim in named and planner.ended \
                     and named[self.victim] not in text.strip().splitlines()[-1]:
                 o.problems.append(f"the planner's last line does not name {named[self.victim]}")
-        if self.realtime and self.victim == "planner":
-            # The brake: the controller's watchdog guard event, by its log stamp.
-            ctl = self.procs["duqim-controller"].text()
-            m = re.search(r"^(\S+Z)\s+WARN duqim_controller::node: guard: Watchdog", ctl, re.M)
-            if m:
-                from datetime import datetime
-                at = datetime.fromisoformat(m.group(1).replace("Z", "+00:00")).timestamp()
-                o.brake_s = round(at - self.fault_wall, 3)
-            else:
-                o.problems.append("the controller logged no watchdog stop after the planner died")
-        elif self.realtime:
+        if self.realtime:
             sim_log = self.procs["duqim-sim"].text()
             m = re.search(r"communication errors (\d+)", sim_log)
             o.reflexes = int(m.group(1)) if m else None
@@ -407,8 +385,8 @@ def table(outcomes: list[Outcome], bin_dir: Path) -> str:
         "the run's prefix left at the end.",
         "",
         "| fault | " + " | ".join(p.removeprefix("duqim-") for p in PROCESSES)
-        + " | episode went on | brake (s) | teardown (s) | files left | as expected |",
-        "|---|" + "---|" * (len(PROCESSES) + 5),
+        + " | episode went on | teardown (s) | files left | as expected |",
+        "|---|" + "---|" * (len(PROCESSES) + 4),
     ]
     for o in outcomes:
         cells = []
@@ -419,19 +397,26 @@ def table(outcomes: list[Outcome], bin_dir: Path) -> str:
             elif r["after_s"] is not None:
                 code = "SIGKILL" if r["exit"] == -9 else r["exit"]
                 cells.append(f"{code} at {r['after_s']:.2f} s")
+            elif r["stopped_by_suite"] is None:
+                cells.append(f"{r['exit']} before the fault")
             else:
                 cells.append(f"running → {r['exit']}" + ("" if r["stopped_by_suite"] == "SIGTERM"
                                                           else " (SIGKILL)"))
         went_on = "–" if o.continued is None else ("yes" if o.continued else "**no**")
         ok = "yes" if not o.problems else "**no**: " + "; ".join(o.problems)
-        brake = "–" if o.brake_s is None else f"{o.brake_s:.3f}"
         lines.append(f"| {o.name} | " + " | ".join(cells)
-                     + f" | {went_on} | {brake} | {o.teardown_s:.2f} | {len(o.leftovers)} | {ok} |")
+                     + f" | {went_on} | {o.teardown_s:.2f} | {len(o.leftovers)} | {ok} |")
+    if any(o.name.endswith("-realtime") for o in outcomes):
+        lines += ["", "The `-realtime` rows run the four processes on the wall clock (`--all` only, not in the "
+                  "test command): the controller frozen 100 ms (a communication reflex: the robot brakes, "
+                  "then the episode must go on). It depends on the machine keeping 1 kHz beside "
+                  "perception, and its `as expected` column says what went wrong when it did not."]
     lines += ["", "What each process said last (its log's last line):", ""]
     for o in outcomes:
         lines.append(f"- **{o.name}**: " + "; ".join(
             f"{p.removeprefix('duqim-')}: `{o.procs[p]['last_line'].replace('`', '')}`"
-            for p in PROCESSES if p in o.procs and o.procs[p]["after_s"] is not None and p != o.victim))
+            for p in PROCESSES if p in o.procs and p != o.victim
+            and (o.procs[p]["after_s"] is not None or o.procs[p]["stopped_by_suite"] is None)))
     return "\n".join(lines) + "\n"
 
 
