@@ -202,22 +202,47 @@ fn a_1_rad_motion_arrives_in_time_within_every_limit() {
 #[test]
 fn realtime_control_holds_the_arm_on_the_wall_clock() {
     // Realtime on a shared 2-core machine without real-time scheduling cannot
-    // promise every deadline (`duqim-controller latency` measures that); this
-    // checks that the two processes run on the wall clock and hold the arm.
+    // promise every deadline (`duqim-controller latency` measures that, and
+    // how many ticks went to reflexes): this checks only what does not depend
+    // on the machine's speed. The simulator's 2,100 ticks take at least 2.1 s
+    // of wall clock; the controller answers whatever states it sees (it may
+    // see fewer when descheduled) until the simulator stops, and the arm
+    // holds: answered late, the robot brakes against gravity, it never falls.
     let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("ctl-{}-rt/", std::process::id());
     let sim = start_sim(&prefix, Clock::Realtime, 2_100);
+    let node = services::node("test-ctl").unwrap();
+    let mut link = SimLink::open(&node, &prefix, false).unwrap();
+    let mut ctl = Controller::new(
+        PandaModel::default(),
+        Gains::default(),
+        SafetyConfig::default(),
+    );
+    let first = link
+        .receive_state(Duration::from_secs(20))
+        .unwrap()
+        .expect("a first state");
     let t = Instant::now();
-    let (mut reflex, mut states, mut worst) = (0, 0, 0.0f64);
-    control(&prefix, 2_000, |_, s, _, _| {
+    let (mut states, mut worst, mut last_seq) = (0u64, 0.0f64, first.seq);
+    let mut s = first;
+    loop {
+        assert!(
+            ctl.wait_for_due_plan(Duration::from_secs(5)),
+            "planner stuck"
+        );
+        let cmd = ctl.tick(&s);
+        link.send_torque(&cmd).unwrap();
         states += 1;
-        if s.robot_mode == RobotMode::Reflex.code() {
-            reflex += 1;
-        }
+        last_seq = last_seq.max(s.seq);
         for i in 0..JOINTS {
             worst = worst.max((s.q[i] - READY[i]).abs());
         }
-    });
+        // The simulator stops after its ticks: then no state for 3 s.
+        match link.receive_state(Duration::from_secs(3)).unwrap() {
+            Some(next) => s = next,
+            None => break,
+        }
+    }
     let elapsed = t.elapsed();
     sim.wait();
     assert!(
@@ -225,8 +250,12 @@ fn realtime_control_holds_the_arm_on_the_wall_clock() {
         "realtime runs on the wall clock: {elapsed:?}"
     );
     assert!(
-        reflex * 10 < states,
-        "{reflex} of {states} states in reflex"
+        last_seq >= 2_000,
+        "the simulator ran its ticks: last state {last_seq}"
     );
-    assert!(worst < 5e-3, "held within {worst} rad");
+    assert!(states > 0);
+    assert!(
+        worst < 5e-3,
+        "held within {worst} rad over {states} answered states"
+    );
 }
