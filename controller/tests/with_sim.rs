@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use duqim_controller::controller::{Controller, SafetyConfig};
 use duqim_controller::law::Gains;
 use duqim_controller::link::{RobotLink, SimLink};
-use duqim_shared::msg::{JointState, MotionKind, MotionRequest, MotionState, RobotMode};
+use duqim_shared::msg::{JointState, MotionKind, MotionRequest, MotionState};
 use duqim_shared::panda::{JOINTS, PandaModel, READY, limits};
 use duqim_shared::services;
 use duqim_sim::server::Clock;
