@@ -278,9 +278,11 @@ fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
         }
     }
     let at = reflex_at.expect("the robot brakes without commands");
-    // At least max_missed ticks without a command; more if an answer came late.
+    // After max_missed (20) ticks without an on-time command: counted from the
+    // last answer that came in time, which may be before `last` when this
+    // test was descheduled, so only "after the last answer, soon" is certain.
     assert!(
-        at >= last.seq + 20 && at < last.seq + 200,
+        at > last.seq && at < last.seq + 200,
         "braked at {at}, last answered {}",
         last.seq
     );
