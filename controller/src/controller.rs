@@ -30,6 +30,29 @@ pub struct GuardEvent {
     pub joint: Option<u8>,
     /// That joint's position when it tripped (rad; NaN without a joint).
     pub q: f64,
+    /// The input whose source disappeared, when that is what tripped it.
+    pub lost: Option<Source>,
+    /// `CLOCK_MONOTONIC` (ns) when the process loop took the event; 0 until
+    /// then (the tick itself reads no clock).
+    pub at_ns: u64,
+}
+
+/// An input of the controller that a process provides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// Motion requests and their heartbeats: the planner.
+    Commands,
+    /// Joint states: the simulator (a real robot's link reports itself).
+    States,
+}
+
+impl core::fmt::Display for Source {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::Commands => "the command source",
+            Self::States => "the state source",
+        })
+    }
 }
 
 impl core::fmt::Display for GuardEvent {
@@ -39,10 +62,16 @@ impl core::fmt::Display for GuardEvent {
             "{:?} at tick {} (request {}",
             self.error, self.tick, self.request
         )?;
-        match self.joint {
-            Some(j) => write!(f, ", joint {} at {:.4} rad)", j + 1, self.q),
-            None => write!(f, ")"),
+        if let Some(j) = self.joint {
+            write!(f, ", joint {} at {:.4} rad", j + 1, self.q)?;
         }
+        if let Some(source) = self.lost {
+            write!(f, ", {source} is gone")?;
+        }
+        if self.at_ns != 0 {
+            write!(f, ", monotonic {:.6} s", self.at_ns as f64 * 1e-9)?;
+        }
+        write!(f, ")")
     }
 }
 
@@ -292,12 +321,24 @@ impl Controller {
     }
 
     fn abort(&mut self, q: &Joints, error: MotionError, joint: Option<usize>) {
+        self.abort_for(q, error, joint, None);
+    }
+
+    fn abort_for(
+        &mut self,
+        q: &Joints,
+        error: MotionError,
+        joint: Option<usize>,
+        lost: Option<Source>,
+    ) {
         let event = GuardEvent {
             tick: self.tick,
             error,
             request: self.active.as_ref().map_or(0, |s| s.id),
             joint: joint.map(|j| j as u8),
             q: joint.map_or(f64::NAN, |j| q[j]),
+            lost,
+            at_ns: 0,
         };
         if self.events.is_full() {
             self.events.pop_front();
@@ -313,6 +354,28 @@ impl Controller {
             self.planner.retire(seg);
         }
         self.hold = *q;
+    }
+
+    /// The process behind `source` is gone (outside the tick; the process
+    /// loop learns it from its peer watch). Any motion stops at once and the
+    /// arm holds where it is: no request or heartbeat can come any more, so
+    /// the motion under way would run on unsupervised. With the state source
+    /// gone the next [`Controller::stale_tick`] brakes (damping on the last
+    /// state) instead of waiting out `state_timeout_ticks`. Returns whether a
+    /// motion was stopped (a guard event says so).
+    pub fn source_lost(&mut self, source: Source) -> bool {
+        if source == Source::States {
+            self.stale = self.stale.max(self.safety.state_timeout_ticks);
+        }
+        if self.active.is_none() && self.pending.is_none() {
+            return false;
+        }
+        let q = match self.last_state {
+            Some(s) => s.q,
+            None => self.desired().0,
+        };
+        self.abort_for(&q, MotionError::Watchdog, None, Some(source));
+        true
     }
 
     /// The oldest guard trip not yet taken (allocation-free; for a logger).
@@ -595,6 +658,58 @@ mod tests {
             status.decode().unwrap(),
             (MotionState::Aborted, MotionError::Watchdog)
         );
+    }
+
+    #[test]
+    fn a_lost_command_source_stops_the_motion_at_once_and_the_next_tick_holds_there() {
+        let mut ctl = Controller::new(
+            PandaModel::default(),
+            Gains::default(),
+            SafetyConfig::default(),
+        );
+        ctl.tick(&state(1));
+        ctl.request(&move_request(1, 0.5)).unwrap();
+        let k = run_until_running(&mut ctl);
+        // Let it get under way, then lose the planner between two ticks.
+        let mut s = state(k);
+        for j in 1..=50 {
+            s = state(k + j);
+            s.q = ctl.desired().0;
+            ctl.tick(&s);
+        }
+        assert!(ctl.desired().1.iter().any(|v| v.abs() > 1e-3), "not moving");
+        assert!(ctl.source_lost(Source::Commands));
+        let (status, _) = ctl.take_status();
+        assert_eq!(
+            status.decode().unwrap(),
+            (MotionState::Aborted, MotionError::Watchdog)
+        );
+        let e = ctl.take_event().expect("a guard event");
+        assert_eq!((e.request, e.lost), (1, Some(Source::Commands)));
+        assert!(e.to_string().contains("command source is gone"), "{e}");
+        // The very next tick holds where the arm was: no desired velocity.
+        ctl.tick(&state(k + 51));
+        let (q, dq, _) = ctl.desired();
+        assert_eq!(q, s.q);
+        assert!(dq.iter().all(|v| *v == 0.0));
+        // Idle, nothing to stop: no event.
+        assert!(!ctl.source_lost(Source::Commands));
+        assert!(ctl.take_event().is_none());
+    }
+
+    #[test]
+    fn a_lost_state_source_brakes_on_the_next_stale_tick_not_after_the_timeout() {
+        let cfg = SafetyConfig::default();
+        assert!(cfg.state_timeout_ticks > 1);
+        let mut ctl = Controller::new(PandaModel::default(), Gains::default(), cfg);
+        ctl.tick(&state(1));
+        ctl.request(&move_request(1, 0.5)).unwrap();
+        run_until_running(&mut ctl);
+        assert!(!ctl.watchdog_active());
+        assert!(ctl.source_lost(Source::States));
+        ctl.stale_tick();
+        assert!(ctl.watchdog_active(), "the first stale tick brakes");
+        assert_eq!(ctl.take_event().unwrap().lost, Some(Source::States));
     }
 
     #[test]

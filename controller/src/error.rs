@@ -24,6 +24,16 @@ pub enum ControllerError {
         /// How long we waited.
         ms: u64,
     },
+    /// A process the controller depends on ended (its pidfd said so).
+    #[error(
+        "{process} (pid {pid}) is gone; the arm was braked. Restart the system (scripts/launch.sh) or that process with the same --prefix"
+    )]
+    PeerGone {
+        /// Its process name.
+        process: &'static str,
+        /// Its PID.
+        pid: u32,
+    },
     /// The Franka Control Interface failed.
     #[error("FCI {what}: {detail}")]
     Fci {
@@ -59,7 +69,7 @@ impl ExitStatus for ControllerError {
     fn exit_code(&self) -> u8 {
         match self {
             Self::Config(_) => exit::USAGE,
-            Self::NoState { .. } => exit::PEER,
+            Self::NoState { .. } | Self::PeerGone { .. } => exit::PEER,
             Self::Shared(e) => e.exit_code(),
             Self::Refused { .. }
             | Self::Fci { .. }
@@ -81,6 +91,12 @@ mod tests {
     fn exit_codes_follow_the_shared_table() {
         assert_eq!(ControllerError::Config("x".into()).exit_code(), 2);
         assert_eq!(ControllerError::NoState { ms: 1 }.exit_code(), 3);
+        let gone = ControllerError::PeerGone {
+            process: "duqim-sim",
+            pid: 7,
+        };
+        assert_eq!(gone.exit_code(), 3);
+        assert!(gone.to_string().contains("duqim-sim (pid 7)"), "{gone}");
         assert_eq!(ControllerError::Process("x".into()).exit_code(), 1);
         let io = ControllerError::Io {
             path: "/x".into(),

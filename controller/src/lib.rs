@@ -7,6 +7,8 @@
 //! - [`controller`]: the tick, motion requests, guards and watchdogs.
 //! - [`link`]: the robot link, chosen at start-up: the simulator over
 //!   iceoryx2, or (feature `fci`) [`fci`], a Franka over FCI with franka-rs.
+//! - [`liveness`]: the planner and the simulator watched through pidfds, so
+//!   that the arm holds within a cycle of one disappearing.
 //! - [`node`]: the process loop: ports, tick, requests, status, the bridge.
 //! - [`rehearsal`] (feature `fci`): the hardware-in-the-loop scenarios.
 //! - [`stats`]: tick-time and latency histograms.
@@ -17,6 +19,7 @@ pub mod error;
 pub mod fci;
 pub mod law;
 pub mod link;
+pub mod liveness;
 pub mod node;
 #[cfg(feature = "fci")]
 pub mod rehearsal;

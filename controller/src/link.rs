@@ -35,6 +35,12 @@ pub trait RobotLink {
     fn publishes_state(&self) -> bool {
         true
     }
+    /// The local process that plays the robot and sends the states, for the
+    /// controller to watch (the simulator); `None` for a robot whose link
+    /// watches itself (FCI).
+    fn state_peer(&self) -> Option<crate::liveness::Peer> {
+        None
+    }
     /// Passes a gripper command on, where the link owns the gripper (FCI);
     /// the simulator takes gripper commands itself.
     fn gripper(&mut self, _command: &GripperCommand) -> Result<()> {
@@ -136,5 +142,9 @@ impl RobotLink for SimLink {
 
     fn name(&self) -> &'static str {
         "sim"
+    }
+
+    fn state_peer(&self) -> Option<crate::liveness::Peer> {
+        Some(crate::liveness::SIMULATOR)
     }
 }

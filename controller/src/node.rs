@@ -15,9 +15,10 @@ use duqim_shared::services::{self, Ipc, ipc};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 
-use crate::controller::{Controller, GuardEvent, SafetyConfig};
+use crate::controller::{Controller, GuardEvent, SafetyConfig, Source};
 use crate::law::{Gains, Gravity};
 use crate::link::RobotLink;
+use crate::liveness::{self, Gone, PeerWatch};
 use crate::stats::LoopStats;
 use crate::{ControllerError, Result};
 
@@ -114,12 +115,57 @@ pub fn run(
         SafetyConfig::default(),
     )
     .with_gravity(gravity);
+    let mut peers = vec![liveness::PLANNER];
+    peers.extend(link.state_peer());
+    let watch = PeerWatch::start(&cfg.prefix, &peers)?;
     tracing::info!("ready (robot link: {})", link.name());
-    control_loop(node, link, &mut ctl, cfg, stats, &mut ports)
+    control_loop(node, link, &mut ctl, cfg, stats, &mut ports, &watch)
 }
 
-/// Guard trips on their way to the logging thread.
+/// Guard trips and lost peers on their way to the logging thread.
 const GUARD_QUEUE: usize = 64;
+
+/// What the loop hands the logging thread.
+enum Note {
+    /// A guard stopped motion (or held the arm).
+    Guard(GuardEvent),
+    /// A peer went; `stopped`: a motion was under way and stopped;
+    /// `held_ns`: when the loop had made the arm hold (`CLOCK_MONOTONIC`).
+    Gone {
+        gone: Gone,
+        stopped: bool,
+        held_ns: u64,
+    },
+}
+
+impl Note {
+    fn log(&self) {
+        match self {
+            Self::Guard(e) if e.request == 0 => tracing::info!("guard: {e}"),
+            Self::Guard(e) => tracing::warn!("guard: {e}"),
+            Self::Gone {
+                gone,
+                stopped,
+                held_ns,
+            } => {
+                let what = if *stopped {
+                    "the motion under way stopped and the arm held"
+                } else {
+                    "no motion was under way; the arm held"
+                };
+                tracing::warn!(
+                    "peer: {} (pid {}) is gone at monotonic {:.6} s, {} with it; {what} at monotonic {:.6} s ({:.3} ms later)",
+                    gone.peer.process,
+                    gone.pid,
+                    gone.at_ns as f64 * 1e-9,
+                    gone.peer.source,
+                    *held_ns as f64 * 1e-9,
+                    held_ns.saturating_sub(gone.at_ns) as f64 * 1e-6,
+                );
+            }
+        }
+    }
+}
 
 /// The thread that logs guard trips, fed through a lock-free queue so that
 /// the 1 kHz loop never waits on stderr. Dropping it drains and joins it.
@@ -129,11 +175,11 @@ struct GuardLog {
 }
 
 impl GuardLog {
-    fn start() -> (heapless::spsc::Producer<'static, GuardEvent>, Self) {
+    fn start() -> (heapless::spsc::Producer<'static, Note>, Self) {
         use std::sync::atomic::Ordering;
         // One queue per control loop, for the life of the process: leaked
         // once at start so that both threads may hold an end of it.
-        let queue: &'static mut heapless::spsc::Queue<_, GUARD_QUEUE> =
+        let queue: &'static mut heapless::spsc::Queue<Note, GUARD_QUEUE> =
             Box::leak(Box::new(heapless::spsc::Queue::new()));
         let (producer, mut consumer) = queue.split();
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -143,8 +189,8 @@ impl GuardLog {
             .spawn(move || {
                 loop {
                     let done = flag.load(Ordering::Acquire);
-                    while let Some(e) = consumer.dequeue() {
-                        tracing::warn!("guard: {e}");
+                    while let Some(note) = consumer.dequeue() {
+                        note.log();
                     }
                     if done {
                         break;
@@ -199,22 +245,46 @@ fn control_loop(
     cfg: &NodeConfig,
     stats: &mut LoopStats,
     ports: &mut Ports,
+    watch: &PeerWatch,
 ) -> Result<u64> {
     let mut ticks = 0u64;
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
     let mut idle = false;
-    let (mut guard_events, _guard_log) = GuardLog::start();
+    let (mut notes, _guard_log) = GuardLog::start();
     // Hands the controller's guard trips to the logging thread (lock-free,
-    // bounded: a full queue drops the event rather than wait).
-    let mut forward = |ctl: &mut Controller| {
-        while let Some(e) = ctl.take_event() {
-            let _ = guard_events.enqueue(e);
+    // bounded: a full queue drops the event rather than wait), stamped with
+    // when the loop took them.
+    let forward = |ctl: &mut Controller, notes: &mut heapless::spsc::Producer<'_, Note>| {
+        while let Some(mut e) = ctl.take_event() {
+            e.at_ns = monotonic_ns();
+            let _ = notes.enqueue(Note::Guard(e));
         }
     };
     loop {
         if cfg.until.is_some_and(|t| Instant::now() >= t) {
             break;
+        }
+        // A peer gone: hold now, whatever the next state brings (one atomic
+        // load a cycle while none is).
+        if let Some(gone) = watch.take_gone() {
+            let stopped = ctl.source_lost(gone.peer.source);
+            let held_ns = monotonic_ns();
+            forward(ctl, &mut notes);
+            let _ = notes.enqueue(Note::Gone {
+                gone,
+                stopped,
+                held_ns,
+            });
+            if gone.peer.source == Source::States {
+                // Nothing will answer: one braking command for whoever still
+                // listens, then the process ends (exit 3, naming the peer).
+                let _ = link.send_torque(&ctl.stale_tick());
+                return Err(ControllerError::PeerGone {
+                    process: gone.peer.process,
+                    pid: gone.pid,
+                });
+            }
         }
         // Lockstep, once a wait has outlasted one 2 ms look: the simulator
         // holds (the planner thinks, perception works), so look and nap
@@ -235,7 +305,7 @@ fn control_loop(
                 }
             } else {
                 ctl.stale_tick();
-                forward(ctl);
+                forward(ctl, &mut notes);
                 if !services::keep_running(node, Duration::ZERO) {
                     break;
                 }
@@ -274,7 +344,7 @@ fn control_loop(
         }
         let cmd = ctl.tick(&state);
         let t1 = monotonic_ns();
-        forward(ctl);
+        forward(ctl, &mut notes);
         // In lockstep the torque is the simulator's signal that this tick is
         // done, so the requests and status that belong to it go first: a
         // planner holding the clock then sees every status of the ticks run,

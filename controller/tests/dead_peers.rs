@@ -1,0 +1,285 @@
+//! Dead peers are noticed. The controller watches the simulator (its state
+//! source) and the planner (its command source) through pidfds: a killed
+//! simulator ends the controller with code 3 naming it, a killed planner
+//! stops the motion under way and the arm holds. The lockstep simulator
+//! reports a dead controller and exits with code 3 instead of waiting for
+//! ever.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::Receiver;
+use std::time::{Duration, Instant};
+
+use duqim_shared::msg::{MotionKind, MotionRequest, MotionState};
+use duqim_shared::panda::READY;
+use duqim_shared::services;
+
+fn binary(name: &str) -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().and_then(|d| d.parent()).unwrap().join(name);
+    assert!(
+        bin.exists(),
+        "{} is missing: build the workspace first",
+        bin.display()
+    );
+    bin
+}
+
+/// A child whose stderr lines arrive on a channel; killed when dropped.
+struct Proc {
+    child: Child,
+    lines: Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Proc {
+    fn start(bin: &std::path::Path, args: &[&str]) -> Self {
+        let mut child = Command::new(bin)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("start {}: {e}", bin.display()));
+        let err = child.stderr.take().unwrap();
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(err).lines().map_while(|l| l.ok()) {
+                let _ = tx.send(l);
+            }
+        });
+        Self {
+            child,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    fn sim(prefix: &str) -> Self {
+        let mut sim = Self::start(
+            &binary("duqim-sim"),
+            &[
+                "run",
+                "--family",
+                "orderly",
+                "--seed",
+                "1",
+                "--camera-period",
+                "0",
+                "--prefix",
+                prefix,
+            ],
+        );
+        sim.wait_for("ready", Duration::from_secs(60));
+        sim
+    }
+
+    fn controller(prefix: &str) -> Self {
+        Self::start(
+            std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
+            &["run", "--robot", "sim", "--lockstep", "--prefix", prefix],
+        )
+    }
+
+    /// Waits for a log line containing `text`; returns it.
+    fn wait_for(&mut self, text: &str, timeout: Duration) -> String {
+        let t = Instant::now();
+        loop {
+            if let Some(l) = self.seen.iter().find(|l| l.contains(text)) {
+                return l.clone();
+            }
+            let left = timeout.saturating_sub(t.elapsed());
+            match self.lines.recv_timeout(left.max(Duration::from_millis(1))) {
+                Ok(l) => self.seen.push(l),
+                Err(_) => panic!("no '{text}' in {timeout:?}: {:#?}", self.seen),
+            }
+        }
+    }
+
+    /// Waits for the process to end on its own; its exit code.
+    fn exit_code(&mut self, timeout: Duration) -> Option<i32> {
+        let t = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            if t.elapsed() > timeout {
+                let _ = self.child.kill();
+                panic!("still running {timeout:?} later: {:#?}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        // The reader ends with the pipe: every line is in.
+        std::thread::sleep(Duration::from_millis(50));
+        self.log();
+        status.code()
+    }
+
+    fn log(&mut self) -> &[String] {
+        self.seen.extend(self.lines.try_iter());
+        &self.seen
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() {
+    let prefix = format!("test-dead-sim-{}/", std::process::id());
+    let mut sim = Proc::sim(&prefix);
+    let mut ctl = Proc::controller(&prefix);
+    let pid = sim.child.id();
+    ctl.wait_for(
+        &format!("watching duqim-sim@{prefix} (pid {pid})"),
+        Duration::from_secs(30),
+    );
+    // Let states and commands flow, then kill the simulator hard.
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        ctl.child.try_wait().unwrap().is_none(),
+        "the controller ended early"
+    );
+    sim.child.kill().unwrap();
+    let _ = sim.child.wait();
+    let code = ctl.exit_code(Duration::from_secs(15));
+    let log = ctl.log().join("\n");
+    assert_eq!(code, Some(3), "{log}");
+    assert!(
+        log.contains(&format!(
+            "peer: duqim-sim (pid {pid}) is gone at monotonic"
+        )) && log.contains("the state source with it"),
+        "{log}"
+    );
+    assert!(log.contains("the arm was braked"), "{log}");
+}
+
+#[test]
+fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
+    let prefix = format!("test-dead-planner-{}/", std::process::id());
+    let _sim = Proc::sim(&prefix);
+    let mut ctl = Proc::controller(&prefix);
+    ctl.wait_for("ready", Duration::from_secs(30));
+    // A process named duqim-planner: the latency tool waits for frames that
+    // never come (no perception runs), which is all the watch needs.
+    let mut planner = Proc::start(
+        &binary("duqim-planner"),
+        &[
+            "latency",
+            "--prefix",
+            &prefix,
+            "--frames",
+            "1",
+            "--timeout",
+            "60",
+        ],
+    );
+    let pid = planner.child.id();
+    ctl.wait_for(
+        &format!("watching duqim-planner@{prefix} (pid {pid})"),
+        Duration::from_secs(30),
+    );
+
+    // This test sends the motion, a long one, and keeps it alive with
+    // heartbeats; the controller cannot tell who sent it, only that its
+    // command source, the planner, goes.
+    let node = services::node(&format!("test-dead-planner-{}", std::process::id())).unwrap();
+    let requests = services::publisher(&node, &prefix, &services::MOTION_REQUEST).unwrap();
+    let status = services::subscriber(&node, &prefix, &services::MOTION_STATUS).unwrap();
+    let states = services::subscriber(&node, &prefix, &services::PANDA_STATE).unwrap();
+    let mut target = READY;
+    target[0] += 1.0;
+    let request = MotionRequest {
+        id: 41,
+        kind: MotionKind::JointTarget.code(),
+        _pad: 0,
+        q_target: target,
+        velocity_scale: 0.1,
+        acceleration_scale: 0.1,
+    };
+    let mut last = None;
+    let mut saw = |want: MotionState, within: Duration, heartbeat: bool| {
+        let t = Instant::now();
+        while t.elapsed() < within {
+            if heartbeat {
+                requests.send_copy(request).unwrap();
+            }
+            while let Some(s) = status.receive().unwrap() {
+                last = Some(*s.payload());
+            }
+            if let Some(s) = last.filter(|s| s.request_id == request.id)
+                && s.decode().unwrap().0 == want
+            {
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        panic!("no {want:?} in {within:?}; last status {last:?}");
+    };
+    saw(MotionState::Running, Duration::from_secs(20), true);
+    std::thread::sleep(Duration::from_millis(100));
+    requests.send_copy(request).unwrap();
+    planner.child.kill().unwrap();
+    let _ = planner.child.wait();
+    // No more heartbeats from here: only the planner's death can stop it
+    // before its heartbeat timeout, and the log says which did.
+    let aborted = saw(MotionState::Aborted, Duration::from_secs(10), false);
+    assert_eq!(
+        aborted.decode().unwrap().1,
+        duqim_shared::msg::MotionError::Watchdog
+    );
+    let gone = ctl.wait_for(
+        &format!("peer: duqim-planner (pid {pid}) is gone"),
+        Duration::from_secs(10),
+    );
+    assert!(
+        gone.contains("the command source with it")
+            && gone.contains("the motion under way stopped and the arm held"),
+        "{gone}"
+    );
+    let guard = ctl.wait_for("guard: Watchdog", Duration::from_secs(5));
+    assert!(
+        guard.contains("request 41") && guard.contains("the command source is gone"),
+        "{guard}"
+    );
+    // The arm comes to rest where it was stopped, and stays there.
+    std::thread::sleep(Duration::from_millis(500));
+    let mut newest = None;
+    while let Some(s) = states.receive().unwrap() {
+        newest = Some(*s.payload());
+    }
+    let s = newest.expect("states still flow");
+    let speed = s.dq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(speed < 0.01, "still moving at {speed} rad/s: {s:?}");
+    assert!(
+        (s.q[0] - READY[0]) > 1e-3 && (s.q[0] - READY[0]) < 0.99,
+        "held short of the target: q0 {} from READY",
+        s.q[0] - READY[0]
+    );
+    assert_eq!(
+        ctl.child.try_wait().unwrap(),
+        None,
+        "the controller holds on"
+    );
+}
+
+#[test]
+fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
+    let prefix = format!("test-dead-ctl-{}/", std::process::id());
+    let mut sim = Proc::sim(&prefix);
+    let mut ctl = Proc::controller(&prefix);
+    ctl.wait_for("ready", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    ctl.child.kill().unwrap();
+    let _ = ctl.child.wait();
+    let code = sim.exit_code(Duration::from_secs(20));
+    let log = sim.log().join("\n");
+    assert_eq!(code, Some(3), "{log}");
+    assert!(
+        log.contains("no torque command from duqim-controller"),
+        "{log}"
+    );
+}
