@@ -47,7 +47,7 @@ FAULTS = ["kill", "term", "stop"]
 #: Realtime scenarios: the controller frozen for 100 ms, five times the 20
 #: missed ticks after which the robot brakes (a communication reflex); the
 #: planner must wait the reflex out and go on.
-REALTIME = ["controller-stop-realtime"]
+REALTIME = ["controller-stop-realtime", "planner-kill-realtime", "sim-kill-realtime"]
 RT_FREEZE = 0.1
 READY_TIMEOUT = 60.0
 FIXED_POINT_TIMEOUT = 90.0
@@ -64,6 +64,14 @@ FREEZE = 1.0
 PROGRESS_WITHIN = 30.0
 #: A stopped process must be gone this long after SIGTERM (s).
 TEARDOWN_WITHIN = 2.0
+#: The controller's peer watch must have held the arm this long after the
+#: planner or the simulator went (ms). The target is 3 ms (the table shows
+#: each figure); the suite's bound only catches a fallback to the heartbeat
+#: (1 s) or the state timeout, without depending on this machine's load.
+BRAKE_WITHIN_MS = 100.0
+#: The controller's line for a peer gone (controller/src/node.rs, `Note::log`).
+GONE = re.compile(r"peer: (\S+) \(pid (\d+)\) is gone at monotonic ([\d.]+) s.*? "
+                  r"at monotonic ([\d.]+) s")
 
 
 def fail(msg: str, code: int = 2) -> None:
@@ -103,6 +111,10 @@ class Outcome:
     leftovers: list[str] = field(default_factory=list)
     #: Realtime: the simulator's count of communication reflexes.
     reflexes: int | None = None
+    #: The planner or the simulator killed or stopped: ms from the signal to
+    #: the controller's peer watch seeing it go, and to the arm held.
+    seen_ms: float | None = None
+    brake_ms: float | None = None
     problems: list[str] = field(default_factory=list)
 
 
@@ -205,6 +217,8 @@ class Scenario:
         time.sleep(0.3)
         victim = self.procs[SHORT[self.victim]]
         grasps_before = planner.text().count("grasp object")
+        # CLOCK_MONOTONIC, as the controller stamps its log.
+        self.fault_ns = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
         t0 = time.monotonic()
         if self.fault == "kill":
             victim.popen.send_signal(signal.SIGKILL)
@@ -223,7 +237,9 @@ class Scenario:
             if self.fault == "stop":
                 if planner.text().count("grasp object") > grasps_before or not planner.alive():
                     break
-            elif all(not self._must_end(n) or self.procs[n].ended for n in self.procs):
+            elif all(not self._must_end(n) or self.procs[n].ended for n in self.procs) \
+                    and (not self._brakes() or self._brake_line() is not None
+                         or not ctl.alive()):
                 break
             time.sleep(0.02)
         for proc in self.procs.values():
@@ -261,6 +277,10 @@ class Scenario:
             e["duqim-planner"] = (3, "names duqim-perception at its next frame")
             e["duqim-sim"] = keep
             e["duqim-controller"] = keep
+        elif self.realtime:  # the planner, on the wall clock
+            e["duqim-sim"] = keep
+            e["duqim-controller"] = (None, "holds the arm: its command source is gone")
+            e["duqim-perception"] = keep
         else:  # the planner
             if f == "kill":
                 e["duqim-sim"] = (3, "holding its clock: names the dead planner")
@@ -295,6 +315,34 @@ class Scenario:
                 p.stopped_by_suite = "SIGKILL (SIGTERM ignored for 5 s)"
             p.popen.wait()
         self._judge(o, order)
+
+    def _brakes(self) -> bool:
+        """Whether the controller must hold the arm for this fault: its
+        command source (the planner) or state source (the simulator) went."""
+        return self.victim in ("planner", "sim") and self.fault != "stop" \
+            and "duqim-controller" in self.procs and hasattr(self, "fault_ns")
+
+    def _brake_line(self) -> re.Match | None:
+        """The controller's line saying the victim went and the arm held."""
+        pid = self.procs[SHORT[self.victim]].popen.pid
+        for m in GONE.finditer(self.procs["duqim-controller"].text()):
+            if m.group(1) == SHORT[self.victim] and int(m.group(2)) == pid:
+                return m
+        return None
+
+    def _brake(self, o: Outcome) -> None:
+        """When the controller held the arm after the planner or the
+        simulator went, from its own log line (stamped CLOCK_MONOTONIC)."""
+        if not self._brakes():
+            return
+        m = self._brake_line()
+        if m is not None:
+            o.seen_ms = (float(m.group(3)) * 1e9 - self.fault_ns) * 1e-6
+            o.brake_ms = (float(m.group(4)) * 1e9 - self.fault_ns) * 1e-6
+        if o.brake_ms is None:
+            o.problems.append(f"the controller never said it held the arm after {SHORT[self.victim]} went")
+        elif o.brake_ms > BRAKE_WITHIN_MS:
+            o.problems.append(f"the controller held the arm {o.brake_ms:.1f} ms after the fault")
 
     def _stack(self, p: Proc) -> None:
         """Where a process that ignores SIGTERM is stuck: every thread's stack
@@ -351,7 +399,8 @@ class Scenario:
             if self.fault in ("kill", "term") and self.victim in named and planner.ended \
                     and named[self.victim] not in text.strip().splitlines()[-1]:
                 o.problems.append(f"the planner's last line does not name {named[self.victim]}")
-        if self.realtime:
+        self._brake(o)
+        if self.realtime and self.fault == "stop":
             sim_log = self.procs["duqim-sim"].text()
             m = re.search(r"communication errors (\d+)", sim_log)
             o.reflexes = int(m.group(1)) if m else None
@@ -382,11 +431,16 @@ def table(outcomes: list[Outcome], bin_dir: Path) -> str:
         "seconds after the fault for a process that ended by itself; `running` for one that "
         "kept running until the suite sent SIGTERM (then its exit code). Teardown: the suite's "
         "SIGTERM to every process still running until the last is gone. Files: iceoryx2 files of "
-        "the run's prefix left at the end.",
+        "the run's prefix left at the end. Arm held: for the planner (the controller's command source) "
+        "or the simulator (its state source) killed or stopped, ms from the signal to the controller "
+        "holding the arm, and in brackets from the process's end (its pidfd readable: the "
+        "controller's peer watch) to the hold, the target being 3 ms; both from the controller's "
+        "log line, stamped with CLOCK_MONOTONIC like the suite's signal. A SIGTERM ends a process "
+        "only once it has stopped cleanly, so its first figure includes that.",
         "",
         "| fault | " + " | ".join(p.removeprefix("duqim-") for p in PROCESSES)
-        + " | episode went on | teardown (s) | files left | as expected |",
-        "|---|" + "---|" * (len(PROCESSES) + 4),
+        + " | episode went on | arm held (ms) | teardown (s) | files left | as expected |",
+        "|---|" + "---|" * (len(PROCESSES) + 5),
     ]
     for o in outcomes:
         cells = []
@@ -403,13 +457,15 @@ def table(outcomes: list[Outcome], bin_dir: Path) -> str:
                 cells.append(f"running → {r['exit']}" + ("" if r["stopped_by_suite"] == "SIGTERM"
                                                           else " (SIGKILL)"))
         went_on = "–" if o.continued is None else ("yes" if o.continued else "**no**")
+        held = "–" if o.brake_ms is None else f"{o.brake_ms:.2f} ({o.brake_ms - o.seen_ms:.2f})"
         ok = "yes" if not o.problems else "**no**: " + "; ".join(o.problems)
         lines.append(f"| {o.name} | " + " | ".join(cells)
-                     + f" | {went_on} | {o.teardown_s:.2f} | {len(o.leftovers)} | {ok} |")
+                     + f" | {went_on} | {held} | {o.teardown_s:.2f} | {len(o.leftovers)} | {ok} |")
     if any(o.name.endswith("-realtime") for o in outcomes):
         lines += ["", "The `-realtime` rows run the four processes on the wall clock (`--all` only, not in the "
                   "test command): the controller frozen 100 ms (a communication reflex: the robot brakes, "
-                  "then the episode must go on). It depends on the machine keeping 1 kHz beside "
+                  "then the episode must go on), and the planner or the simulator killed while the "
+                  "arm moves on the wall clock. They depend on the machine keeping 1 kHz beside "
                   "perception, and its `as expected` column says what went wrong when it did not."]
     lines += ["", "What each process said last (its log's last line):", ""]
     for o in outcomes:

@@ -149,9 +149,8 @@ fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() 
     let log = ctl.log().join("\n");
     assert_eq!(code, Some(3), "{log}");
     assert!(
-        log.contains(&format!(
-            "peer: duqim-sim (pid {pid}) is gone at monotonic"
-        )) && log.contains("the state source with it"),
+        log.contains(&format!("peer: duqim-sim (pid {pid}) is gone at monotonic"))
+            && log.contains("the state source with it"),
         "{log}"
     );
     assert!(log.contains("the arm was braked"), "{log}");
@@ -220,8 +219,21 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
         panic!("no {want:?} in {within:?}; last status {last:?}");
     };
     saw(MotionState::Running, Duration::from_secs(20), true);
-    std::thread::sleep(Duration::from_millis(100));
-    requests.send_copy(request).unwrap();
+    // Under way: joint 1 has moved 0.01 rad (at whatever pace this machine
+    // gives the lockstep pair).
+    let t = Instant::now();
+    let mut moved = 0.0;
+    while moved < 0.01 {
+        assert!(
+            t.elapsed() < Duration::from_secs(20),
+            "joint 1 moved {moved} rad in 20 s"
+        );
+        requests.send_copy(request).unwrap();
+        while let Some(s) = states.receive().unwrap() {
+            moved = s.payload().q[0] - READY[0];
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
     planner.child.kill().unwrap();
     let _ = planner.child.wait();
     // No more heartbeats from here: only the planner's death can stop it
@@ -245,17 +257,33 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
         guard.contains("request 41") && guard.contains("the command source is gone"),
         "{guard}"
     );
-    // The arm comes to rest where it was stopped, and stays there.
-    std::thread::sleep(Duration::from_millis(500));
+    // The arm comes to rest where it was stopped, and stays there: half a
+    // second of simulated time later (however long that takes here).
     let mut newest = None;
-    while let Some(s) = states.receive().unwrap() {
-        newest = Some(*s.payload());
+    let t = Instant::now();
+    let mut from = None;
+    loop {
+        while let Some(s) = states.receive().unwrap() {
+            newest = Some(*s.payload());
+        }
+        if let Some(s) = newest {
+            let first = *from.get_or_insert(s.seq);
+            if s.seq >= first + 500 {
+                break;
+            }
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "the simulator ran {:?} ticks in 60 s",
+            newest.map(|s| s.seq)
+        );
+        std::thread::sleep(Duration::from_millis(5));
     }
     let s = newest.expect("states still flow");
     let speed = s.dq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(speed < 0.01, "still moving at {speed} rad/s: {s:?}");
     assert!(
-        (s.q[0] - READY[0]) > 1e-3 && (s.q[0] - READY[0]) < 0.99,
+        (s.q[0] - READY[0]) > 0.01 && (s.q[0] - READY[0]) < 0.99,
         "held short of the target: q0 {} from READY",
         s.q[0] - READY[0]
     );

@@ -60,6 +60,21 @@ fn launch(out: &Path, extra: &[&str]) -> Command {
     c
 }
 
+/// Every process the launcher named as started (`... (pid N)` in its log)
+/// has ended.
+fn assert_started_gone<'a>(launcher_log: impl Iterator<Item = &'a str>) {
+    for line in launcher_log.filter(|l| l.contains("(pid ")) {
+        let pid: u32 = line
+            .rsplit("(pid ")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap();
+        assert!(!alive(pid), "pid {pid} still running: {line}");
+    }
+}
+
 fn alive(pid: u32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
         && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
@@ -113,16 +128,7 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     assert!(can < box_, "order {order:?}");
     assert!(at(0).is_none_or(|board| box_ < board), "order {order:?}");
     // Every child is gone and nothing is left in shared memory.
-    for line in stderr.lines().filter(|l| l.contains("(pid ")) {
-        let pid: u32 = line
-            .rsplit("(pid ")
-            .next()
-            .unwrap()
-            .trim_end_matches(')')
-            .parse()
-            .unwrap();
-        assert!(!alive(pid), "pid {pid} still running: {line}");
-    }
+    assert_started_gone(stderr.lines());
     let left = leftovers(launcher, 1);
     assert!(
         left.is_empty(),
@@ -459,16 +465,7 @@ fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_s
     // Well inside the 5 s SIGKILL fallback: every process stopped on its own.
     assert!(took < Duration::from_secs(4), "teardown took {took:?}");
     let lines: Vec<String> = rx.try_iter().collect();
-    for line in lines.iter().filter(|l| l.contains("(pid ")) {
-        let pid: u32 = line
-            .rsplit("(pid ")
-            .next()
-            .unwrap()
-            .trim_end_matches(')')
-            .parse()
-            .unwrap();
-        assert!(!alive(pid), "pid {pid} still running: {line}");
-    }
+    assert_started_gone(lines.iter().map(String::as_str));
     // The planner stopped at the signal: no grasp began after it.
     let planner = std::fs::read_to_string(&log).unwrap();
     assert!(planner.contains("stopped by a signal"), "{planner}");
@@ -590,16 +587,7 @@ fn a_failed_start_stops_what_it_started_and_calls_none_of_its_files_stale() {
         "{stderr}"
     );
     assert!(!stderr.contains("more iceoryx2 files"), "{stderr}");
-    for line in stderr.lines().filter(|l| l.contains("(pid ")) {
-        let pid: u32 = line
-            .rsplit("(pid ")
-            .next()
-            .unwrap()
-            .trim_end_matches(')')
-            .parse()
-            .unwrap();
-        assert!(!alive(pid), "pid {pid} still running: {line}");
-    }
+    assert_started_gone(stderr.lines());
     let left = leftovers(launcher, 1);
     assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }

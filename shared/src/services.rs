@@ -597,9 +597,10 @@ fn watch_stop_signals(node: &Node<Ipc>) {
 /// iceoryx2 reports any signal that cuts the sleep short as `Interrupt`,
 /// SIGCONT after a SIGSTOP included, and only a process that was told to stop
 /// may stop: the sticky flag of [`watch_stop_signals`] says whether it was.
+/// Every node of this project comes from [`node`], which installed that
+/// flag's handlers.
 pub fn keep_running(node: &Node<Ipc>, cycle: core::time::Duration) -> bool {
     use std::sync::atomic::Ordering;
-    watch_stop_signals(node);
     if STOP.load(Ordering::SeqCst) {
         return false;
     }
