@@ -7,6 +7,7 @@
 use std::time::{Duration, Instant};
 
 use duqim_shared::clock::monotonic_ns;
+use duqim_shared::logging::{Logged, OffPathLog};
 use duqim_shared::msg::{
     ControllerStatus, GripperCommand, JointState, MotionRequest, MotionStatus,
 };
@@ -138,7 +139,7 @@ enum Note {
     },
 }
 
-impl Note {
+impl Logged for Note {
     fn log(&self) {
         match self {
             Self::Guard(e) if e.request == 0 => tracing::info!("guard: {e}"),
@@ -163,51 +164,6 @@ impl Note {
                     held_ns.saturating_sub(gone.at_ns) as f64 * 1e-6,
                 );
             }
-        }
-    }
-}
-
-/// The thread that logs guard trips, fed through a lock-free queue so that
-/// the 1 kHz loop never waits on stderr. Dropping it drains and joins it.
-struct GuardLog {
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl GuardLog {
-    fn start() -> (heapless::spsc::Producer<'static, Note>, Self) {
-        use std::sync::atomic::Ordering;
-        // One queue per control loop, for the life of the process: leaked
-        // once at start so that both threads may hold an end of it.
-        let queue: &'static mut heapless::spsc::Queue<Note, GUARD_QUEUE> =
-            Box::leak(Box::new(heapless::spsc::Queue::new()));
-        let (producer, mut consumer) = queue.split();
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("guard-log".into())
-            .spawn(move || {
-                loop {
-                    let done = flag.load(Ordering::Acquire);
-                    while let Some(note) = consumer.dequeue() {
-                        note.log();
-                    }
-                    if done {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-            })
-            .ok();
-        (producer, Self { stop, thread })
-    }
-}
-
-impl Drop for GuardLog {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
         }
     }
 }
@@ -251,14 +207,13 @@ fn control_loop(
     let mut last_state_ns = 0u64;
     let mut waited = Instant::now();
     let mut idle = false;
-    let (mut notes, _guard_log) = GuardLog::start();
-    // Hands the controller's guard trips to the logging thread (lock-free,
-    // bounded: a full queue drops the event rather than wait), stamped with
+    let mut notes = OffPathLog::<Note, GUARD_QUEUE>::start("guard-log");
+    // Hands the controller's guard trips to the logging thread, stamped with
     // when the loop took them.
-    let forward = |ctl: &mut Controller, notes: &mut heapless::spsc::Producer<'_, Note>| {
+    let forward = |ctl: &mut Controller, notes: &mut OffPathLog<Note, GUARD_QUEUE>| {
         while let Some(mut e) = ctl.take_event() {
             e.at_ns = monotonic_ns();
-            let _ = notes.enqueue(Note::Guard(e));
+            notes.push(Note::Guard(e));
         }
     };
     loop {
@@ -271,7 +226,7 @@ fn control_loop(
             let stopped = ctl.source_lost(gone.peer.source);
             let held_ns = monotonic_ns();
             forward(ctl, &mut notes);
-            let _ = notes.enqueue(Note::Gone {
+            notes.push(Note::Gone {
                 gone,
                 stopped,
                 held_ns,

@@ -23,6 +23,7 @@
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use duqim_shared::logging::{Logged, OffPathLog};
 use duqim_shared::msg::{
     CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, FrameLayout, GripperCommand,
     GroundTruth, JointState, RobotMode, TorqueCommand,
@@ -132,6 +133,29 @@ struct Ports {
     state_ready: Notifier<Ipc>,
     /// Lockstep: the controller's "answered".
     torque_ready: Listener<Ipc>,
+}
+
+/// What the simulated robot's own safety did, logged as it happens (off the
+/// tick, through [`OffPathLog`]).
+enum RobotEvent {
+    /// A communication reflex: `missed` ticks in a row without a torque
+    /// command; the arm brakes.
+    Reflex { tick: u64, missed: u32 },
+    /// Commands came back after a reflex of `missed` ticks.
+    Resumed { tick: u64, missed: u32 },
+}
+
+impl Logged for RobotEvent {
+    fn log(&self) {
+        match *self {
+            Self::Reflex { tick, missed } => tracing::warn!(
+                "reflex: no torque command for {missed} ticks in a row at tick {tick}; braking (communication error)"
+            ),
+            Self::Resumed { tick, missed } => {
+                tracing::info!("reflex over: commands back at tick {tick} after {missed} missed")
+            }
+        }
+    }
 }
 
 /// The simulator's side of the planner-held clock.
@@ -337,6 +361,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
     let (frame_tx, frame_rx) = mpsc::channel::<(CameraFrameHeader, Frame)>();
     let mut rendering = false;
     let mut seq = 0u64;
+    let mut events = OffPathLog::<RobotEvent, 16>::start("robot-log");
     // Ground truth once at start, for the scorer and the oracle.
     ports.publish_truth(&world.ground_truth())?;
     loop {
@@ -441,6 +466,9 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         match command {
             Some(c) => {
                 tau = c.tau;
+                if missed > cfg.max_missed {
+                    events.push(RobotEvent::Resumed { tick: seq, missed });
+                }
                 missed = 0;
                 mode = RobotMode::Move;
             }
@@ -449,6 +477,7 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                 missed += 1;
                 if missed == cfg.max_missed + 1 {
                     report.communication_errors += 1;
+                    events.push(RobotEvent::Reflex { tick: seq, missed });
                 }
                 if missed > cfg.max_missed {
                     // Brake: hold against gravity and damp the motion.

@@ -18,10 +18,14 @@ struct Sim(Child);
 
 impl Sim {
     fn start(prefix: &str, extra: &[&str]) -> Self {
+        Self::start_logging_to(prefix, extra, Stdio::inherit())
+    }
+
+    fn start_logging_to(prefix: &str, extra: &[&str], stderr: Stdio) -> Self {
         let child = Command::new(env!("CARGO_BIN_EXE_duqim-sim"))
             .args(["run", "--prefix", prefix])
             .args(extra)
-            .stderr(Stdio::inherit())
+            .stderr(stderr)
             .spawn()
             .expect("start duqim-sim");
         Self(child)
@@ -236,9 +240,11 @@ fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
     // 1 kHz on this machine is the latency tools' figure (README), not a test's.
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("it-{}-realtime/", std::process::id());
-    let sim = Sim::start(
+    let log = std::env::temp_dir().join(format!("duqim-sim-reflex-{}.log", std::process::id()));
+    let sim = Sim::start_logging_to(
         &prefix,
         &["--realtime", "--family", "random", "--seed", "2"],
+        std::fs::File::create(&log).unwrap().into(),
     );
     let ctl = Controller::new(&prefix);
     // Answer every state seen until the robot reports Move (answered in time).
@@ -287,9 +293,34 @@ fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
         last.seq
     );
     // Commands again: the robot leaves the reflex and follows them.
-    answer_until_moving("after the reflex");
+    let back = answer_until_moving("after the reflex");
     let status = sim.stop();
-    assert!(status.success(), "{status:?}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let _ = std::fs::remove_file(&log);
+    assert!(status.success(), "{status:?}: {text}");
+    // The simulator said so as it happened, with the tick: the reflex began
+    // before the first braking state this test saw, and ended before the
+    // first state that moved again.
+    let tick_after = |what: &str| -> u64 {
+        let line = text
+            .lines()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no '{what}' in the simulator's log: {text}"));
+        let rest = line.split(what).nth(1).unwrap();
+        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        digits.parse().unwrap()
+    };
+    let began = tick_after("no torque command for 21 ticks in a row at tick ");
+    let ended = tick_after("commands back at tick ");
+    assert!(
+        began > last.seq && began < at,
+        "reflex logged at {began}, seen at {at}"
+    );
+    assert!(
+        ended >= at && ended < back.seq,
+        "reflex over at {ended}, moving at {}",
+        back.seq
+    );
 }
 
 #[test]
