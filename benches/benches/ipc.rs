@@ -2,7 +2,9 @@
 //! Unix-domain socket, for a joint state (256 B) and a full 640×480 RGB-D
 //! frame (2.1 MB). Measured as half a ping-pong between two busy-polling
 //! threads; the echo side answers with a small message, so the round trip
-//! carries the payload once. Zero-copy latency should not grow with size.
+//! carries the payload once. Zero-copy latency should not grow with size:
+//! the frame is loaned uninitialised, as the simulator renders into it, and
+//! beside it the zero-filled loan it used before.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -15,8 +17,18 @@ use duqim_shared::msg::{CameraFrameHeader, JointState, MAX_FRAME_BYTES};
 use duqim_shared::services;
 use iceoryx2::prelude::*;
 
+/// How the producer gets its sample.
+#[derive(Clone, Copy, PartialEq)]
+enum Loan {
+    /// Uninitialised, as the simulator loans a frame it renders into.
+    Uninit,
+    /// Zero-filled by iceoryx2 first (`loan_slice`): the cost the simulator
+    /// paid before it rendered in place, kept as the baseline.
+    Zeroed,
+}
+
 /// Ping-pong over iceoryx2: `payload` bytes one way (a slice service), 8 back.
-fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize) {
+fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize, loan: Loan) {
     let prefix = format!("bench-ipc-{}-{payload}/", std::process::id());
     let stop = Arc::new(AtomicBool::new(false));
     let ready = Arc::new(Barrier::new(2));
@@ -67,17 +79,34 @@ fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize) {
     ready.wait();
     std::thread::sleep(Duration::from_millis(50));
     let mut seq = 0u64;
-    c.bench_function(&format!("ipc one-way iceoryx2 {name}"), |b| {
+    let how = match loan {
+        Loan::Uninit => "",
+        Loan::Zeroed => ", zero-filled loan",
+    };
+    c.bench_function(&format!("ipc one-way iceoryx2 {name}{how}"), |b| {
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
                 seq += 1;
                 let t = Instant::now();
-                // The producer writes into the loaned slice in place (as the simulator does);
-                // only the header is touched here, the bytes never move.
-                let mut sample = publ.loan_slice(payload).unwrap();
-                sample.user_header_mut().seq = seq;
-                sample.send().unwrap();
+                // The producer writes into the loaned slice in place (the
+                // simulator renders into it); only the header is touched
+                // here, the bytes never move.
+                if loan == Loan::Uninit {
+                    let mut sample = publ.loan_slice_uninit(payload).unwrap();
+                    sample.user_header_mut().seq = seq;
+                    // SAFETY: the slice lies in a shared-memory segment the
+                    // kernel zero-filled when it was mapped, so every byte
+                    // holds zeroes or an earlier sample's bytes; the render
+                    // that would write them is not what this bench times,
+                    // and nothing here reads them.
+                    let sample = unsafe { sample.assume_init() };
+                    sample.send().unwrap();
+                } else {
+                    let mut sample = publ.loan_slice(payload).unwrap();
+                    sample.user_header_mut().seq = seq;
+                    sample.send().unwrap();
+                }
                 loop {
                     if let Some(r) = sub.receive().unwrap()
                         && *r.payload() == seq
@@ -133,9 +162,10 @@ fn socket_one_way(c: &mut Criterion, name: &str, payload: usize) {
 
 fn ipc(c: &mut Criterion) {
     let state = size_of::<JointState>();
-    iceoryx_one_way(c, "joint state 256 B", state);
+    iceoryx_one_way(c, "joint state 256 B", state, Loan::Uninit);
     socket_one_way(c, "joint state 256 B", state);
-    iceoryx_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES);
+    iceoryx_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES, Loan::Uninit);
+    iceoryx_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES, Loan::Zeroed);
     socket_one_way(c, "camera frame 2.1 MB", MAX_FRAME_BYTES);
 }
 

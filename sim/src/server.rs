@@ -20,17 +20,15 @@
 //! snapshot so the 1 kHz loop never waits for them. Ground truth goes out with
 //! every frame and at 10 Hz. SIGINT/SIGTERM end the loop cleanly.
 
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use duqim_shared::logging::{Logged, OffPathLog};
 use duqim_shared::msg::{
-    CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, FrameLayout, GripperCommand,
-    GroundTruth, JointState, RobotMode, TorqueCommand,
+    CameraRequest, ClockGrant, ClockHeld, GripperCommand, GroundTruth, JointState, RobotMode,
+    TorqueCommand,
 };
 use duqim_shared::panda::{self, JOINTS, Joints, PandaModel};
 use duqim_shared::services::{self, Ipc, ipc};
-use glam::DAffine3;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -38,8 +36,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::camera::{self, CameraConfig, Frame, frame_header};
+use crate::camera::{CameraConfig, frame_header};
 use crate::error::{Result, SimError};
+use crate::frames::{self, CameraThread, FramePublisher};
 use crate::world::World;
 
 /// Wall time a lockstep simulator waits for the controller's next command,
@@ -125,7 +124,6 @@ struct Ports {
     node: Node<Ipc>,
     state: Publisher<Ipc, JointState, ()>,
     truth: Publisher<Ipc, GroundTruth, ()>,
-    camera: Publisher<Ipc, [u8], CameraFrameHeader>,
     torque: Subscriber<Ipc, TorqueCommand, ()>,
     gripper: Subscriber<Ipc, GripperCommand, ()>,
     camera_request: Subscriber<Ipc, CameraRequest, ()>,
@@ -269,7 +267,6 @@ impl Ports {
         Ok(Self {
             state: services::publisher(&node, prefix, &services::PANDA_STATE)?,
             truth: services::publisher(&node, prefix, &services::GROUND_TRUTH)?,
-            camera: services::slice_publisher(&node, prefix, &services::CAMERA_FRAME)?,
             torque: services::subscriber(&node, prefix, &services::TORQUE_COMMAND)?,
             gripper: services::subscriber(&node, prefix, &services::GRIPPER_COMMAND)?,
             camera_request: services::subscriber(&node, prefix, &services::CAMERA_REQUEST)?,
@@ -298,35 +295,14 @@ impl Ports {
             .map_err(ipc("send ground truth"))?;
         Ok(())
     }
+}
 
-    fn publish_frame(&self, header: &CameraFrameHeader, frame: &Frame) -> Result<()> {
-        let layout = FrameLayout::rgbd(frame.width as usize, frame.height as usize);
-        let mut sample = self
-            .camera
-            .loan_slice_uninit(layout.len())
-            .map_err(ipc("loan camera frame"))?;
-        *sample.user_header_mut() = *header;
-        let buf = sample.payload_mut();
-        for (d, &s) in buf[layout.rgb.clone()].iter_mut().zip(&frame.rgb) {
-            d.write(s);
-        }
-        for d in &mut buf[layout.rgb.end..layout.depth.start] {
-            d.write(0);
-        }
-        for (d, z) in buf[layout.depth.clone()]
-            .chunks_exact_mut(4)
-            .zip(&frame.depth)
-        {
-            for (b, v) in d.iter_mut().zip(z.to_le_bytes()) {
-                b.write(v);
-            }
-        }
-        // SAFETY: every byte of the slice was written above (RGB, padding, depth
-        // cover 0..layout.len() exactly).
-        let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(ipc("send camera frame"))?;
-        Ok(())
-    }
+/// Where frames render and go out (see [`crate::frames`]).
+enum FrameOut {
+    /// Lockstep: on the loop, through the simulator's own publisher.
+    Here(FramePublisher),
+    /// Realtime: on the camera thread.
+    Thread(CameraThread),
 }
 
 /// Serves `world` (which must have an arm) until a signal or `max_ticks`.
@@ -337,6 +313,14 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         ));
     }
     let ports = Ports::open(&cfg.prefix)?;
+    let frames = match cfg.clock {
+        Clock::Lockstep => FrameOut::Here(services::slice_publisher(
+            &ports.node,
+            &cfg.prefix,
+            &services::CAMERA_FRAME,
+        )?),
+        Clock::Realtime => FrameOut::Thread(CameraThread::start(&cfg.prefix, cfg.camera)?),
+    };
     let mut clock = match (cfg.clock, cfg.planner_clock) {
         (Clock::Lockstep, true) => Some(HeldClock::open(&ports.node, &cfg.prefix)?),
         (Clock::Realtime, true) => {
@@ -358,7 +342,6 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
     let mut frame_seq = 0u64;
     let start = Instant::now();
     let mut next_tick = start;
-    let (frame_tx, frame_rx) = mpsc::channel::<(CameraFrameHeader, Frame)>();
     let mut rendering = false;
     let mut seq = 0u64;
     let mut events = OffPathLog::<RobotEvent, 16>::start("robot-log");
@@ -522,30 +505,31 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
                 seq,
                 &panda::camera_pose(&q_now),
             );
-            match cfg.clock {
-                Clock::Lockstep => {
-                    let frame = camera::render(
+            match &frames {
+                FrameOut::Here(publisher) => {
+                    let truth = frames::render_and_send(
+                        publisher,
                         &world.snapshot(),
-                        &pose_of(&header),
+                        &header,
                         &cfg.camera,
-                        frame_seq,
-                    );
-                    publish_frame_and_truth(&ports, &mut world, &header, &frame, &mut report)?;
+                    )?;
+                    report.frames += 1;
+                    ports.publish_truth(&truth.seen(world.ground_truth(), header.seq))?;
                 }
-                Clock::Realtime if !rendering => {
-                    let (snap, cam, tx) = (world.snapshot(), cfg.camera, frame_tx.clone());
-                    rendering = true;
-                    std::thread::spawn(move || {
-                        let frame = camera::render(&snap, &pose_of(&header), &cam, header.seq);
-                        let _ = tx.send((header, frame));
-                    });
+                // One frame in flight at a time; a frame due meanwhile is skipped.
+                FrameOut::Thread(camera) if !rendering => {
+                    rendering = camera.request(world.snapshot(), header);
                 }
-                Clock::Realtime => {} // one frame in flight at a time
+                FrameOut::Thread(_) => {}
             }
         }
-        if let Ok((header, frame)) = frame_rx.try_recv() {
+        if let FrameOut::Thread(camera) = &frames
+            && let Some(done) = camera.finished()
+        {
             rendering = false;
-            publish_frame_and_truth(&ports, &mut world, &header, &frame, &mut report)?;
+            let (header, truth) = done?;
+            report.frames += 1;
+            ports.publish_truth(&truth.seen(world.ground_truth(), header.seq))?;
         }
         if seq.is_multiple_of(100) {
             ports.publish_truth(&world.ground_truth())?;
@@ -557,22 +541,6 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
 fn finish(mut report: ServeReport, ticks: u64) -> ServeReport {
     report.ticks = ticks;
     report
-}
-
-fn pose_of(h: &CameraFrameHeader) -> DAffine3 {
-    h.camera_pose.to_affine()
-}
-
-fn publish_frame_and_truth(
-    ports: &Ports,
-    world: &mut World,
-    header: &CameraFrameHeader,
-    frame: &Frame,
-    report: &mut ServeReport,
-) -> Result<()> {
-    ports.publish_frame(header, frame)?;
-    report.frames += 1;
-    ports.publish_truth(&frame.seen(world.ground_truth(), header.seq))
 }
 
 /// The newest command that answers state `seq`; stale and malformed ones are dropped.

@@ -324,6 +324,92 @@ fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
 }
 
 #[test]
+fn realtime_frames_render_on_the_camera_thread_and_their_truth_follows() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("it-{}-rtframe/", std::process::id());
+    let sim = Sim::start(
+        &prefix,
+        &[
+            "--realtime",
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--camera-period",
+            "0",
+        ],
+    );
+    let ctl = Controller::new(&prefix);
+    let first = ctl
+        .next_state(Duration::from_secs(20))
+        .expect("a first state");
+    ctl.answer(&first);
+    ctl.request.send_copy(CameraRequest { seq: 1 }).unwrap();
+    let t = Instant::now();
+    let mut last = first;
+    let frame = loop {
+        if let Some(s) = ctl.next_state(Duration::from_millis(100)) {
+            ctl.answer(&s);
+            last = s;
+        }
+        if let Some(f) = ctl.camera.receive().unwrap() {
+            break f;
+        }
+        assert!(t.elapsed() < Duration::from_secs(20), "no frame in 20 s");
+    };
+    let header = *frame.user_header();
+    let layout = header
+        .validate(frame.payload().len())
+        .expect("a well-formed frame");
+    let valid_depth = (0..layout.height)
+        .flat_map(|v| (0..layout.width).map(move |u| (u, v)))
+        .filter(|&(u, v)| {
+            layout
+                .depth_at(frame.payload(), u, v)
+                .is_some_and(|d| d > 0.1)
+        })
+        .count();
+    assert!(
+        valid_depth > layout.width * layout.height / 2,
+        "the camera sees the bin"
+    );
+    drop(frame);
+    // The clock ran on while the frame rendered, and the frame's ground
+    // truth (its visible fractions) comes after it, stamped with its number.
+    let t = Instant::now();
+    let truth = loop {
+        if let Some(s) = ctl.next_state(Duration::from_millis(100)) {
+            ctl.answer(&s);
+        }
+        if let Some(t) = ctl.truth.receive().unwrap()
+            && t.payload().frame_seq == header.seq
+        {
+            break *t.payload();
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "no truth for frame {}",
+            header.seq
+        );
+    };
+    assert!(last.seq > first.seq, "the clock ran on");
+    assert!(
+        truth.objects[..truth.n_objects as usize]
+            .iter()
+            .any(|o| o.visible_fraction > 0.0),
+        "the frame's visible fractions: {truth:?}"
+    );
+    drop(ctl);
+    let status = sim.stop();
+    assert!(status.success(), "{status:?}");
+    let left = services::leftovers(&prefix);
+    assert!(
+        left.is_empty(),
+        "stale iceoryx2 files (the camera thread's node too): {left:?}"
+    );
+}
+
+#[test]
 fn a_malformed_scene_file_is_refused_with_exit_code_2() {
     let dir = std::env::temp_dir().join(format!("duqim-sim-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -143,12 +143,8 @@ pub use duqim_shared::msg::look_at;
 impl Frame {
     /// `truth` as of this frame: stamped with `frame_seq` and each object's
     /// visible fraction in it (what the scorer and the oracle label with).
-    pub fn seen(&self, mut truth: GroundTruth, frame_seq: u64) -> GroundTruth {
-        truth.frame_seq = frame_seq;
-        for (o, &v) in truth.objects.iter_mut().zip(&self.visible_fraction) {
-            o.visible_fraction = v;
-        }
-        truth
+    pub fn seen(&self, truth: GroundTruth, frame_seq: u64) -> GroundTruth {
+        seen(&self.visible_fraction, truth, frame_seq)
     }
 
     /// The frame as the camera service's slice (`FrameLayout::rgbd`): RGB,
@@ -169,6 +165,14 @@ impl Frame {
     }
 }
 
+fn seen(visible_fraction: &[f32], mut truth: GroundTruth, frame_seq: u64) -> GroundTruth {
+    truth.frame_seq = frame_seq;
+    for (o, &v) in truth.objects.iter_mut().zip(visible_fraction) {
+        o.visible_fraction = v;
+    }
+    truth
+}
+
 /// Unit direction, in the optical frame, of the ray through pixel (u, v)'s centre.
 fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
     Vec3::new(
@@ -184,13 +188,7 @@ fn pixel_direction(k: &Intrinsics, u: usize, v: usize) -> Vec3 {
 /// deterministic for `seed`.
 pub fn render(snap: &Snapshot, camera_pose: &DAffine3, cfg: &CameraConfig, seed: u64) -> Frame {
     let (w, h) = (cfg.width as usize, cfg.height as usize);
-    let pose = Affine3A::from_mat3_translation(
-        camera_pose.matrix3.as_mat3(),
-        camera_pose.translation.as_vec3(),
-    );
-    let origin = pose.translation;
-    let k = cfg.intrinsics;
-    let light = Vec3A::from(cfg.light_direction);
+    let shader = Shader::new(snap, camera_pose, cfg, seed);
     let mut rgb = vec![0u8; w * h * 3];
     let mut depth = vec![0f32; w * h];
     let mut labels = vec![0u8; w * h];
@@ -200,51 +198,13 @@ pub fn render(snap: &Snapshot, camera_pose: &DAffine3, cfg: &CameraConfig, seed:
         .enumerate()
         .for_each(|(v, ((rgb_row, depth_row), label_row))| {
             for u in 0..w {
-                let d_opt = pixel_direction(&k, u, v);
-                let dir = pose.matrix3 * Vec3A::from(d_opt);
-                let px = v * w + u;
-                let noise = hash(seed ^ (px as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
-                let mut colour = Vec3::new(0.02, 0.02, 0.025);
-                if let Some(hit) = snap.nearest(origin, dir, 10.0) {
-                    let point = origin + dir * hit.t;
-                    let (base, pattern, label) = match snap.primitives[hit.index].tag {
-                        Tag::Object(i) if i < snap.appearance.len() => {
-                            let (c, t) = snap.appearance[i];
-                            (c, texture(t, hit.local.into(), i), i as u8 + 1)
-                        }
-                        Tag::Object(_) | Tag::Other => (Vec3::splat(0.5), 1.0, 0),
-                        Tag::Table => (
-                            Vec3::new(0.30, 0.24, 0.18),
-                            texture(Texture::Noise, point.into(), 99),
-                            0,
-                        ),
-                        Tag::Container => (Vec3::new(0.16, 0.20, 0.26), 1.0, 0),
-                    };
-                    let lambert = hit.normal.dot(light).max(0.0);
-                    let lit = if lambert > 0.0 && !snap.any(point + hit.normal * 1e-4, light, 10.0)
-                    {
-                        lambert
-                    } else {
-                        0.0
-                    };
-                    colour = base * pattern * (0.22 + 0.78 * lit);
-                    let z = hit.t * d_opt.z;
-                    let z_noisy = z + cfg.depth_noise * z * z * gaussian(noise);
-                    depth_row[u] = if (cfg.depth_min..=cfg.depth_max).contains(&z) {
-                        z_noisy
-                    } else {
-                        0.0
-                    };
-                    label_row[u] = label;
-                }
-                for c in 0..3 {
-                    let n = cfg.rgb_noise * gaussian(hash(noise.wrapping_add(c as u64 + 1)));
-                    let v8 = f32::from(linear_to_srgb(colour[c])) + n;
-                    rgb_row[3 * u + c] = v8.round().clamp(0.0, 255.0) as u8;
-                }
+                let px = shader.pixel(u, v);
+                rgb_row[3 * u..3 * u + 3].copy_from_slice(&px.rgb);
+                depth_row[u] = px.depth;
+                label_row[u] = px.label;
             }
         });
-    let visible_fraction = visibility(snap, &pose, cfg, &labels);
+    let visible_fraction = visibility(snap, &shader.pose, cfg, &labels);
     Frame {
         width: cfg.width,
         height: cfg.height,
@@ -252,6 +212,151 @@ pub fn render(snap: &Snapshot, camera_pose: &DAffine3, cfg: &CameraConfig, seed:
         depth,
         labels,
         visible_fraction,
+    }
+}
+
+/// What a render knows beside the image: ground truth no real camera gives
+/// (per pixel, object index + 1 or 0; per object, its visible fraction).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameTruth {
+    /// As [`Frame::labels`].
+    pub labels: Vec<u8>,
+    /// As [`Frame::visible_fraction`].
+    pub visible_fraction: Vec<f32>,
+}
+
+impl FrameTruth {
+    /// As [`Frame::seen`].
+    pub fn seen(&self, truth: GroundTruth, frame_seq: u64) -> GroundTruth {
+        seen(&self.visible_fraction, truth, frame_seq)
+    }
+}
+
+/// Renders the same image as [`render`] straight into `out`, the camera
+/// service's slice in the layout `FrameLayout::rgbd` (RGB, padding,
+/// little-endian f32 depth), an uninitialised loan: every byte is written
+/// once, and nothing is copied after. `None` when `out` is not that layout's
+/// length for `cfg`.
+pub fn render_into(
+    snap: &Snapshot,
+    camera_pose: &DAffine3,
+    cfg: &CameraConfig,
+    seed: u64,
+    out: &mut [core::mem::MaybeUninit<u8>],
+) -> Option<FrameTruth> {
+    let (w, h) = (cfg.width as usize, cfg.height as usize);
+    let layout = duqim_shared::msg::FrameLayout::rgbd(w, h);
+    if out.len() != layout.len() {
+        return None;
+    }
+    let shader = Shader::new(snap, camera_pose, cfg, seed);
+    let (head, depth) = out.split_at_mut(layout.depth.start);
+    let (rgb, padding) = head.split_at_mut(layout.rgb.end);
+    for b in padding {
+        b.write(0);
+    }
+    let mut labels = vec![0u8; w * h];
+    rgb.par_chunks_mut(w * 3)
+        .zip(depth.par_chunks_mut(w * 4))
+        .zip(labels.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(v, ((rgb_row, depth_row), label_row))| {
+            for u in 0..w {
+                let px = shader.pixel(u, v);
+                for (d, s) in rgb_row[3 * u..3 * u + 3].iter_mut().zip(px.rgb) {
+                    d.write(s);
+                }
+                for (d, s) in depth_row[4 * u..4 * u + 4]
+                    .iter_mut()
+                    .zip(px.depth.to_le_bytes())
+                {
+                    d.write(s);
+                }
+                label_row[u] = px.label;
+            }
+        });
+    let visible_fraction = visibility(snap, &shader.pose, cfg, &labels);
+    Some(FrameTruth {
+        labels,
+        visible_fraction,
+    })
+}
+
+/// One pixel's outputs.
+struct Pixel {
+    rgb: [u8; 3],
+    depth: f32,
+    label: u8,
+}
+
+/// Shades pixels of one frame: the camera, the light and the scene.
+struct Shader<'a> {
+    snap: &'a Snapshot,
+    pose: Affine3A,
+    cfg: &'a CameraConfig,
+    light: Vec3A,
+    seed: u64,
+}
+
+impl<'a> Shader<'a> {
+    fn new(snap: &'a Snapshot, camera_pose: &DAffine3, cfg: &'a CameraConfig, seed: u64) -> Self {
+        Self {
+            snap,
+            pose: Affine3A::from_mat3_translation(
+                camera_pose.matrix3.as_mat3(),
+                camera_pose.translation.as_vec3(),
+            ),
+            cfg,
+            light: Vec3A::from(cfg.light_direction),
+            seed,
+        }
+    }
+
+    fn pixel(&self, u: usize, v: usize) -> Pixel {
+        let (snap, cfg, light) = (self.snap, self.cfg, self.light);
+        let origin = self.pose.translation;
+        let w = cfg.width as usize;
+        let d_opt = pixel_direction(&cfg.intrinsics, u, v);
+        let dir = self.pose.matrix3 * Vec3A::from(d_opt);
+        let px = v * w + u;
+        let noise = hash(self.seed ^ (px as u64).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        let mut colour = Vec3::new(0.02, 0.02, 0.025);
+        let (mut depth, mut label) = (0.0, 0);
+        if let Some(hit) = snap.nearest(origin, dir, 10.0) {
+            let point = origin + dir * hit.t;
+            let (base, pattern, object) = match snap.primitives[hit.index].tag {
+                Tag::Object(i) if i < snap.appearance.len() => {
+                    let (c, t) = snap.appearance[i];
+                    (c, texture(t, hit.local.into(), i), i as u8 + 1)
+                }
+                Tag::Object(_) | Tag::Other => (Vec3::splat(0.5), 1.0, 0),
+                Tag::Table => (
+                    Vec3::new(0.30, 0.24, 0.18),
+                    texture(Texture::Noise, point.into(), 99),
+                    0,
+                ),
+                Tag::Container => (Vec3::new(0.16, 0.20, 0.26), 1.0, 0),
+            };
+            let lambert = hit.normal.dot(light).max(0.0);
+            let lit = if lambert > 0.0 && !snap.any(point + hit.normal * 1e-4, light, 10.0) {
+                lambert
+            } else {
+                0.0
+            };
+            colour = base * pattern * (0.22 + 0.78 * lit);
+            let z = hit.t * d_opt.z;
+            let z_noisy = z + cfg.depth_noise * z * z * gaussian(noise);
+            if (cfg.depth_min..=cfg.depth_max).contains(&z) {
+                depth = z_noisy;
+            }
+            label = object;
+        }
+        let rgb = core::array::from_fn(|c| {
+            let n = cfg.rgb_noise * gaussian(hash(noise.wrapping_add(c as u64 + 1)));
+            let v8 = f32::from(linear_to_srgb(colour[c])) + n;
+            v8.round().clamp(0.0, 255.0) as u8
+        });
+        Pixel { rgb, depth, label }
     }
 }
 

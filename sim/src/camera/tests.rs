@@ -117,3 +117,26 @@ fn shading_and_shadows_make_stacking_visible() {
         "shadowed {shadowed} vs open {open}"
     );
 }
+
+#[test]
+fn a_frame_rendered_into_a_loan_is_byte_for_byte_the_rendered_frame() {
+    let mut w = world();
+    let cfg = CameraConfig::d435_like(64, 48);
+    let pose = look_at(DVec3::new(0.2, -0.3, 0.45), DVec3::new(0.5, 0.0, 0.05));
+    let frame = render(&w.snapshot(), &pose, &cfg, 5);
+    let layout = duqim_shared::msg::FrameLayout::rgbd(64, 48);
+    // Garbage first, as a reused shared-memory sample holds: every byte must
+    // be overwritten.
+    let mut out = vec![core::mem::MaybeUninit::new(0xAAu8); layout.len()];
+    let truth = render_into(&w.snapshot(), &pose, &cfg, 5, &mut out).expect("the layout's length");
+    // SAFETY: `out` was initialised (0xAA) when made.
+    let bytes: Vec<u8> = out.iter().map(|b| unsafe { b.assume_init() }).collect();
+    assert_eq!(bytes, frame.rgbd_bytes());
+    assert_eq!(truth.labels, frame.labels);
+    assert_eq!(truth.visible_fraction, frame.visible_fraction);
+    let gt = w.ground_truth();
+    assert_eq!(truth.seen(gt, 9), frame.seen(gt, 9));
+    // A slice of another length is refused, not overrun.
+    let mut short = vec![core::mem::MaybeUninit::new(0u8); layout.len() - 1];
+    assert!(render_into(&w.snapshot(), &pose, &cfg, 5, &mut short).is_none());
+}
