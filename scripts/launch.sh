@@ -10,6 +10,7 @@
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
 #                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock] [--lockstep-sleep]
+#                     [--spin] [--no-rt]
 #
 # Lockstep (the default) runs with the planner holding the simulator's clock:
 # simulated time stops while perception and the planner think, so the same
@@ -18,6 +19,9 @@
 # --lockstep-sleep has the simulator and the controller sleep through each
 # other's turn instead of spinning: a pair then takes about one core, for
 # episodes side by side (scripts/experiment.sh --jobs N); alone it is slower.
+# --realtime has the simulator's loop and the controller ask for SCHED_FIFO
+# (--no-rt: not) and the controller sleep until each state (--spin: busy-poll,
+# only on a core of its own).
 #
 # --robot fci drives a real Franka (or franka-sim) over FCI instead of starting
 # duqim-sim: realtime only, Adj-Net perception only, no scoring (no ground
@@ -56,6 +60,8 @@ RUN=0
 LATENCY_FRAMES=0
 FREE_CLOCK=0
 LOCKSTEP_SLEEP=0
+SPIN=0
+RT=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -79,6 +85,8 @@ while [[ $# -gt 0 ]]; do
     --robot-ip) ROBOT_IP="$2"; shift 2 ;;
     --free-clock) FREE_CLOCK=1; shift ;;
     --lockstep-sleep) LOCKSTEP_SLEEP=1; shift ;;
+    --spin) SPIN=1; shift ;;
+    --no-rt) RT=0; shift ;;
     -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -195,7 +203,15 @@ status=0
 clock=(--planner-clock); ctl_clock=(--lockstep); planner_clock=(--planner-clock)
 if [[ "$FREE_CLOCK" == 1 ]]; then clock=(); planner_clock=(); fi
 if [[ "$LOCKSTEP_SLEEP" == 1 ]]; then clock+=(--lockstep-sleep); ctl_clock+=(--lockstep-sleep); fi
-if [[ "$REALTIME" == 1 ]]; then clock=(--realtime); ctl_clock=(); planner_clock=(); fi
+# Realtime: the simulator's loop and the controller ask for SCHED_FIFO (70,
+# 80; --no-rt: neither) and say so in their logs when the system refuses; the
+# controller sleeps until each state's event (--spin: busy-polls, for a core
+# of its own).
+if [[ "$REALTIME" == 1 ]]; then
+  clock=(--realtime); ctl_clock=(); planner_clock=()
+  [[ "$RT" == 1 ]] && { clock+=(--rt); ctl_clock+=(--rt); }
+  [[ "$SPIN" == 1 ]] && ctl_clock+=(--spin)
+fi
 clock_name=$([[ $REALTIME == 1 ]] && echo realtime || { [[ $FREE_CLOCK == 1 ]] && echo lockstep-free || echo lockstep-planner; })
 for ((k = 0; k < EPISODES; k++)); do
   seed=$((SEED + k))

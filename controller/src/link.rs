@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{GripperCommand, JointState, TorqueCommand};
 use duqim_shared::services::{self, Ipc, ipc};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -68,33 +68,41 @@ pub enum LinkKind {
 pub struct SimLink {
     state: Subscriber<Ipc, JointState, ()>,
     torque: Publisher<Ipc, TorqueCommand, ()>,
-    /// Lockstep, sleeping: wait on the simulator's "state out" event between
-    /// ticks and say "answered" with ours; `None` spins.
-    events: Option<(Listener<Ipc>, Notifier<Ipc>)>,
+    /// Sleeping: wait on the simulator's "state out" event between ticks;
+    /// `None` spins.
+    wake: Option<Listener<Ipc>>,
+    /// Lockstep, sleeping: say "answered" with ours, so that the simulator
+    /// can sleep too.
+    answered: Option<Notifier<Ipc>>,
 }
 
-/// Lockstep: how long the sim link spins for a state before it sleeps on the
-/// simulator's event (a physics step takes about 0.1 ms).
+/// How long a sleeping sim link spins for a state before it sleeps on the
+/// simulator's event (a lockstep physics step takes about 0.1 ms).
 const SPIN_FOR_STATE: Duration = Duration::from_micros(10);
 
 impl SimLink {
     /// Opens the robot services under `prefix` on `node`: spinning for each
-    /// state, or with `sleep` (lockstep only: the simulator notifies each
-    /// state) sleeping between the simulator's steps, so that a lockstep pair
-    /// takes about one core, not two.
-    pub fn open(node: &Node<Ipc>, prefix: &str, sleep: bool) -> Result<Self> {
-        let events = if sleep {
-            Some((
-                services::listener(node, prefix, &services::STATE_READY)?,
-                services::notifier(node, prefix, &services::TORQUE_READY)?,
-            ))
+    /// state, or with `sleep` sleeping between the simulator's steps, woken by
+    /// the event it sends with each state, so that the controller leaves the
+    /// core to others between ticks. `lockstep`: the simulator waits for our
+    /// torque; a sleeping link then also says "answered" with an event, so
+    /// that a lockstep pair takes about one core, not two.
+    pub fn open(node: &Node<Ipc>, prefix: &str, sleep: bool, lockstep: bool) -> Result<Self> {
+        let wake = if sleep {
+            Some(services::listener(node, prefix, &services::STATE_READY)?)
+        } else {
+            None
+        };
+        let answered = if sleep && lockstep {
+            Some(services::notifier(node, prefix, &services::TORQUE_READY)?)
         } else {
             None
         };
         Ok(Self {
             state: services::subscriber(node, prefix, &services::PANDA_STATE)?,
             torque: services::publisher(node, prefix, &services::TORQUE_COMMAND)?,
-            events,
+            wake,
+            answered,
         })
     }
 }
@@ -115,13 +123,17 @@ impl RobotLink for SimLink {
             if waited >= timeout {
                 return Ok(None);
             }
-            match &self.events {
-                Some((listener, _)) if waited >= SPIN_FOR_STATE => {
+            match &self.wake {
+                Some(listener) if waited >= SPIN_FOR_STATE => {
                     // Notifications latch: one sent since the look above
                     // ends this wait at once.
-                    listener
-                        .timed_wait(|_| {}, timeout - waited)
-                        .map_err(ipc("state event wait"))?;
+                    match listener.timed_wait(|_| {}, timeout - waited) {
+                        Ok(_) => {}
+                        // A signal cut the sleep short: no state yet, and the
+                        // process loop tells a stop from a SIGCONT.
+                        Err(ListenerWaitError::InterruptSignal) => return Ok(None),
+                        Err(e) => return Err(ipc("state event wait")(e).into()),
+                    }
                 }
                 _ => core::hint::spin_loop(),
             }
@@ -134,7 +146,7 @@ impl RobotLink for SimLink {
             .write_payload(*command)
             .send()
             .map_err(ipc("send torque"))?;
-        if let Some((_, answered)) = &self.events {
+        if let Some(answered) = &self.answered {
             answered.notify().map_err(ipc("torque event notify"))?;
         }
         Ok(())

@@ -49,6 +49,11 @@ enum Command {
         /// lone episode's speed.
         #[arg(long, requires = "lockstep")]
         lockstep_sleep: bool,
+        /// Realtime: busy-poll for each state instead of sleeping until the
+        /// simulator's event wakes the loop. Only on a core of its own
+        /// (isolcpus): spinning beside other work takes that work's core.
+        #[arg(long, conflicts_with = "lockstep")]
+        spin: bool,
     },
     /// Hardware-in-the-loop rehearsal against an FCI robot (franka-sim on
     /// loopback, or the real one): hold, a multi-joint motion, the gripper.
@@ -80,6 +85,10 @@ enum Command {
         /// Try SCHED_FIFO and mlockall.
         #[arg(long)]
         rt: bool,
+        /// Busy-poll for each state instead of sleeping on the simulator's
+        /// event (as `run --spin`).
+        #[arg(long)]
+        spin: bool,
     },
 }
 
@@ -110,41 +119,39 @@ impl FciArgs {
     }
 }
 
-/// SCHED_FIFO priority 80 and locked memory, when the process may.
+/// SCHED_FIFO priority 80 and locked memory, when the process may; says
+/// what was refused and why.
 fn try_realtime() -> bool {
-    // SAFETY: plain syscalls on our own process with valid arguments.
-    unsafe {
-        let param = libc::sched_param { sched_priority: 80 };
-        let fifo = libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0;
-        let locked = libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) == 0;
-        if !fifo || !locked {
-            eprintln!(
-                "duqim-controller: real-time scheduling {} and memory locking {} (needs CAP_SYS_NICE / rtprio and memlock limits); running best-effort",
-                if fifo { "on" } else { "refused" },
-                if locked { "on" } else { "refused" }
-            );
-        }
-        fifo
+    let fifo = duqim_shared::sched::fifo(80);
+    let locked = duqim_shared::sched::lock_memory();
+    for refused in [&fifo, &locked]
+        .into_iter()
+        .filter_map(|r| r.as_ref().err())
+    {
+        eprintln!("duqim-controller: {refused}; running best-effort");
     }
+    fifo.is_ok()
 }
 
-/// How a lockstep controller waits for the simulator's next state.
+/// How the controller waits for the simulator's next state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum LockstepWait {
+enum StateWait {
     /// Spinning: the fastest, with a core to itself.
     Spin,
-    /// Sleeping on the simulator's event, for pairs that share cores.
+    /// Sleeping on the simulator's event, for cores that are shared.
     Sleep,
 }
 
-/// The control loop on the chosen link until a signal or `until`;
-/// `lockstep` is `None` on the wall clock.
+/// The control loop on the chosen link until a signal or `until`; in
+/// lockstep with the simulator, or on the wall clock.
+#[allow(clippy::too_many_arguments)]
 fn control(
     prefix: &str,
     link_kind: LinkKind,
     fci: Option<&FciArgs>,
     realtime: bool,
-    lockstep: Option<LockstepWait>,
+    lockstep: bool,
+    wait: StateWait,
     until: Option<Instant>,
     stats: &mut LoopStats,
 ) -> Result<u64> {
@@ -153,7 +160,8 @@ fn control(
         LinkKind::Sim => Box::new(SimLink::open(
             &node,
             prefix,
-            lockstep == Some(LockstepWait::Sleep),
+            wait == StateWait::Sleep,
+            lockstep,
         )?),
         #[cfg(feature = "fci")]
         LinkKind::Fci => {
@@ -174,7 +182,7 @@ fn control(
     let cfg = NodeConfig {
         prefix: prefix.to_owned(),
         realtime,
-        lockstep: lockstep.is_some(),
+        lockstep,
         until,
     };
     let result = node::run(&node, &mut *link, &cfg, stats);
@@ -184,7 +192,7 @@ fn control(
     Ok(ticks)
 }
 
-fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
+fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool, wait: StateWait) -> Result<()> {
     // Checked before the sum below can wrap.
     duqim_shared::validate::count("--seconds", seconds, 1, 86_400)
         .map_err(|e| ControllerError::Config(e.to_string()))?;
@@ -223,7 +231,8 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
         LinkKind::Sim,
         None,
         rt,
-        None,
+        false,
+        wait,
         Some(Instant::now() + Duration::from_secs(seconds + 3)),
         &mut stats,
     );
@@ -233,7 +242,11 @@ fn latency(seconds: u64, sim: Option<PathBuf>, rt: bool) -> Result<()> {
     let ticks = result?;
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
-        "duqim-controller latency: sim realtime + controller, {ticks} ticks, load average {}",
+        "duqim-controller latency: sim realtime + controller ({}), {ticks} ticks, load average {}",
+        match wait {
+            StateWait::Spin => "spinning for states",
+            StateWait::Sleep => "sleeping until each state",
+        },
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
@@ -329,6 +342,7 @@ fn main() -> ExitCode {
             rt,
             lockstep,
             lockstep_sleep,
+            spin,
         } => (|| {
             let kind = robot;
             if kind == LinkKind::Fci && lockstep {
@@ -343,10 +357,13 @@ fn main() -> ExitCode {
                 kind,
                 Some(&fci),
                 realtime,
-                match (lockstep, lockstep_sleep) {
-                    (false, _) => None,
-                    (true, false) => Some(LockstepWait::Spin),
-                    (true, true) => Some(LockstepWait::Sleep),
+                lockstep,
+                // Lockstep spins unless asked to sleep (a lone episode runs
+                // fastest so); realtime sleeps unless asked to spin.
+                if spin || (lockstep && !lockstep_sleep) {
+                    StateWait::Spin
+                } else {
+                    StateWait::Sleep
                 },
                 None,
                 &mut stats,
@@ -358,7 +375,21 @@ fn main() -> ExitCode {
             eprint!("{}", stats.table());
             Ok(())
         })(),
-        Command::Latency { seconds, sim, rt } => latency(seconds, sim, rt),
+        Command::Latency {
+            seconds,
+            sim,
+            rt,
+            spin,
+        } => latency(
+            seconds,
+            sim,
+            rt,
+            if spin {
+                StateWait::Spin
+            } else {
+                StateWait::Sleep
+            },
+        ),
         Command::Rehearse {
             fci,
             hold_seconds,

@@ -3,7 +3,8 @@
 //! simulator ends the controller with code 3 naming it, a killed planner
 //! stops the motion under way and the arm holds. The lockstep simulator
 //! reports a dead controller and exits with code 3 instead of waiting for
-//! ever.
+//! ever. And a realtime controller, which sleeps between states, still
+//! brakes when a frozen simulator starves it of them.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -78,6 +79,11 @@ impl Proc {
             std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
             &["run", "--robot", "sim", "--lockstep", "--prefix", prefix],
         )
+    }
+
+    fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on a child this test started.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, sig) }, 0);
     }
 
     /// Waits for a log line containing `text`; returns it.
@@ -310,4 +316,79 @@ fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
         log.contains("no torque command from duqim-controller"),
         "{log}"
     );
+}
+
+#[test]
+fn a_sleeping_realtime_controller_starved_of_states_by_a_frozen_simulator_brakes() {
+    let prefix = format!("test-starved-{}/", std::process::id());
+    let mut sim = Proc::start(
+        &binary("duqim-sim"),
+        &[
+            "run",
+            "--realtime",
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--camera-period",
+            "0",
+            "--prefix",
+            &prefix,
+        ],
+    );
+    sim.wait_for("ready", Duration::from_secs(60));
+    // Realtime, and no --spin: it sleeps until each state's event.
+    let mut ctl = Proc::start(
+        std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
+        &["run", "--robot", "sim", "--prefix", &prefix],
+    );
+    ctl.wait_for("ready", Duration::from_secs(30));
+    let node = services::node(&format!("test-starved-{}", std::process::id())).unwrap();
+    let requests = services::publisher(&node, &prefix, &services::MOTION_REQUEST).unwrap();
+    let status = services::subscriber(&node, &prefix, &services::MOTION_STATUS).unwrap();
+    let mut target = READY;
+    target[0] += 1.0;
+    let request = MotionRequest {
+        id: 9,
+        kind: MotionKind::JointTarget.code(),
+        _pad: 0,
+        q_target: target,
+        velocity_scale: 0.1,
+        acceleration_scale: 0.1,
+    };
+    let mut last = None;
+    let mut saw = |want: MotionState, within: Duration, heartbeat: bool| {
+        let t = Instant::now();
+        while t.elapsed() < within {
+            if heartbeat {
+                requests.send_copy(request).unwrap();
+            }
+            while let Some(s) = status.receive().unwrap() {
+                last = Some(*s.payload());
+            }
+            if let Some(s) = last.filter(|s| s.request_id == request.id)
+                && s.decode().unwrap().0 == want
+            {
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!("no {want:?} in {within:?}; last status {last:?}");
+    };
+    saw(MotionState::Running, Duration::from_secs(20), true);
+    // Frozen for 0.3 s: ten times the states the watchdog waits for.
+    sim.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    sim.signal(libc::SIGCONT);
+    let aborted = saw(MotionState::Aborted, Duration::from_secs(10), true);
+    assert_eq!(
+        aborted.decode().unwrap().1,
+        duqim_shared::msg::MotionError::Watchdog
+    );
+    let guard = ctl.wait_for("guard: Watchdog", Duration::from_secs(5));
+    assert!(
+        guard.contains("request 9") && !guard.contains("is gone"),
+        "a stale state, not a lost peer: {guard}"
+    );
+    assert_eq!(ctl.child.try_wait().unwrap(), None, "it holds on");
 }

@@ -75,7 +75,7 @@ fn control(
     mut each: impl FnMut(u64, &JointState, &mut Controller, &[f64; JOINTS]),
 ) {
     let node = services::node("test-ctl").unwrap();
-    let mut link = SimLink::open(&node, prefix, false).unwrap();
+    let mut link = SimLink::open(&node, prefix, false, true).unwrap();
     let mut ctl = Controller::new(
         PandaModel::default(),
         Gains::default(),
@@ -212,7 +212,7 @@ fn realtime_control_holds_the_arm_on_the_wall_clock() {
     let prefix = format!("ctl-{}-rt/", std::process::id());
     let sim = start_sim(&prefix, Clock::Realtime, 2_100);
     let node = services::node("test-ctl").unwrap();
-    let mut link = SimLink::open(&node, &prefix, false).unwrap();
+    let mut link = SimLink::open(&node, &prefix, true, false).unwrap();
     let mut ctl = Controller::new(
         PandaModel::default(),
         Gains::default(),

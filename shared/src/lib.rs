@@ -27,6 +27,7 @@ pub mod logging;
 pub mod msg;
 pub mod panda;
 pub mod report;
+pub mod sched;
 pub mod services;
 pub mod validate;
 pub mod workcell;

@@ -117,6 +117,10 @@ struct RunArgs {
     /// Stop after this many ticks.
     #[arg(long)]
     max_ticks: Option<u64>,
+    /// Realtime: run the 1 kHz loop at SCHED_FIFO priority 70 (below the
+    /// controller's 80), where the system allows it; says so if refused.
+    #[arg(long, requires = "realtime")]
+    rt: bool,
 }
 
 fn build_world(args: &SceneArgs) -> Result<World> {
@@ -157,6 +161,7 @@ fn run(args: &RunArgs) -> Result<()> {
         max_ticks: args.max_ticks,
         planner_clock: args.planner_clock,
         lockstep_sleep: args.lockstep_sleep,
+        rt: args.rt,
         ..ServerConfig::default()
     };
     tracing::info!("ready ({:?}, {} objects)", cfg.clock, world.objects().len());

@@ -87,6 +87,9 @@ pub struct ServerConfig {
     /// event (`duqim-controller run --lockstep-sleep`), instead of spinning;
     /// for episodes side by side.
     pub lockstep_sleep: bool,
+    /// Realtime only: the loop asks for SCHED_FIFO (after starting the
+    /// camera thread, which must not inherit it).
+    pub rt: bool,
 }
 
 impl Default for ServerConfig {
@@ -101,6 +104,7 @@ impl Default for ServerConfig {
             brake_damping: 20.0,
             planner_clock: false,
             lockstep_sleep: false,
+            rt: false,
         }
     }
 }
@@ -141,6 +145,8 @@ enum RobotEvent {
     Reflex { tick: u64, missed: u32 },
     /// Commands came back after a reflex of `missed` ticks.
     Resumed { tick: u64, missed: u32 },
+    /// The controller's first command: the robot was waiting until then.
+    FirstCommand { tick: u64 },
 }
 
 impl Logged for RobotEvent {
@@ -151,6 +157,9 @@ impl Logged for RobotEvent {
             ),
             Self::Resumed { tick, missed } => {
                 tracing::info!("reflex over: commands back at tick {tick} after {missed} missed")
+            }
+            Self::FirstCommand { tick } => {
+                tracing::info!("first torque command at tick {tick}: the robot follows it")
             }
         }
     }
@@ -321,6 +330,12 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         )?),
         Clock::Realtime => FrameOut::Thread(CameraThread::start(&cfg.prefix, cfg.camera)?),
     };
+    if cfg.rt && cfg.clock == Clock::Realtime {
+        match duqim_shared::sched::fifo(70) {
+            Ok(()) => tracing::info!("real-time scheduling on (SCHED_FIFO 70)"),
+            Err(e) => tracing::warn!("{e}; running best-effort"),
+        }
+    }
     let mut clock = match (cfg.clock, cfg.planner_clock) {
         (Clock::Lockstep, true) => Some(HeldClock::open(&ports.node, &cfg.prefix)?),
         (Clock::Realtime, true) => {
@@ -336,8 +351,9 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         .arm_state()
         .map(|(q, _)| model.gravity(&q))
         .unwrap_or([0.0; JOINTS]);
-    let mut mode = RobotMode::Move;
+    let mut mode = RobotMode::Idle;
     let mut missed: u32 = 0;
+    let mut commanded = false;
     let mut last_gripper_seq = 0;
     let mut frame_seq = 0u64;
     let start = Instant::now();
@@ -376,7 +392,10 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
             _pad: [0; 2],
         };
         ports.publish_state(&state)?;
-        if cfg.lockstep_sleep {
+        // Wakes a controller that sleeps for its states: in lockstep with
+        // --lockstep-sleep, and always in realtime (a controller there sleeps
+        // unless it spins on an isolated core; the event costs a few µs).
+        if cfg.lockstep_sleep || cfg.clock == Clock::Realtime {
             ports
                 .state_ready
                 .notify()
@@ -448,12 +467,24 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
         };
         match command {
             Some(c) => {
+                if !commanded {
+                    commanded = true;
+                    events.push(RobotEvent::FirstCommand { tick: seq });
+                }
                 tau = c.tau;
                 if missed > cfg.max_missed {
                     events.push(RobotEvent::Resumed { tick: seq, missed });
                 }
                 missed = 0;
                 mode = RobotMode::Move;
+            }
+            // Before the first command no controller runs yet: the robot
+            // waits, braked, as a Franka waits for a control loop to start;
+            // nothing is missed and no reflex trips.
+            None if !commanded => {
+                mode = RobotMode::Idle;
+                let g = model.gravity(&q);
+                tau = core::array::from_fn(|i| g[i] - cfg.brake_damping * dq[i]);
             }
             None => {
                 report.missed_commands += 1;
