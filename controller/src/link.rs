@@ -107,6 +107,47 @@ impl SimLink {
     }
 }
 
+/// Sleeps until `listener` has a notification or `timeout` passes, and takes
+/// what it has; false when a signal cut the sleep short.
+///
+/// Not iceoryx2's `timed_wait`: it sleeps in `recv` with `SO_RCVTIMEO`,
+/// which the kernel counts in jiffies, so a 1 ms wait lasted 6–8 ms here
+/// (HZ 250), and a controller starved of states saw its stale cycles, and a
+/// dead peer, that much later. `ppoll(2)` on the listener's socket sleeps on
+/// a high-resolution timer.
+fn wait_readable(listener: &Listener<Ipc>, timeout: Duration) -> Result<bool> {
+    // SAFETY: the listener owns the descriptor for as long as it lives, and
+    // it outlives this call; ppoll only reads it.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut polled = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    let n = unsafe { libc::ppoll(&mut polled, 1, &ts, core::ptr::null()) };
+    if n < 0 {
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() == Some(libc::EINTR) {
+            return Ok(false);
+        }
+        return Err(ControllerError::Process(format!(
+            "waiting for the simulator's state event: {e}"
+        )));
+    }
+    if n > 0 {
+        match listener.try_wait(|_| {}) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(ipc("state event take")(e).into()),
+        }
+    }
+    Ok(true)
+}
+
 impl RobotLink for SimLink {
     fn receive_state(&mut self, timeout: Duration) -> Result<Option<JointState>> {
         let start = Instant::now();
@@ -127,12 +168,10 @@ impl RobotLink for SimLink {
                 Some(listener) if waited >= SPIN_FOR_STATE => {
                     // Notifications latch: one sent since the look above
                     // ends this wait at once.
-                    match listener.timed_wait(|_| {}, timeout - waited) {
-                        Ok(_) => {}
+                    if !wait_readable(listener, timeout - waited)? {
                         // A signal cut the sleep short: no state yet, and the
                         // process loop tells a stop from a SIGCONT.
-                        Err(ListenerWaitError::InterruptSignal) => return Ok(None),
-                        Err(e) => return Err(ipc("state event wait")(e).into()),
+                        return Ok(None);
                     }
                 }
                 _ => core::hint::spin_loop(),

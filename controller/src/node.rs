@@ -243,11 +243,14 @@ fn control_loop(
         }
         // Lockstep, once a wait has outlasted one 2 ms look: the simulator
         // holds (the planner thinks, perception works), so look and nap
-        // instead, leaving the cores to them.
-        let look = if cfg.lockstep && idle {
-            Duration::ZERO
-        } else {
-            Duration::from_millis(2)
+        // instead, leaving the cores to them. On the wall clock one look is
+        // one cycle: a state missing for a cycle is a stale tick (twenty
+        // brake, as the robot's own reflex), and a peer gone is seen within
+        // about a cycle even while no state comes.
+        let look = match (cfg.lockstep, idle) {
+            (true, true) => Duration::ZERO,
+            (true, false) => Duration::from_millis(2),
+            (false, _) => Duration::from_millis(1),
         };
         let Some(state) = link.receive_state(look)? else {
             if cfg.lockstep {
