@@ -11,7 +11,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{MotionKind, MotionRequest, MotionState};
+use duqim_shared::msg::{MotionKind, MotionRequest, MotionState, MotionStatus};
 use duqim_shared::panda::READY;
 use duqim_shared::services;
 
@@ -55,21 +55,22 @@ impl Proc {
         }
     }
 
-    fn sim(prefix: &str) -> Self {
-        let mut sim = Self::start(
-            &binary("duqim-sim"),
-            &[
-                "run",
-                "--family",
-                "orderly",
-                "--seed",
-                "1",
-                "--camera-period",
-                "0",
-                "--prefix",
-                prefix,
-            ],
-        );
+    /// `duqim-sim run` of orderly scene 1 under `prefix` (`extra`: its clock),
+    /// once it is ready.
+    fn sim(prefix: &str, extra: &[&str]) -> Self {
+        let mut args = vec![
+            "run",
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--camera-period",
+            "0",
+            "--prefix",
+            prefix,
+        ];
+        args.extend_from_slice(extra);
+        let mut sim = Self::start(&binary("duqim-sim"), &args);
         sim.wait_for("ready", Duration::from_secs(60));
         sim
     }
@@ -133,10 +134,65 @@ impl Drop for Proc {
     }
 }
 
+/// A long motion (joint 1 by 1 rad at a tenth of the limits) that this test
+/// sends as if it were the planner, and its status as the controller reports it.
+struct Motion {
+    request: MotionRequest,
+    requests: iceoryx2::port::publisher::Publisher<services::Ipc, MotionRequest, ()>,
+    status: iceoryx2::port::subscriber::Subscriber<services::Ipc, MotionStatus, ()>,
+    last: Option<MotionStatus>,
+}
+
+impl Motion {
+    fn open(node: &iceoryx2::node::Node<services::Ipc>, prefix: &str, id: u64) -> Self {
+        let mut target = READY;
+        target[0] += 1.0;
+        Self {
+            request: MotionRequest {
+                id,
+                kind: MotionKind::JointTarget.code(),
+                _pad: 0,
+                q_target: target,
+                velocity_scale: 0.1,
+                acceleration_scale: 0.1,
+            },
+            requests: services::publisher(node, prefix, &services::MOTION_REQUEST).unwrap(),
+            status: services::subscriber(node, prefix, &services::MOTION_STATUS).unwrap(),
+            last: None,
+        }
+    }
+
+    /// Sends the request again: a new one the first time, a heartbeat after.
+    fn heartbeat(&self) {
+        self.requests.send_copy(self.request).unwrap();
+    }
+
+    /// Waits until the motion's status is `want` (heartbeating it meanwhile
+    /// when `heartbeat`); the status then.
+    fn until(&mut self, want: MotionState, within: Duration, heartbeat: bool) -> MotionStatus {
+        let t = Instant::now();
+        while t.elapsed() < within {
+            if heartbeat {
+                self.heartbeat();
+            }
+            while let Some(s) = self.status.receive().unwrap() {
+                self.last = Some(*s.payload());
+            }
+            if let Some(s) = self.last.filter(|s| s.request_id == self.request.id)
+                && s.decode().unwrap().0 == want
+            {
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        panic!("no {want:?} in {within:?}; last status {:?}", self.last);
+    }
+}
+
 #[test]
 fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() {
     let prefix = format!("test-dead-sim-{}/", std::process::id());
-    let mut sim = Proc::sim(&prefix);
+    let mut sim = Proc::sim(&prefix, &[]);
     let mut ctl = Proc::controller(&prefix);
     let pid = sim.child.id();
     ctl.wait_for(
@@ -165,7 +221,7 @@ fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() 
 #[test]
 fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
     let prefix = format!("test-dead-planner-{}/", std::process::id());
-    let _sim = Proc::sim(&prefix);
+    let _sim = Proc::sim(&prefix, &[]);
     let mut ctl = Proc::controller(&prefix);
     ctl.wait_for("ready", Duration::from_secs(30));
     // A process named duqim-planner: the latency tool waits for frames that
@@ -192,39 +248,9 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
     // heartbeats; the controller cannot tell who sent it, only that its
     // command source, the planner, goes.
     let node = services::node(&format!("test-dead-planner-{}", std::process::id())).unwrap();
-    let requests = services::publisher(&node, &prefix, &services::MOTION_REQUEST).unwrap();
-    let status = services::subscriber(&node, &prefix, &services::MOTION_STATUS).unwrap();
+    let mut motion = Motion::open(&node, &prefix, 41);
     let states = services::subscriber(&node, &prefix, &services::PANDA_STATE).unwrap();
-    let mut target = READY;
-    target[0] += 1.0;
-    let request = MotionRequest {
-        id: 41,
-        kind: MotionKind::JointTarget.code(),
-        _pad: 0,
-        q_target: target,
-        velocity_scale: 0.1,
-        acceleration_scale: 0.1,
-    };
-    let mut last = None;
-    let mut saw = |want: MotionState, within: Duration, heartbeat: bool| {
-        let t = Instant::now();
-        while t.elapsed() < within {
-            if heartbeat {
-                requests.send_copy(request).unwrap();
-            }
-            while let Some(s) = status.receive().unwrap() {
-                last = Some(*s.payload());
-            }
-            if let Some(s) = last.filter(|s| s.request_id == request.id)
-                && s.decode().unwrap().0 == want
-            {
-                return s;
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        panic!("no {want:?} in {within:?}; last status {last:?}");
-    };
-    saw(MotionState::Running, Duration::from_secs(20), true);
+    motion.until(MotionState::Running, Duration::from_secs(20), true);
     // Under way: joint 1 has moved 0.01 rad (at whatever pace this machine
     // gives the lockstep pair).
     let t = Instant::now();
@@ -234,7 +260,7 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
             t.elapsed() < Duration::from_secs(20),
             "joint 1 moved {moved} rad in 20 s"
         );
-        requests.send_copy(request).unwrap();
+        motion.heartbeat();
         while let Some(s) = states.receive().unwrap() {
             moved = s.payload().q[0] - READY[0];
         }
@@ -244,7 +270,7 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
     let _ = planner.child.wait();
     // No more heartbeats from here: only the planner's death can stop it
     // before its heartbeat timeout, and the log says which did.
-    let aborted = saw(MotionState::Aborted, Duration::from_secs(10), false);
+    let aborted = motion.until(MotionState::Aborted, Duration::from_secs(10), false);
     assert_eq!(
         aborted.decode().unwrap().1,
         duqim_shared::msg::MotionError::Watchdog
@@ -303,7 +329,7 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
 #[test]
 fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
     let prefix = format!("test-dead-ctl-{}/", std::process::id());
-    let mut sim = Proc::sim(&prefix);
+    let mut sim = Proc::sim(&prefix, &[]);
     let mut ctl = Proc::controller(&prefix);
     ctl.wait_for("ready", Duration::from_secs(30));
     std::thread::sleep(Duration::from_secs(1));
@@ -321,22 +347,7 @@ fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
 #[test]
 fn a_sleeping_realtime_controller_starved_of_states_by_a_frozen_simulator_brakes() {
     let prefix = format!("test-starved-{}/", std::process::id());
-    let mut sim = Proc::start(
-        &binary("duqim-sim"),
-        &[
-            "run",
-            "--realtime",
-            "--family",
-            "orderly",
-            "--seed",
-            "1",
-            "--camera-period",
-            "0",
-            "--prefix",
-            &prefix,
-        ],
-    );
-    sim.wait_for("ready", Duration::from_secs(60));
+    let sim = Proc::sim(&prefix, &["--realtime"]);
     // Realtime, and no --spin: it sleeps until each state's event.
     let mut ctl = Proc::start(
         std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
@@ -344,43 +355,13 @@ fn a_sleeping_realtime_controller_starved_of_states_by_a_frozen_simulator_brakes
     );
     ctl.wait_for("ready", Duration::from_secs(30));
     let node = services::node(&format!("test-starved-{}", std::process::id())).unwrap();
-    let requests = services::publisher(&node, &prefix, &services::MOTION_REQUEST).unwrap();
-    let status = services::subscriber(&node, &prefix, &services::MOTION_STATUS).unwrap();
-    let mut target = READY;
-    target[0] += 1.0;
-    let request = MotionRequest {
-        id: 9,
-        kind: MotionKind::JointTarget.code(),
-        _pad: 0,
-        q_target: target,
-        velocity_scale: 0.1,
-        acceleration_scale: 0.1,
-    };
-    let mut last = None;
-    let mut saw = |want: MotionState, within: Duration, heartbeat: bool| {
-        let t = Instant::now();
-        while t.elapsed() < within {
-            if heartbeat {
-                requests.send_copy(request).unwrap();
-            }
-            while let Some(s) = status.receive().unwrap() {
-                last = Some(*s.payload());
-            }
-            if let Some(s) = last.filter(|s| s.request_id == request.id)
-                && s.decode().unwrap().0 == want
-            {
-                return s;
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        panic!("no {want:?} in {within:?}; last status {last:?}");
-    };
-    saw(MotionState::Running, Duration::from_secs(20), true);
+    let mut motion = Motion::open(&node, &prefix, 9);
+    motion.until(MotionState::Running, Duration::from_secs(20), true);
     // Frozen for 0.3 s: ten times the states the watchdog waits for.
     sim.signal(libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(300));
     sim.signal(libc::SIGCONT);
-    let aborted = saw(MotionState::Aborted, Duration::from_secs(10), true);
+    let aborted = motion.until(MotionState::Aborted, Duration::from_secs(10), true);
     assert_eq!(
         aborted.decode().unwrap().1,
         duqim_shared::msg::MotionError::Watchdog

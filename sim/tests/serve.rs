@@ -55,6 +55,18 @@ impl Drop for Sim {
     }
 }
 
+/// Valid depth on more than half the frame: the camera sees the bin.
+fn assert_sees_the_bin(layout: &duqim_shared::msg::FrameLayout, payload: &[u8]) {
+    let valid_depth = (0..layout.height)
+        .flat_map(|v| (0..layout.width).map(move |u| (u, v)))
+        .filter(|&(u, v)| layout.depth_at(payload, u, v).is_some_and(|d| d > 0.1))
+        .count();
+    assert!(
+        valid_depth > layout.width * layout.height / 2,
+        "the camera sees the bin"
+    );
+}
+
 struct Controller {
     _node: Node<Ipc>,
     state: Subscriber<Ipc, JointState, ()>,
@@ -158,18 +170,7 @@ fn lockstep_serves_states_frames_and_truth_and_stops_cleanly() {
     assert!(
         (header.camera_pose.to_affine().translation - expected_pose.translation).length() < 0.01
     );
-    let valid_depth = (0..layout.height)
-        .flat_map(|v| (0..layout.width).map(move |u| (u, v)))
-        .filter(|&(u, v)| {
-            layout
-                .depth_at(frame.payload(), u, v)
-                .is_some_and(|d| d > 0.1)
-        })
-        .count();
-    assert!(
-        valid_depth > layout.width * layout.height / 2,
-        "the camera sees the bin"
-    );
+    assert_sees_the_bin(&layout, frame.payload());
     drop(frame);
 
     // Ground truth, for the scorer.
@@ -361,18 +362,7 @@ fn realtime_frames_render_on_the_camera_thread_and_their_truth_follows() {
     let layout = header
         .validate(frame.payload().len())
         .expect("a well-formed frame");
-    let valid_depth = (0..layout.height)
-        .flat_map(|v| (0..layout.width).map(move |u| (u, v)))
-        .filter(|&(u, v)| {
-            layout
-                .depth_at(frame.payload(), u, v)
-                .is_some_and(|d| d > 0.1)
-        })
-        .count();
-    assert!(
-        valid_depth > layout.width * layout.height / 2,
-        "the camera sees the bin"
-    );
+    assert_sees_the_bin(&layout, frame.payload());
     drop(frame);
     // The clock ran on while the frame rendered, and the frame's ground
     // truth (its visible fractions) comes after it, stamped with its number.
