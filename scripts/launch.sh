@@ -10,7 +10,7 @@
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
 #                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock] [--lockstep-sleep]
-#                     [--spin] [--no-rt]
+#                     [--spin] [--no-rt] [--workcell FILE.toml]
 #
 # Lockstep (the default) runs with the planner holding the simulator's clock:
 # simulated time stops while perception and the planner think, so the same
@@ -79,6 +79,7 @@ while [[ $# -gt 0 ]]; do
     --run) RUN="$2"; shift 2 ;;
     --latency-frames) LATENCY_FRAMES="$2"; REALTIME=1; shift 2 ;;
     --scene) SCENE="$2"; shift 2 ;;
+    --workcell) WORKCELL="$2"; shift 2 ;;
     --bin-dir) bin="$2"; build=0; shift 2 ;;
     --no-build) build=0; shift ;;
     --robot) ROBOT="$2"; shift 2 ;;
@@ -117,6 +118,8 @@ in_range SAFE_THRESHOLD "$SAFE_THRESHOLD" 0 1
 in_range READY_TIMEOUT "$READY_TIMEOUT" 1 86400
 in_range REPLY_TIMEOUT "$REPLY_TIMEOUT" 1 86400
 [[ "$MAX_VIEWS" =~ ^[0-9]+$ && "$MAX_ACTIONS" =~ ^[1-9][0-9]*$ ]] || { echo "launch: MAX_VIEWS and MAX_ACTIONS must be whole numbers (MAX_ACTIONS at least 1)" >&2; exit 2; }
+WORKCELL="${WORKCELL:-config/workcell.toml}"
+[[ -f "$WORKCELL" ]] || { echo "launch: workcell description $WORKCELL not found (--workcell FILE, or WORKCELL in $config)" >&2; exit 2; }
 if [[ "$GRASPS" == network && ! -f "$GRASP_MODEL" ]]; then echo "launch: grasp model $GRASP_MODEL not found (--grasp-model)" >&2; exit 2; fi
 
 # Set-up: release binaries, and ONNX Runtime from the PyPI wheel.
@@ -179,22 +182,27 @@ start() { # name logfile command...
   echo "launch: started $name (pid $!)" >&2
 }
 
+# Returns 2 when a process refused its set-up (it exited 2: a bad option or
+# file, named in its log), else 3 (a process died or never became ready).
 wait_ready() { # name logfile
   local name="$1" log="$2" t=0
   while ! grep -q "ready" "$log" 2>/dev/null; do
-    local k
+    local k code
     for k in "${!pids[@]}"; do
       if ! running "${pids[$k]}"; then
-        echo "launch: ${names[$k]} exited before $name was ready; its log:" >&2
+        wait "${pids[$k]}" 2>/dev/null
+        code=$?
+        echo "launch: ${names[$k]} exited (code $code) before $name was ready; its log:" >&2
         tail -n 20 "$out/${names[$k]}.log" >&2
-        return 1
+        ((code == 2)) && return 2
+        return 3
       fi
     done
     sleep 0.1
     t=$((t + 1))
     if ((t > READY_TIMEOUT * 10)); then
       echo "launch: $name not ready after $READY_TIMEOUT s (log: $log)" >&2
-      return 1
+      return 3
     fi
   done
 }
@@ -223,8 +231,8 @@ for ((k = 0; k < EPISODES; k++)); do
   unscored=()
   if [[ "$ROBOT" == sim ]]; then
     start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
-      --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix"
-    wait_ready duqim-sim "$out/duqim-sim.log" || { status=3; break; }
+      --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix" --workcell "$WORKCELL"
+    wait_ready duqim-sim "$out/duqim-sim.log" || { status=$?; break; }
     start duqim-controller "$out/duqim-controller.log" "$bin/duqim-controller" run --robot sim --prefix "$prefix" "${ctl_clock[@]}"
   else
     # A real robot: the controller republishes its states; a driver gives frames.
@@ -234,25 +242,25 @@ for ((k = 0; k < EPISODES; k++)); do
     start camera "$out/camera.log" $CAMERA_CMD --prefix "$prefix"
     unscored=(--unscored)
   fi
-  wait_ready duqim-controller "$out/duqim-controller.log" || { status=3; break; }
+  wait_ready duqim-controller "$out/duqim-controller.log" || { status=$?; break; }
   if [[ "$PERCEPTION" == adjnet ]]; then
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend adjnet \
       --model "$MODEL" --threshold "$OBJECT_THRESHOLD" --nms "$OBJECT_NMS" \
-      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix"
+      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix" --workcell "$WORKCELL"
   else
     # shellcheck disable=SC2086
     start duqim-perception "$out/duqim-perception.log" "$bin/duqim-perception" run --backend oracle \
       $ORACLE_NOISE --oracle-seed "${ORACLE_SEED:-$seed}" \
-      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix"
+      --grasps "$GRASPS" --grasp-model "$GRASP_MODEL" --prefix "$prefix" --workcell "$WORKCELL"
   fi
-  wait_ready duqim-perception "$out/duqim-perception.log" || { status=3; break; }
+  wait_ready duqim-perception "$out/duqim-perception.log" || { status=$?; break; }
   if ((LATENCY_FRAMES > 0)); then
     "$bin/duqim-planner" latency --policy "$POLICY" --prefix "$prefix" --frames "$LATENCY_FRAMES" \
-      --timeout "$REPLY_TIMEOUT" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
+      --timeout "$REPLY_TIMEOUT" --workcell "$WORKCELL" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   else
     "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
       --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
-      --timeout "$REPLY_TIMEOUT" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
+      --timeout "$REPLY_TIMEOUT" --workcell "$WORKCELL" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
       --label "perception=$PERCEPTION" \
       --label "grasp_model=$(basename "$GRASP_MODEL")" --label "clock=$clock_name" --label "host=$(hostname)" \
       "${unscored[@]}" "${planner_clock[@]}" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &

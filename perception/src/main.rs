@@ -90,6 +90,10 @@ enum Command {
         /// Oracle: noise seed.
         #[arg(long, default_value_t = 0)]
         oracle_seed: u64,
+        /// The cell's description (config/workcell.toml): grasps stay inside
+        /// its bin. Without it, the standard cell.
+        #[arg(long)]
+        workcell: Option<PathBuf>,
     },
     /// VMRN metrics (OR, OP, IA), calibration and latency of a model on a data set.
     Eval {
@@ -173,6 +177,7 @@ fn run(cli: Cli) -> Result<()> {
             grasps,
             grasp_model,
             prefix,
+            workcell,
             max_frames,
             idle_timeout,
             oracle_miss,
@@ -182,6 +187,7 @@ fn run(cli: Cli) -> Result<()> {
             oracle_seed,
         } => {
             check_options(threads, Some(nms))?;
+            let cell = duqim_shared::workcell::Workcell::from_arg(workcell.as_deref())?;
             let idle_timeout = idle_timeout
                 .map(|s| duqim_shared::validate::seconds("--idle-timeout", s))
                 .transpose()
@@ -224,7 +230,10 @@ fn run(cli: Cli) -> Result<()> {
                 prefix,
                 backend,
                 grasps,
-                grasp: GraspConfig::default(),
+                grasp: GraspConfig {
+                    bin: cell.bin,
+                    ..GraspConfig::default()
+                },
                 max_frames,
                 idle_timeout,
             })?;

@@ -158,7 +158,7 @@ pub fn estimate(
     out.boxes[..n].copy_from_slice(&boxes[..n]);
     out.n_objects = n as u32;
     for (i, b) in boxes[..n].iter().enumerate() {
-        if let Some(p) = object_position(frame, b) {
+        if let Some(p) = object_position(frame, b, &grasp_cfg.bin) {
             out.positions[i] = p.as_vec3().to_array();
             out.position_valid |= 1 << i;
         }

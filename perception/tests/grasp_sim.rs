@@ -261,6 +261,7 @@ fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
         let f = render(&world.snapshot(), &pose, &cam, 3);
         let labels = grasp_labels(
             &world.snapshot(),
+            &duqim_shared::workcell::BIN,
             &pose,
             &cam,
             &f,
@@ -365,11 +366,20 @@ fn detections_of_the_bin_itself_have_no_object_position() {
     // The +y wall (inner face at y = 0.22) and the bare floor beside the cube.
     let wall = box_of(DVec3::new(0.40, 0.20, 0.01), DVec3::new(0.46, 0.24, 0.07));
     let floor = box_of(DVec3::new(0.60, 0.10, 0.01), DVec3::new(0.64, 0.14, 0.012));
-    assert_eq!(object_position(&view, &wall), None);
-    assert_eq!(object_position(&view, &floor), None);
+    let bin = duqim_shared::workcell::BIN;
+    assert_eq!(object_position(&view, &wall, &bin), None);
+    assert_eq!(object_position(&view, &floor, &bin), None);
     // The cube at (0.45, 0.08), top at 0.051.
     let cube = box_of(DVec3::new(0.43, 0.06, 0.011), DVec3::new(0.47, 0.10, 0.051));
-    let p = object_position(&view, &cube).expect("the cube has a position");
+    // The cell's description, not a constant, says where the bin is: in a
+    // cell whose bin ends at y = 0.05 the cube lies outside it.
+    let narrow = duqim_shared::workcell::Container {
+        centre: DVec3::new(0.5, -0.1, 0.01),
+        half_inner: [0.17, 0.15],
+        ..bin
+    };
+    assert_eq!(object_position(&view, &cube, &narrow), None);
+    let p = object_position(&view, &cube, &bin).expect("the cube has a position");
     assert!(
         (p.x - 0.45).abs() < 0.01 && (p.y - 0.08).abs() < 0.01,
         "{p}"

@@ -1,12 +1,13 @@
 //! `duqim-planner run`: one bin-clearing episode; prints and writes its figures.
 //! `table`: Table III from episode JSON; `latency`: the frame → decision probe.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use duqim_planner::decision::{DecisionConfig, Policy};
 use duqim_planner::episode::{EpisodeConfig, run_episode};
+use duqim_planner::workcell::Workcell;
 use duqim_planner::{PlannerError, Result};
 use duqim_shared::exit::ExitStatus;
 
@@ -61,6 +62,10 @@ enum Command {
         /// the episode repeats exactly at any load.
         #[arg(long)]
         planner_clock: bool,
+        /// The cell's description (config/workcell.toml); without it, the
+        /// standard cell the simulator builds by default.
+        #[arg(long)]
+        workcell: Option<PathBuf>,
     },
     /// Time frames from capture to decision (simulator in --realtime mode);
     /// prints a percentile table. The arm stays where it is.
@@ -77,6 +82,10 @@ enum Command {
         /// Seconds to wait for another process before giving up.
         #[arg(long, default_value_t = 60.0)]
         timeout: f64,
+        /// The cell's description (config/workcell.toml); without it, the
+        /// standard cell.
+        #[arg(long)]
+        workcell: Option<PathBuf>,
     },
     /// Aggregate episode JSON files into the Table III layout.
     Table {
@@ -97,7 +106,8 @@ fn run(cli: Cli) -> Result<()> {
             frames,
             policy,
             timeout,
-        } => latency(&prefix, frames, policy, timeout),
+            workcell,
+        } => latency(&prefix, frames, policy, timeout, workcell.as_deref()),
         run @ Command::Run { .. } => episode(run),
     }
 }
@@ -132,12 +142,18 @@ fn usage(e: duqim_shared::Error) -> PlannerError {
     PlannerError::Config(e.to_string())
 }
 
-fn latency(prefix: &str, frames: usize, policy: Policy, timeout: f64) -> Result<()> {
+fn latency(
+    prefix: &str,
+    frames: usize,
+    policy: Policy,
+    timeout: f64,
+    workcell: Option<&Path>,
+) -> Result<()> {
     duqim_shared::validate::count("--frames", frames as u64, 1, 1_000_000).map_err(usage)?;
     let timeout = duqim_shared::validate::seconds("--timeout", timeout).map_err(usage)?;
+    let cell = Workcell::from_arg(workcell)?;
     let mut robot = duqim_planner::robot::Robot::open(prefix)?;
     robot.timeout = timeout;
-    let cell = duqim_planner::workcell::Workcell::default();
     let views = duqim_planner::views::candidate_views(&cell);
     let cfg = DecisionConfig::default();
     let report = duqim_planner::latency::probe(&mut robot, frames, policy, &cfg, &views)?;
@@ -158,6 +174,7 @@ fn episode(command: Command) -> Result<()> {
         label,
         unscored,
         planner_clock,
+        workcell,
     } = command
     else {
         return Err(PlannerError::Config("not a run command".into()));
@@ -176,6 +193,7 @@ fn episode(command: Command) -> Result<()> {
         timeout,
         scored: !unscored,
         planner_clock,
+        cell: Workcell::from_arg(workcell.as_deref())?,
         ..EpisodeConfig::default()
     };
     let score = run_episode(&cfg)?;

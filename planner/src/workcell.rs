@@ -9,26 +9,7 @@ use glam::{DAffine3, DMat3, DVec3};
 
 use crate::error::{PlannerError, Result};
 
-pub use duqim_shared::workcell::Container;
-
-/// The cell.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Workcell {
-    /// Where the objects are.
-    pub bin: Container,
-    /// Where grasped objects go.
-    pub drop_off: Container,
-}
-
-impl Default for Workcell {
-    /// The shared cell, which the simulator builds.
-    fn default() -> Self {
-        Self {
-            bin: duqim_shared::workcell::BIN,
-            drop_off: duqim_shared::workcell::DROP_OFF,
-        }
-    }
-}
+pub use duqim_shared::workcell::{Container, Workcell};
 
 /// A TCP pose pointing straight down at `p`, fingers closing along `closing`.
 pub fn top_down(p: DVec3, closing: DVec3) -> DAffine3 {

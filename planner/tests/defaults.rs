@@ -45,3 +45,18 @@ fn the_launcher_config_states_the_libraries_defaults() {
     close("OBJECT_THRESHOLD", f64::from(OBJECT_THRESHOLD));
     close("OBJECT_NMS", f64::from(NMS_IOU));
 }
+
+#[test]
+fn the_launcher_gives_every_process_the_standard_cells_description() {
+    let conf = launch_conf();
+    let file = conf
+        .get("WORKCELL")
+        .expect("config/launch.conf has WORKCELL");
+    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(file);
+    let cell = duqim_shared::workcell::Workcell::load(&path).expect("WORKCELL loads");
+    assert_eq!(
+        cell,
+        EpisodeConfig::default().cell,
+        "{file} and the planner's default cell differ"
+    );
+}

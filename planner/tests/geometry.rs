@@ -67,7 +67,7 @@ fn look(world: &World, truth_world: &mut World, pose: DAffine3, seed: u64) -> Se
     let positions = view
         .boxes
         .iter()
-        .map(|b| object_position(&frame, b))
+        .map(|b| object_position(&frame, b, &duqim_shared::workcell::BIN))
         .collect();
     Seen { view, positions }
 }

@@ -475,6 +475,40 @@ fn sigterm_to_the_launcher_mid_grasp_stops_the_planner_first_and_tears_down_in_s
     assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }
 
+/// A cell description the processes refuse stops the launch as bad set-up
+/// (exit 2), with the file and what was wrong with it in the message.
+#[test]
+fn a_workcell_the_simulator_refuses_is_bad_set_up_and_named() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let good = std::fs::read_to_string(root().join("config/workcell.toml")).unwrap();
+    let bad = std::env::temp_dir().join(format!("duqim-bad-cell-{}.toml", std::process::id()));
+    std::fs::write(
+        &bad,
+        good.replacen("wall_height = 0.06", "wall_height = 6.0", 1),
+    )
+    .unwrap();
+    let out = out_dir("badcell");
+    let result = launch(
+        &out,
+        &[
+            "--scene",
+            "planner/tests/stack.toml",
+            "--workcell",
+            bad.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
+    let _ = std::fs::remove_file(&bad);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("workcell description") && stderr.contains("wall_height = 6"),
+        "{stderr}"
+    );
+    assert_started_gone(stderr.lines());
+}
+
 #[test]
 fn bad_planner_settings_are_refused_before_any_process_starts() {
     let conf = std::fs::read_to_string(root().join("config/launch.conf")).unwrap();
@@ -581,9 +615,10 @@ fn a_failed_start_stops_what_it_started_and_calls_none_of_its_files_stale() {
     let result = child.wait_with_output().unwrap();
     let _ = std::fs::remove_file(&bad);
     let stderr = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(3), "{stderr}");
+    // Perception refused its set-up (exit 2), so the launcher exits 2 too.
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("duqim-perception exited before duqim-perception was ready"),
+        stderr.contains("duqim-perception exited (code 2) before duqim-perception was ready"),
         "{stderr}"
     );
     assert!(!stderr.contains("more iceoryx2 files"), "{stderr}");

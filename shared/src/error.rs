@@ -74,6 +74,17 @@ pub enum Error {
         /// iceoryx2's own error.
         detail: String,
     },
+    /// A workcell description that cannot be read or used.
+    #[error(
+        "workcell description {path}: {detail}; see config/workcell.toml for the \
+         format (metres, robot base frame)"
+    )]
+    Workcell {
+        /// The file.
+        path: String,
+        /// What was wrong with it.
+        detail: String,
+    },
     /// Inverse kinematics found no solution within tolerance.
     #[error(
         "inverse kinematics did not converge after {iterations} iterations \

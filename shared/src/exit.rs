@@ -32,7 +32,8 @@ impl ExitStatus for crate::Error {
             | Self::OutOfRange { .. }
             | Self::Dimension { .. }
             | Self::Capacity { .. }
-            | Self::UnknownCode { .. } => USAGE,
+            | Self::UnknownCode { .. }
+            | Self::Workcell { .. } => USAGE,
             Self::Association(_) | Self::Ipc { .. } | Self::IkNotConverged { .. } => FAILED,
         }
     }

@@ -1,11 +1,20 @@
 //! The cell's fixed geometry: the bin the robot clears and the drop-off box.
 //!
-//! A real cell is measured once and configured; the simulator builds exactly
-//! this cell, and the planner plans in it. The bin is shallow (6 cm walls) on
-//! purpose: the Franka Hand's 20 cm housing sits 5 cm above its fingertips,
-//! and deeper walls would leave objects near them out of reach from above.
+//! A real cell is measured once and described in one file
+//! (`config/workcell.toml`, read by [`Workcell::load`]); the simulator builds
+//! the cell it describes, perception keeps grasps inside its bin and the
+//! planner plans in it. [`Workcell::STANDARD`] is the cell the experiments
+//! use, and the committed file states exactly it (a test checks). The bin is
+//! shallow (6 cm walls) on purpose: the Franka Hand's 20 cm housing sits 5 cm
+//! above its fingertips, and deeper walls would leave objects near them out of
+//! reach from above.
+
+use std::path::Path;
 
 use glam::{DVec2, DVec3};
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
 
 /// An open box on the table: inner floor centre, inner half sizes, walls (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,9 +85,192 @@ pub const DROP_OFF: Container = Container {
     thickness: 0.01,
 };
 
+/// The whole cell: where the objects are and where grasped objects go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Workcell {
+    /// The bin the robot clears.
+    pub bin: Container,
+    /// The box cleared objects are set down in.
+    pub drop_off: Container,
+}
+
+impl Default for Workcell {
+    fn default() -> Self {
+        Self::STANDARD
+    }
+}
+
+/// A container as the description file states it (m, base frame).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContainerFile {
+    centre: [f64; 3],
+    half_inner: [f64; 2],
+    wall_height: f64,
+    thickness: f64,
+}
+
+/// The description file: `[bin]` and `[drop_off]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WorkcellFile {
+    bin: ContainerFile,
+    drop_off: ContainerFile,
+}
+
+impl From<ContainerFile> for Container {
+    fn from(c: ContainerFile) -> Self {
+        Self {
+            centre: DVec3::from_array(c.centre),
+            half_inner: c.half_inner,
+            wall_height: c.wall_height,
+            thickness: c.thickness,
+        }
+    }
+}
+
+/// Farthest a container's centre may be from the robot's base axis (m): the
+/// Panda reaches 0.855 m, and a grasp needs the hand above the floor.
+const MAX_REACH: f64 = 0.8;
+
+impl Workcell {
+    /// The cell the experiments use; `config/workcell.toml` states it.
+    pub const STANDARD: Workcell = Workcell {
+        bin: BIN,
+        drop_off: DROP_OFF,
+    };
+
+    /// Reads and checks a description file (TOML, `[bin]` and `[drop_off]`,
+    /// each with `centre`, `half_inner`, `wall_height` and `thickness` in
+    /// metres in the robot's base frame).
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Workcell {
+            path: path.display().to_string(),
+            detail: format!("cannot read it: {e}"),
+        })?;
+        Self::parse(&text).map_err(|e| match e {
+            Error::Workcell { detail, .. } => Error::Workcell {
+                path: path.display().to_string(),
+                detail,
+            },
+            other => other,
+        })
+    }
+
+    /// The cell a process works in: the file given with `--workcell`, or
+    /// [`Workcell::STANDARD`] without one.
+    pub fn from_arg(path: Option<&Path>) -> Result<Self> {
+        path.map_or(Ok(Self::STANDARD), Self::load)
+    }
+
+    /// Parses and checks a description (see [`Workcell::load`]).
+    pub fn parse(text: &str) -> Result<Self> {
+        let bad = |detail: String| Error::Workcell {
+            path: "<text>".into(),
+            detail,
+        };
+        let file: WorkcellFile = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let cell = Self {
+            bin: file.bin.into(),
+            drop_off: file.drop_off.into(),
+        };
+        cell.check().map_err(bad)?;
+        Ok(cell)
+    }
+
+    /// Whether the cell can be built and worked in: finite sizes in sane
+    /// ranges, both containers within the arm's reach and apart.
+    fn check(&self) -> core::result::Result<(), String> {
+        for (name, c) in [("bin", &self.bin), ("drop_off", &self.drop_off)] {
+            let values = [
+                c.centre.x,
+                c.centre.y,
+                c.centre.z,
+                c.half_inner[0],
+                c.half_inner[1],
+                c.wall_height,
+                c.thickness,
+            ];
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(format!(
+                    "{name}: every value must be finite (NaN and Inf are rejected)"
+                ));
+            }
+            for (what, v, lo, hi) in [
+                ("half_inner[0]", c.half_inner[0], 0.05, 0.4),
+                ("half_inner[1]", c.half_inner[1], 0.05, 0.4),
+                ("wall_height", c.wall_height, 0.01, 0.3),
+                ("thickness", c.thickness, 0.002, 0.05),
+                ("centre[2]", c.centre.z, -0.1, 0.3),
+            ] {
+                if !(lo..=hi).contains(&v) {
+                    return Err(format!(
+                        "{name}.{what} = {v} m is outside [{lo}, {hi}] m; sizes are in metres"
+                    ));
+                }
+            }
+            let reach = c.centre.truncate().length();
+            if !(0.25..=MAX_REACH).contains(&reach) {
+                return Err(format!(
+                    "{name}: its centre is {reach:.3} m from the robot's base axis; \
+                     the Panda works between 0.25 and {MAX_REACH} m from it"
+                ));
+            }
+        }
+        let (b, d) = (&self.bin, &self.drop_off);
+        let apart = |k: usize, bh: f64, dh: f64| {
+            (b.centre[k] - d.centre[k]).abs() >= bh + dh + b.thickness + d.thickness
+        };
+        if !apart(0, b.half_inner[0], d.half_inner[0])
+            && !apart(1, b.half_inner[1], d.half_inner[1])
+        {
+            return Err("the bin and the drop-off box overlap; move one of them".into());
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const STANDARD_FILE: &str = include_str!("../../config/workcell.toml");
+
+    #[test]
+    fn the_committed_description_is_the_standard_cell() {
+        assert_eq!(Workcell::parse(STANDARD_FILE).unwrap(), Workcell::STANDARD);
+    }
+
+    #[test]
+    fn bad_descriptions_are_refused_with_what_was_wrong() {
+        let cases = [
+            ("wall_height = 0.06", "wall_height = nan", "finite"),
+            ("wall_height = 0.06", "wall_height = 6.0", "wall_height = 6"),
+            (
+                "centre = [0.5, 0.0, 0.01]",
+                "centre = [2.5, 0.0, 0.01]",
+                "base axis",
+            ),
+            (
+                "centre = [0.5, 0.0, 0.01]",
+                "centre = [0.25, 0.45, 0.01]",
+                "overlap",
+            ),
+            ("thickness = 0.01", "thickness = 0.01\ncolour = 3", "colour"),
+            ("[drop_off]", "[dropoff]", "dropoff"),
+        ];
+        for (from, to, says) in cases {
+            assert!(STANDARD_FILE.contains(from), "{from}");
+            let text = STANDARD_FILE.replacen(from, to, 1);
+            let err = Workcell::parse(&text).unwrap_err().to_string();
+            assert!(err.contains(says), "{to}: {err}");
+        }
+        let missing = Workcell::load(Path::new("/nonexistent/workcell.toml")).unwrap_err();
+        assert!(
+            missing.to_string().contains("/nonexistent/workcell.toml"),
+            "{missing}"
+        );
+    }
 
     #[test]
     fn containment_respects_the_margin_and_the_rim_is_above_the_floor() {

@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 
 use duqim_shared::MAX_OBJECTS;
 use duqim_shared::panda::{self, IkConfig, READY};
+use duqim_shared::workcell::Workcell;
 use glam::{DAffine3, DVec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
@@ -36,7 +37,7 @@ use rayon::prelude::*;
 use crate::camera::{CameraConfig, Frame, look_at, render};
 use crate::error::{Result, SimError};
 use crate::grasp_labels::{GraspLabels, LabelScope, grasp_labels};
-use crate::scene::{BIN, Family, ObjectFamily, generate};
+use crate::scene::{BinGeometry, Family, ObjectFamily, generate_in};
 use crate::world::World;
 
 /// What to generate.
@@ -64,6 +65,8 @@ pub struct DatasetConfig {
     pub min_pixels: usize,
     /// Show a progress bar.
     pub progress: bool,
+    /// The cell the scenes stand in.
+    pub cell: Workcell,
 }
 
 /// One annotated view (what the files hold).
@@ -78,13 +81,13 @@ pub struct ViewAnnotation {
 }
 
 /// A reachable camera pose looking into the bin.
-fn view_pose(rng: &mut ChaCha8Rng) -> Option<DAffine3> {
+fn view_pose(rng: &mut ChaCha8Rng, bin: &BinGeometry) -> Option<DAffine3> {
     let cfg = IkConfig::default();
     for _ in 0..50 {
         let target = DVec3::new(
-            f64::from(BIN.centre.x) + rng.random_range(-0.05..0.05),
-            f64::from(BIN.centre.y) + rng.random_range(-0.06..0.06),
-            f64::from(BIN.centre.z) + 0.03,
+            f64::from(bin.centre.x) + rng.random_range(-0.05..0.05),
+            f64::from(bin.centre.y) + rng.random_range(-0.06..0.06),
+            f64::from(bin.centre.z) + 0.03,
         );
         let distance = rng.random_range(0.35..0.55);
         let elevation = rng.random_range(50f64..88.0).to_radians();
@@ -265,7 +268,7 @@ fn rects(labels: &GraspLabels) -> Vec<serde_json::Value> {
 /// Renders and writes one scene's views; returns their annotations.
 fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
     let seed = cfg.seed + k as u64;
-    let scene = generate(cfg.family, seed, &cfg.catalogue, cfg.counts)?;
+    let scene = generate_in(&cfg.cell, cfg.family, seed, &cfg.catalogue, cfg.counts)?;
     let mut world = World::new(&scene)?;
     let truth = world.ground_truth();
     let snapshot = world.snapshot();
@@ -279,7 +282,7 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xD5EE_D5EE);
     let mut out = Vec::with_capacity(cfg.views);
     for v in 0..cfg.views {
-        let pose = view_pose(&mut rng).ok_or_else(|| {
+        let pose = view_pose(&mut rng, &BinGeometry::of(&cfg.cell.bin)).ok_or_else(|| {
             SimError::ImpossibleScene("no reachable camera view into the bin".into())
         })?;
         let frame = render(&snapshot, &pose, &cfg.camera, seed * 1000 + v as u64);
@@ -293,10 +296,26 @@ fn scene_views(cfg: &DatasetConfig, k: usize) -> Result<Vec<ViewAnnotation>> {
         crate::camera::write_png(&frame, &img).map_err(io(&img))?;
         let dp = cfg.out.join("Depth").join(format!("{id}.png"));
         write_depth_png(&frame, &dp).map_err(io(&dp))?;
-        let labels = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n, LabelScope::Scene);
+        let labels = grasp_labels(
+            &snapshot,
+            &cfg.cell.bin,
+            &pose,
+            &cfg.camera,
+            &frame,
+            n,
+            LabelScope::Scene,
+        );
         let gp = cfg.out.join("Grasp").join(format!("{id}.png"));
         write_grasp_png(&labels, &gp).map_err(io(&gp))?;
-        let own = grasp_labels(&snapshot, &pose, &cfg.camera, &frame, n, LabelScope::Object);
+        let own = grasp_labels(
+            &snapshot,
+            &cfg.cell.bin,
+            &pose,
+            &cfg.camera,
+            &frame,
+            n,
+            LabelScope::Object,
+        );
         let op = cfg.out.join("GraspObject").join(format!("{id}.png"));
         write_grasp_png(&own, &op).map_err(io(&op))?;
         let xp = cfg.out.join("Annotations").join(format!("{id}.xml"));
@@ -418,6 +437,7 @@ mod tests {
             camera: CameraConfig::d435_like(160, 120),
             min_pixels: 10,
             progress: false,
+            cell: Workcell::STANDARD,
         };
         let views = generate_dataset(&cfg).unwrap();
         assert_eq!(views.len(), 6);

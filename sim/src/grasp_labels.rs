@@ -26,7 +26,7 @@ use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
     GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
-use duqim_shared::workcell;
+use duqim_shared::workcell::Container;
 use glam::{DAffine3, DVec2, DVec3, Vec3A};
 
 use crate::camera::{CameraConfig, Frame};
@@ -68,6 +68,8 @@ pub enum LabelScope {
 #[derive(Clone, Copy)]
 struct Rays<'a> {
     snap: &'a Snapshot,
+    /// The bin the scene stands in.
+    bin: &'a Container,
     /// `Some(i)`: only object `i`, over the bin's floor.
     only: Option<usize>,
 }
@@ -85,7 +87,7 @@ impl Rays<'_> {
             Some(i) => Some(
                 self.snap
                     .nearest_where(origin, Vec3A::NEG_Z, 10.0, |p| p.tag == Tag::Object(i))
-                    .map_or((workcell::BIN.centre.z, Tag::Container), |h| {
+                    .map_or((self.bin.centre.z, Tag::Container), |h| {
                         (f64::from(FROM - h.t), Tag::Object(i))
                     }),
             ),
@@ -296,7 +298,7 @@ fn fits(rays: Rays, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     let walls = rays.only.is_none();
-    if walls && !workcell::BIN.pads_inside(c, d, opening) {
+    if walls && !rays.bin.pads_inside(c, d, opening) {
         return false;
     }
     let mut under: f64 = f64::NEG_INFINITY;
@@ -319,9 +321,11 @@ fn fits(rays: Rays, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let over_wall = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
         .into_iter()
         .any(|(u, v)| {
-            !workcell::BIN.contains_xy((c + d * u * half_l + e * v * half_w).extend(0.0), 0.0)
+            !rays
+                .bin
+                .contains_xy((c + d * u * half_l + e * v * half_w).extend(0.0), 0.0)
         });
-    if walls && over_wall && housing < workcell::BIN.rim_z() + CLEARANCE {
+    if walls && over_wall && housing < rays.bin.rim_z() + CLEARANCE {
         return false;
     }
     let (nl, nw) = (
@@ -369,9 +373,10 @@ fn centred(o: &Object, a: &Axis, p: DVec3) -> Option<f64> {
 const SYMMETRIC_ANGLES_DEG: [f64; 6] = [0.0, 30.0, -30.0, 60.0, -60.0, 90.0];
 
 /// The labels of `frame`, rendered from `camera_pose` with `cfg`, of the
-/// scene in `snap` with `n` objects, in `scope`.
+/// scene in `snap` with `n` objects standing in `bin`, in `scope`.
 pub fn grasp_labels(
     snap: &Snapshot,
+    bin: &Container,
     camera_pose: &DAffine3,
     cfg: &CameraConfig,
     frame: &Frame,
@@ -380,6 +385,7 @@ pub fn grasp_labels(
 ) -> GraspLabels {
     let rays = |i: usize| Rays {
         snap,
+        bin,
         only: (scope == LabelScope::Object).then_some(i),
     };
     let (w, h) = (frame.width as usize, frame.height as usize);

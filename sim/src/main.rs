@@ -6,8 +6,9 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use duqim_shared::exit::ExitStatus;
 use duqim_shared::panda::{PandaModel, READY};
+use duqim_shared::workcell::Workcell;
 use duqim_sim::camera::CameraConfig;
-use duqim_sim::scene::{Family, Generator, SceneFile, default_catalogue, generate};
+use duqim_sim::scene::{Family, Generator, SceneFile, default_catalogue, generate_in};
 use duqim_sim::server::{Clock, ServerConfig, serve};
 use duqim_sim::world::World;
 use duqim_sim::{Result, SimError};
@@ -67,6 +68,10 @@ struct DatasetArgs {
     /// Image height (px).
     #[arg(long, default_value_t = 240)]
     height: u32,
+    /// The cell's description (config/workcell.toml); without it, the
+    /// standard cell.
+    #[arg(long)]
+    workcell: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -84,6 +89,10 @@ struct SceneArgs {
     /// differences, as a person setting it up again would.
     #[arg(long, default_value_t = 0)]
     run: u64,
+    /// The cell's description (config/workcell.toml): the bin and the
+    /// drop-off box built. Without it, the standard cell.
+    #[arg(long)]
+    workcell: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -124,11 +133,13 @@ struct RunArgs {
 }
 
 fn build_world(args: &SceneArgs) -> Result<World> {
+    let cell = Workcell::from_arg(args.workcell.as_deref())?;
     let scene = match &args.scene {
-        Some(path) => SceneFile::load(path)?.build()?,
+        Some(path) => SceneFile::load(path)?.build_in(&cell)?,
         None => {
             let family = args.family;
-            generate(
+            generate_in(
+                &cell,
                 family,
                 args.seed,
                 &default_catalogue(),
@@ -210,6 +221,7 @@ fn dataset(args: &DatasetArgs) -> Result<()> {
         camera: CameraConfig::d435_like(args.width, args.height),
         min_pixels: 30,
         progress: true,
+        cell: Workcell::from_arg(args.workcell.as_deref())?,
     };
     let views = duqim_sim::dataset::generate_dataset(&cfg)?;
     let objects: usize = views.iter().map(|v| v.objects.len()).sum();

@@ -9,7 +9,6 @@ use duqim_shared::panda::limits::{
     FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
     GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
-use duqim_shared::workcell;
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use super::{GraspConfig, HeightMap};
@@ -51,7 +50,7 @@ pub(crate) fn hand_fits(
     // The bin is part of the cell, known without seeing it: pads whose
     // outer faces would cross a wall are not tried (a wall hidden
     // behind the object reads as free in the height map).
-    if !workcell::BIN.pads_inside(centre, a, opening) {
+    if !cfg.bin.pads_inside(centre, a, opening) {
         return None;
     }
     // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
@@ -80,9 +79,9 @@ pub(crate) fn hand_fits(
             let corner = centre
                 + a * u * (HAND_BODY_HALF_LENGTH + 0.005)
                 + across * v * (HAND_BODY_HALF_WIDTH + 0.005);
-            !workcell::BIN.contains_xy(corner.extend(0.0), 0.0)
+            !cfg.bin.contains_xy(corner.extend(0.0), 0.0)
         });
-    if over_wall && housing < workcell::BIN.rim_z() + cfg.clearance {
+    if over_wall && housing < cfg.bin.rim_z() + cfg.clearance {
         return None;
     }
     map.all_below(

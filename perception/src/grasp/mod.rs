@@ -16,6 +16,7 @@
 //!   space under them.
 
 use duqim_shared::msg::{BoundingBox, GraspCandidate};
+use duqim_shared::workcell::{self, Container};
 
 use crate::frame::FrameView;
 
@@ -46,6 +47,8 @@ pub struct GraspConfig {
     pub clearance: f64,
     /// Height-map cell size (m).
     pub cell: f64,
+    /// The bin the grasps must stay inside (the cell's description).
+    pub bin: Container,
 }
 
 impl Default for GraspConfig {
@@ -58,6 +61,7 @@ impl Default for GraspConfig {
             min_depth: 0.007,
             clearance: 0.003,
             cell: 0.003,
+            bin: workcell::BIN,
         }
     }
 }

@@ -15,7 +15,15 @@ fn labelled_in(scene: &str, eye: DVec3, scope: LabelScope) -> (GraspLabels, Fram
     let frame = render(&world.snapshot(), &pose, &cfg, 1);
     let n = world.objects().len();
     (
-        grasp_labels(&world.snapshot(), &pose, &cfg, &frame, n, scope),
+        grasp_labels(
+            &world.snapshot(),
+            &duqim_shared::workcell::BIN,
+            &pose,
+            &cfg,
+            &frame,
+            n,
+            scope,
+        ),
         frame,
         pose,
     )

@@ -29,12 +29,13 @@
 use std::path::Path;
 
 use duqim_shared::msg::ShapeKind;
+use duqim_shared::workcell::Workcell;
 use glam::{EulerRot, Quat, Vec3};
 use serde::Deserialize;
 
 use super::catalogue::{ObjectFamily, Texture, de_shape, validate_family};
-use super::generate::{Family, generate};
-use super::{BIN, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
+use super::generate::{Family, generate_in};
+use super::{BinGeometry, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
 use crate::error::{Result, SimError};
 
 /// A scene file as written.
@@ -115,8 +116,15 @@ impl SceneFile {
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// Builds the scene, validating everything.
+    /// Builds the scene in the standard cell ([`Workcell::STANDARD`]),
+    /// validating everything.
     pub fn build(&self) -> Result<Scene> {
+        self.build_in(&Workcell::STANDARD)
+    }
+
+    /// Builds the scene in `cell`, validating everything (a hand-built
+    /// object must lie inside `cell`'s bin).
+    pub fn build_in(&self, cell: &Workcell) -> Result<Scene> {
         match (self.family, self.objects.is_empty()) {
             (Some(_), false) => Err(SimError::ImpossibleScene(
                 "a scene file gives either `family` (generated) or `[[objects]]` (hand-built), not both".into(),
@@ -126,9 +134,9 @@ impl SceneFile {
             )),
             (Some(_), true) => {
                 let g = self.generator()?;
-                generate(g.family, self.seed, &g.catalogue, g.counts)
+                generate_in(cell, g.family, self.seed, &g.catalogue, g.counts)
             }
-            (None, false) => self.build_explicit(),
+            (None, false) => self.build_explicit(cell),
         }
     }
 
@@ -167,7 +175,8 @@ impl SceneFile {
         })
     }
 
-    fn build_explicit(&self) -> Result<Scene> {
+    fn build_explicit(&self, cell: &Workcell) -> Result<Scene> {
+        let bin = BinGeometry::of(&cell.bin);
         let n = self.objects.len();
         if n > duqim_shared::MAX_OBJECTS {
             return Err(SimError::ImpossibleScene(format!(
@@ -189,10 +198,10 @@ impl SceneFile {
             if !p.is_finite() || !Vec3::from_array(o.rpy).is_finite() {
                 return Err(bad("position and rpy must be finite".into()));
             }
-            if !BIN.contains_xy(p, 0.0) || p.z < BIN.centre.z {
+            if !bin.contains_xy(p, 0.0) || p.z < bin.centre.z {
                 return Err(bad(format!(
                     "position {:?} is not inside the bin (centre {:?}, inner half sizes {:?})",
-                    o.position, BIN.centre, BIN.half_inner
+                    o.position, bin.centre, bin.half_inner
                 )));
             }
             let volume = volume(o.shape, h);
@@ -226,6 +235,7 @@ impl SceneFile {
             seed: 0,
             objects: placed,
             settle: false,
+            cell: *cell,
         })
     }
 }

@@ -1,6 +1,7 @@
 //! Seeded scene generators for the paper's two experiment families.
 
 use duqim_shared::msg::ShapeKind;
+use duqim_shared::workcell::Workcell;
 use glam::{Quat, Vec2, Vec3};
 use rand::seq::IndexedRandom;
 use rand::{Rng, SeedableRng};
@@ -8,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
 use super::catalogue::{ObjectFamily, Role};
-use super::{BIN, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
+use super::{BinGeometry, ObjectSpec, PlacedObject, Scene, srgb_to_linear, volume};
 use crate::error::{Result, SimError};
 
 /// The experiment families.
@@ -131,14 +132,28 @@ fn pick<'a>(rng: &mut ChaCha8Rng, families: &[&'a ObjectFamily]) -> Option<&'a O
         .copied()
 }
 
-/// Generates a scene of `family` from `seed`, with between `counts.0` and
-/// `counts.1` objects drawn from `catalogue`. Deterministic for a seed.
+/// Generates a scene of `family` from `seed` in the standard cell
+/// ([`Workcell::STANDARD`]); see [`generate_in`].
 pub fn generate(
     family: Family,
     seed: u64,
     catalogue: &[ObjectFamily],
     counts: (usize, usize),
 ) -> Result<Scene> {
+    generate_in(&Workcell::STANDARD, family, seed, catalogue, counts)
+}
+
+/// Generates a scene of `family` from `seed` in `cell`'s bin, with between
+/// `counts.0` and `counts.1` objects drawn from `catalogue`. Deterministic
+/// for a seed and a cell.
+pub fn generate_in(
+    cell: &Workcell,
+    family: Family,
+    seed: u64,
+    catalogue: &[ObjectFamily],
+    counts: (usize, usize),
+) -> Result<Scene> {
+    let bin = BinGeometry::of(&cell.bin);
     let (lo, hi) = counts;
     if lo == 0 || lo > hi || hi > duqim_shared::MAX_OBJECTS {
         return Err(SimError::ImpossibleScene(format!(
@@ -169,10 +184,10 @@ pub fn generate(
     // failed; long hierarchy supports need more tries in a full bin.
     for _ in 0..500 {
         let attempt = match family {
-            Family::Orderly => orderly(&mut rng, n, &supports, &tops),
-            Family::Random => random_pile(&mut rng, n, &supports, &tops),
-            Family::Isolated => isolated(&mut rng, &catalogue),
-            Family::Hierarchy => hierarchy(&mut rng, n, &supports, &tops),
+            Family::Orderly => orderly(&mut rng, &bin, n, &supports, &tops),
+            Family::Random => random_pile(&mut rng, &bin, n, &supports, &tops),
+            Family::Isolated => isolated(&mut rng, &bin, &catalogue),
+            Family::Hierarchy => hierarchy(&mut rng, &bin, n, &supports, &tops),
         };
         if let Some(objects) = attempt {
             return Ok(Scene {
@@ -180,13 +195,14 @@ pub fn generate(
                 seed,
                 objects,
                 settle: family == Family::Random,
+                cell: *cell,
             });
         }
     }
     Err(SimError::ImpossibleScene(format!(
         "{n} objects of this catalogue do not fit in the bin ({:.2} × {:.2} m); use fewer or smaller objects",
-        2.0 * BIN.half_inner[0],
-        2.0 * BIN.half_inner[1]
+        2.0 * bin.half_inner[0],
+        2.0 * bin.half_inner[1]
     )))
 }
 
@@ -199,11 +215,14 @@ struct Stack {
     /// Corners of the members' turned footprints, stack frame (for
     /// [`place_rectangles`]).
     corners: Vec<Vec2>,
+    /// Height of the bin's inner floor, where the lowest members rest.
+    floor: f32,
 }
 
 impl Stack {
-    fn new() -> Self {
+    fn new(floor: f32) -> Self {
         Self {
+            floor,
             members: Vec::new(),
             radius: 0.0,
             corners: Vec::new(),
@@ -212,7 +231,7 @@ impl Stack {
 
     /// Puts `spec` on top of the member `on` (or on the floor), offset in the stack frame.
     fn put(&mut self, spec: ObjectSpec, on: Option<usize>, offset: Vec2) -> usize {
-        let base = on.map_or(BIN.centre.z, |k| self.top_z(k));
+        let base = on.map_or(self.floor, |k| self.top_z(k));
         let z = base + vertical_half(&spec) + GAP;
         self.add(spec, offset, z)
     }
@@ -220,7 +239,7 @@ impl Stack {
     /// As [`Stack::put`], turned by `yaw` about the vertical in the stack
     /// frame; the stack's radius counts the turned footprint's corners.
     fn put_turned(&mut self, spec: ObjectSpec, on: Option<usize>, offset: Vec2, yaw: f32) -> usize {
-        let base = on.map_or(BIN.centre.z, |k| self.top_z(k));
+        let base = on.map_or(self.floor, |k| self.top_z(k));
         let z = base + vertical_half(&spec) + GAP;
         self.place(spec, offset, z, Quat::from_rotation_z(yaw))
     }
@@ -259,6 +278,7 @@ impl Stack {
 
 fn orderly(
     rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
     n: usize,
     supports: &[&ObjectFamily],
     tops: &[&ObjectFamily],
@@ -276,7 +296,7 @@ fn orderly(
     let mut stacks = Vec::new();
     let mut left = n;
     while left > 0 {
-        let mut s = Stack::new();
+        let mut s = Stack::new(bin.centre.z);
         // Templates that fit the count left; the bigger the better at first.
         let template = match left {
             1 => 0,
@@ -324,7 +344,7 @@ fn orderly(
         stacks.push(s);
     }
     // Trim if the last template overshot the count.
-    let mut objects = place_stacks(rng, &stacks, 0.1)?;
+    let mut objects = place_stacks(rng, bin, &stacks, 0.1)?;
     objects.truncate(n);
     Some(objects)
 }
@@ -351,6 +371,7 @@ fn strip_extents(spec: &ObjectSpec) -> (f32, f32, f32) {
 
 fn hierarchy(
     rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
     n: usize,
     supports: &[&ObjectFamily],
     tops: &[&ObjectFamily],
@@ -368,7 +389,7 @@ fn hierarchy(
     let mut stacks = Vec::new();
     let mut left = n;
     while left > 0 {
-        let mut s = Stack::new();
+        let mut s = Stack::new(bin.centre.z);
         // Three-object templates first while they fit: fewer, fuller stacks
         // fit the bin more often.
         let template = match left {
@@ -463,7 +484,7 @@ fn hierarchy(
                     return None;
                 }
                 let cos = (1.0 - sin * sin).sqrt();
-                let zc = BIN.centre.z + l * sin + t * cos + GAP;
+                let zc = bin.centre.z + l * sin + t * cos + GAP;
                 let edge = (l - onto) * cos + t * sin;
                 let px = edge + pw;
                 let (lo, hi) = (-l * cos - t * sin, px + pw);
@@ -473,7 +494,7 @@ fn hierarchy(
                 s.place(
                     package.clone(),
                     Vec2::new(px - c, 0.0),
-                    BIN.centre.z + ph + GAP,
+                    bin.centre.z + ph + GAP,
                     Quat::from_rotation_z(core::f32::consts::FRAC_PI_2),
                 );
                 // The package goes first: lower objects spawn first.
@@ -483,7 +504,7 @@ fn hierarchy(
         left = left.saturating_sub(s.members.len());
         stacks.push(s);
     }
-    let mut objects = place_rectangles(rng, &stacks)?;
+    let mut objects = place_rectangles(rng, bin, &stacks)?;
     objects.truncate(n);
     Some(objects)
 }
@@ -494,7 +515,11 @@ const STACK_GAP: f32 = 0.01;
 /// Places stacks by their footprints' bounding rectangles (long stacks fit
 /// where their bounding circles would not): each at a random spot and yaw
 /// inside the bin, [`STACK_GAP`] clear of the others and of the walls.
-fn place_rectangles(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<PlacedObject>> {
+fn place_rectangles(
+    rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
+    stacks: &[Stack],
+) -> Option<Vec<PlacedObject>> {
     /// A rectangle: centre, unit axes, half sizes.
     type Rect = (Vec2, [Vec2; 2], Vec2);
     let overlap = |a: &Rect, b: &Rect| {
@@ -506,7 +531,7 @@ fn place_rectangles(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<Placed
     };
     let mut placed: Vec<Rect> = Vec::new();
     let mut out = Vec::new();
-    let (bx, by) = (BIN.half_inner[0], BIN.half_inner[1]);
+    let (bx, by) = (bin.half_inner[0], bin.half_inner[1]);
     for s in stacks {
         let lo = s.corners.iter().copied().reduce(Vec2::min)?;
         let hi = s.corners.iter().copied().reduce(Vec2::max)?;
@@ -540,7 +565,7 @@ fn place_rectangles(rng: &mut ChaCha8Rng, stacks: &[Stack]) -> Option<Vec<Placed
             let xy = centre + Vec2::from_angle(yaw).rotate(*offset);
             out.push(PlacedObject {
                 rotation: turn * *local * rest_rotation(spec),
-                position: Vec3::new(BIN.centre.x + xy.x, BIN.centre.y + xy.y, *z),
+                position: Vec3::new(bin.centre.x + xy.x, bin.centre.y + xy.y, *z),
                 spec: spec.clone(),
             });
         }
@@ -562,11 +587,16 @@ fn jitter(rng: &mut ChaCha8Rng, r: f32) -> Vec2 {
 
 /// Places stacks at non-overlapping spots in the bin, each with its own yaw;
 /// every member turns by up to `wobble` (rad) on its own.
-fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack], wobble: f32) -> Option<Vec<PlacedObject>> {
+fn place_stacks(
+    rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
+    stacks: &[Stack],
+    wobble: f32,
+) -> Option<Vec<PlacedObject>> {
     let mut centres: Vec<(Vec2, f32)> = Vec::new();
     let mut out = Vec::new();
     for s in stacks {
-        let (hx, hy) = (BIN.half_inner[0] - s.radius, BIN.half_inner[1] - s.radius);
+        let (hx, hy) = (bin.half_inner[0] - s.radius, bin.half_inner[1] - s.radius);
         if hx <= 0.0 || hy <= 0.0 {
             return None;
         }
@@ -585,7 +615,7 @@ fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack], wobble: f32) -> Option<V
             let small_yaw = Quat::from_rotation_z(rng.random_range(-wobble..=wobble));
             out.push(PlacedObject {
                 rotation: turn * small_yaw * *local * rest_rotation(spec),
-                position: Vec3::new(BIN.centre.x + xy.x, BIN.centre.y + xy.y, *z),
+                position: Vec3::new(bin.centre.x + xy.x, bin.centre.y + xy.y, *z),
                 spec: spec.clone(),
             });
         }
@@ -595,11 +625,15 @@ fn place_stacks(rng: &mut ChaCha8Rng, stacks: &[Stack], wobble: f32) -> Option<V
 
 /// One object of any family at rest in its placement orientation, with a
 /// random yaw, anywhere its footprint fits inside the bin.
-fn isolated(rng: &mut ChaCha8Rng, catalogue: &[ObjectFamily]) -> Option<Vec<PlacedObject>> {
+fn isolated(
+    rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
+    catalogue: &[ObjectFamily],
+) -> Option<Vec<PlacedObject>> {
     let all: Vec<&ObjectFamily> = catalogue.iter().collect();
     let spec = draw(rng, &all)?;
     let r = footprint(&spec).length();
-    let (hx, hy) = (BIN.half_inner[0] - r - 0.005, BIN.half_inner[1] - r - 0.005);
+    let (hx, hy) = (bin.half_inner[0] - r - 0.005, bin.half_inner[1] - r - 0.005);
     if hx <= 0.0 || hy <= 0.0 {
         return None;
     }
@@ -609,9 +643,9 @@ fn isolated(rng: &mut ChaCha8Rng, catalogue: &[ObjectFamily]) -> Option<Vec<Plac
     Some(vec![PlacedObject {
         rotation: yaw * rest_rotation(&spec),
         position: Vec3::new(
-            BIN.centre.x + xy.x,
-            BIN.centre.y + xy.y,
-            BIN.centre.z + vertical_half(&spec) + GAP,
+            bin.centre.x + xy.x,
+            bin.centre.y + xy.y,
+            bin.centre.z + vertical_half(&spec) + GAP,
         ),
         spec,
     }])
@@ -619,6 +653,7 @@ fn isolated(rng: &mut ChaCha8Rng, catalogue: &[ObjectFamily]) -> Option<Vec<Plac
 
 fn random_pile(
     rng: &mut ChaCha8Rng,
+    bin: &BinGeometry,
     n: usize,
     supports: &[&ObjectFamily],
     tops: &[&ObjectFamily],
@@ -634,8 +669,8 @@ fn random_pile(
     }
     let mut out = Vec::with_capacity(n);
     for spec in specs {
-        let r = footprint(&spec).length().min(BIN.half_inner[0] - 0.01);
-        let (hx, hy) = (BIN.half_inner[0] - r, BIN.half_inner[1] - r);
+        let r = footprint(&spec).length().min(bin.half_inner[0] - 0.01);
+        let (hx, hy) = (bin.half_inner[0] - r, bin.half_inner[1] - r);
         let xy = Vec2::new(rng.random_range(-hx..=hx), rng.random_range(-hy..=hy)) * 0.8;
         let yaw =
             Quat::from_rotation_z(rng.random_range(-core::f32::consts::PI..core::f32::consts::PI));
@@ -645,9 +680,9 @@ fn random_pile(
             rotation: yaw * tilt * rest_rotation(&spec),
             // The world drops each object from above the pile; z is a floor.
             position: Vec3::new(
-                BIN.centre.x + xy.x,
-                BIN.centre.y + xy.y,
-                BIN.centre.z + 0.05,
+                bin.centre.x + xy.x,
+                bin.centre.y + xy.y,
+                bin.centre.z + 0.05,
             ),
             spec,
         });
@@ -658,7 +693,7 @@ fn random_pile(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::default_catalogue;
+    use crate::scene::{BIN, default_catalogue};
 
     #[test]
     fn isolated_scenes_hold_one_resting_object_inside_the_bin() {

@@ -10,10 +10,10 @@ pub(crate) mod generate;
 
 pub use catalogue::{ObjectFamily, Texture, default_catalogue};
 pub use file::{ExplicitObject, Generator, SceneFile};
-pub use generate::{Family, generate};
+pub use generate::{Family, generate, generate_in};
 
 use duqim_shared::msg::ShapeKind;
-use duqim_shared::workcell;
+use duqim_shared::workcell::{self, Workcell};
 use glam::{Quat, Vec3};
 
 /// The bin: inner floor centre in the base frame, inner half sizes, wall height (m).
@@ -115,6 +115,8 @@ pub struct Scene {
     pub objects: Vec<PlacedObject>,
     /// Whether the objects must be dropped and settled before use (random piles).
     pub settle: bool,
+    /// The cell it stands in; the world builds this cell's bin and drop-off box.
+    pub cell: Workcell,
 }
 
 impl Scene {

@@ -8,6 +8,7 @@ fn arm_world() -> World {
         seed: 0,
         objects: Vec::new(),
         settle: false,
+        cell: duqim_shared::workcell::Workcell::STANDARD,
     };
     let mut w = World::new(&scene).unwrap();
     w.add_arm(&PandaModel::default(), &READY).unwrap();
@@ -127,6 +128,7 @@ fn nan_torques_are_rejected() {
         seed: 0,
         objects: Vec::new(),
         settle: false,
+        cell: duqim_shared::workcell::Workcell::STANDARD,
     };
     let mut w2 = World::new(&scene).unwrap();
     assert!(w2.add_arm(&PandaModel::default(), &bad).is_err());

@@ -2,7 +2,7 @@
 
 use rapier3d::prelude::*;
 
-use crate::scene::{BIN, BinGeometry, DROP_OFF};
+use crate::scene::BinGeometry;
 
 /// Collider `user_data` at and above this marks environment parts; objects
 /// use `index + 1`, so 0 is never a valid tag.
@@ -42,15 +42,15 @@ pub(crate) fn tag(user_data: u128) -> Tag {
 const TABLE_HALF: Vector = Vector::new(0.6, 0.8, 0.02);
 
 /// Adds the table, the bin and the drop-off box as fixed colliders.
-pub(crate) fn build(world: &mut PhysicsWorld) {
+pub(crate) fn build(world: &mut PhysicsWorld, bin: &BinGeometry, drop_off: &BinGeometry) {
     let table = world.insert_body(RigidBodyBuilder::fixed());
     let top = ColliderBuilder::cuboid(TABLE_HALF.x, TABLE_HALF.y, TABLE_HALF.z)
         .translation(Vector::new(0.4, 0.0, -TABLE_HALF.z))
         .friction(0.7)
         .user_data(TABLE);
     world.insert_collider(top, Some(table));
-    container(world, &BIN, table, BIN_PART);
-    container(world, &DROP_OFF, table, DROP_OFF_PART);
+    container(world, bin, table, BIN_PART);
+    container(world, drop_off, table, DROP_OFF_PART);
 }
 
 /// A floor slab and four walls; the inner floor's top face is at `g.centre.z`.

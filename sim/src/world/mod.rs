@@ -22,7 +22,7 @@ use rapier3d::prelude::*;
 
 use crate::error::{Result, SimError};
 use crate::scene::generate::vertical_half;
-use crate::scene::{BIN, DROP_OFF, ObjectSpec, Scene};
+use crate::scene::{BinGeometry, ObjectSpec, Scene};
 
 /// Simulation step (s).
 pub const DT: f32 = 0.001;
@@ -71,6 +71,9 @@ pub struct World {
     settling: bool,
     /// Joint torques applied every step until replaced (N·m).
     tau: Joints,
+    /// The bin and the drop-off box, as the scene's cell describes them.
+    bin: BinGeometry,
+    drop_off: BinGeometry,
 }
 
 /// Largest start-up interpenetration of two objects accepted (m).
@@ -108,7 +111,11 @@ impl World {
         physics
             .integration_parameters
             .normalized_prediction_distance = PREDICTION_DISTANCE;
-        environment::build(&mut physics);
+        let (bin, drop_off) = (
+            BinGeometry::of(&scene.cell.bin),
+            BinGeometry::of(&scene.cell.drop_off),
+        );
+        environment::build(&mut physics, &bin, &drop_off);
         let mut world = Self {
             physics,
             objects: Vec::with_capacity(scene.objects.len()),
@@ -120,6 +127,8 @@ impl World {
             twist: twist::Twist::default(),
             settling: true,
             tau: [0.0; JOINTS],
+            bin,
+            drop_off,
         };
         for placed in &scene.objects {
             let mut position = placed.position;
@@ -224,7 +233,7 @@ impl World {
             .iter()
             .filter(|o| !o.removed)
             .map(|o| self.physics.colliders[o.collider].compute_aabb().maxs.z)
-            .fold(BIN.centre.z, f32::max)
+            .fold(self.bin.centre.z, f32::max)
     }
 
     /// Adds the Panda at joint positions `q0`, with `model`'s inertias.
@@ -501,7 +510,7 @@ impl World {
                         .normalize()
                         .to_array(),
                 };
-                t.flags |= location_flags(p, rb.linvel().length());
+                t.flags |= location_flags(&self.bin, &self.drop_off, p, rb.linvel().length());
             }
             if t.flags & object_flags::FELL != 0 && o.sticky_flags & object_flags::FELL == 0 {
                 self.fell_events += 1;
@@ -540,12 +549,12 @@ fn touches_robot(world: &PhysicsWorld, collider: ColliderHandle) -> bool {
         })
 }
 
-fn location_flags(p: Vec3, speed: f32) -> u8 {
-    if BIN.contains_xy(p, -0.005) && p.z > BIN.centre.z - 0.01 {
+fn location_flags(bin: &BinGeometry, drop_off: &BinGeometry, p: Vec3, speed: f32) -> u8 {
+    if bin.contains_xy(p, -0.005) && p.z > bin.centre.z - 0.01 {
         object_flags::IN_BIN
-    } else if DROP_OFF.contains_xy(p, -0.005) && p.z > DROP_OFF.centre.z - 0.01 {
+    } else if drop_off.contains_xy(p, -0.005) && p.z > drop_off.centre.z - 0.01 {
         object_flags::CLEARED
-    } else if p.z < BIN.centre.z + BIN.wall_height && speed < 0.05 {
+    } else if p.z < bin.centre.z + bin.wall_height && speed < 0.05 {
         object_flags::FELL
     } else {
         0

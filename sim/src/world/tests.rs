@@ -1,5 +1,5 @@
 use super::*;
-use crate::scene::{Family, default_catalogue, generate};
+use crate::scene::{BIN, DROP_OFF, Family, default_catalogue, generate};
 
 use crate::testing::stack_world;
 
@@ -51,6 +51,27 @@ fn random_piles_settle_in_the_bin_and_are_deterministic() {
     // A pile has stacking.
     let edges: usize = ga.support.iter().flatten().map(|&v| usize::from(v)).sum();
     assert!(edges >= 2, "{edges} support edges");
+}
+
+/// The world is built from the scene's cell, not a constant: a pile dropped
+/// into a bin 10 cm further out lands in that bin, and its walls hold it.
+#[test]
+fn a_pile_in_another_cell_settles_in_that_cells_bin() {
+    use duqim_shared::workcell::Workcell;
+    let mut cell = Workcell::STANDARD;
+    cell.bin.centre.x += 0.10;
+    cell.bin.half_inner = [0.14, 0.18];
+    let cat = default_catalogue();
+    let scene = crate::scene::generate_in(&cell, Family::Random, 5, &cat, (8, 8)).unwrap();
+    let mut world = World::new(&scene).unwrap();
+    let inner = BinGeometry::of(&cell.bin);
+    let gt = world.ground_truth();
+    for o in gt.objects() {
+        let p = Vec3::from_array(o.pose.position.map(|v| v as f32));
+        assert!(o.flags & object_flags::IN_BIN != 0, "{o:?}");
+        assert!(inner.contains_xy(p, 0.0), "{p} outside the moved bin");
+        assert!(p.x > BIN.centre.x - BIN.half_inner[0] + 0.10 - 1e-3, "{p}");
+    }
 }
 
 #[test]
@@ -214,6 +235,7 @@ fn breaks_when_dropped(name: &str, height: f32) -> bool {
             spec,
         }],
         settle: false,
+        cell: duqim_shared::workcell::Workcell::STANDARD,
     };
     let mut world = World::new(&scene).unwrap();
     let body = world.objects[0].body;
