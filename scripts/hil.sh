@@ -62,7 +62,7 @@ rm -f "$out/ours.json" "$out/libfranka.json" "$out/motion.csv" "$out/table.md"
 aborts() { grep -E -i "reflex|abort|violation" || true; }
 # Our controller's run decides the result: its scenarios, and no abort that
 # franka-sim logged while it ran.
-"$bin/duqim-controller" rehearse --robot-ip 127.0.0.1 --hold-seconds "$hold" \
+"$bin/duqim-controller" rehearse --robot-ip 127.0.0.1 --hold-seconds "$hold" --rt \
   --report "$out/ours.json" --trajectory "$out/motion.csv" || status=1
 ours_lines=$(wc -l <"$out/franka-sim.log")
 ours_aborts=$(head -n "$ours_lines" "$out/franka-sim.log" | aborts)

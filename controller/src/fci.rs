@@ -24,7 +24,9 @@ use crate::link::RobotLink;
 pub struct FciConfig {
     /// The control box's address (`172.16.0.2`, or `127.0.0.1` for franka-sim).
     pub address: String,
-    /// Demand a real-time kernel and SCHED_FIFO, as on the robot's PC.
+    /// Have franka-rs demand a real-time kernel and SCHED_FIFO, as on the
+    /// robot's PC (its `RealtimeConfig::Enforce`); it refuses to connect
+    /// without one.
     pub realtime: bool,
     /// Clear a reflex (automatic error recovery) before starting; never implicit.
     pub recover: bool,
@@ -146,6 +148,9 @@ impl GripperBridge {
         let thread = std::thread::Builder::new()
             .name("fci-gripper".into())
             .spawn(move || {
+                // The hand's client waits on its own socket: below the
+                // control loop, which must answer the robot every 1 ms.
+                duqim_shared::sched::normal();
                 while !worker.stop.load(Ordering::Relaxed) {
                     // Busy before the queue empties: no reading sees neither.
                     if pending.peek().is_some() {

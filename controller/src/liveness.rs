@@ -108,7 +108,12 @@ impl PeerWatch {
         let theirs = shared.clone();
         let thread = std::thread::Builder::new()
             .name("peer-watch".into())
-            .spawn(move || watch(&names, &theirs))
+            .spawn(move || {
+                // It sleeps in poll; at the loop's priority it would only
+                // steal its core when a registry read takes long.
+                duqim_shared::sched::normal();
+                watch(&names, &theirs)
+            })
             .map_err(|e| ControllerError::Process(format!("cannot start the peer watch: {e}")))?;
         Ok(Self {
             peers: peers.to_vec(),

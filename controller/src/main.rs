@@ -70,7 +70,9 @@ enum Command {
         /// with another client.
         #[arg(long)]
         trajectory: Option<PathBuf>,
-        /// Require a real-time kernel (as on the robot's PC).
+        /// SCHED_FIFO 80 and mlockall for the control loop, where allowed (says
+        /// so if refused); on a PREEMPT_RT kernel franka-rs's real-time check
+        /// is enforced too, as on the robot's PC.
         #[arg(long)]
         rt: bool,
     },
@@ -109,10 +111,21 @@ struct FciArgs {
 
 #[cfg(feature = "fci")]
 impl FciArgs {
+    /// The link's settings. `realtime`: the loop asked for real-time
+    /// scheduling. franka-rs's own check (a PREEMPT_RT kernel, else it
+    /// refuses to connect) is enforced only on such a kernel; elsewhere the
+    /// loop keeps the SCHED_FIFO it took itself ([`try_realtime`]) and says so.
     fn config(&self, realtime: bool) -> duqim_controller::fci::FciConfig {
+        let rt_kernel = duqim_shared::sched::preempt_rt();
+        if realtime && !rt_kernel {
+            eprintln!(
+                "duqim-controller: no PREEMPT_RT kernel: franka-rs's real-time check is not enforced; \
+                 the control loop runs at SCHED_FIFO 80 on this kernel"
+            );
+        }
         duqim_controller::fci::FciConfig {
             address: self.robot_ip.clone(),
-            realtime,
+            realtime: realtime && rt_kernel,
             recover: self.recover,
             gripper: !self.no_gripper,
         }
@@ -271,7 +284,7 @@ fn rehearse(
         )));
     }
     let realtime = rt && try_realtime();
-    let mut link = FciLink::connect(&args.config(rt))?;
+    let mut link = FciLink::connect(&args.config(realtime))?;
     eprintln!(
         "duqim-controller: rehearsal on {} (FCI v{}){}",
         args.robot_ip,

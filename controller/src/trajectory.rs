@@ -126,7 +126,11 @@ impl Planner {
         let pool: Vec<Box<Segment>> = (0..3).map(|_| Segment::empty()).collect();
         let worker = std::thread::Builder::new()
             .name("duqim-ruckig".into())
-            .spawn(move || worker(req_rx, out_tx, rec_rx, pool))
+            .spawn(move || {
+                // Planning is off the tick's path: the tick must preempt it.
+                duqim_shared::sched::normal();
+                worker(req_rx, out_tx, rec_rx, pool)
+            })
             .ok();
         Self {
             requests: req_tx,

@@ -13,6 +13,7 @@ Usage: python libfranka_rehearsal.py ADDRESS TRAJECTORY.csv REPORT.json [HOLD_SE
 
 import json
 import math
+import os
 import sys
 
 import pylibfranka as franka
@@ -107,6 +108,13 @@ def main():
     address, trajectory, out = sys.argv[1:4]
     hold_s = float(sys.argv[4]) if len(sys.argv) == 5 else 10.0
     refs = load(trajectory)
+    # The same scheduling as duqim-controller's `rehearse --rt`: SCHED_FIFO 80
+    # for the control loop, where allowed. libfranka's kEnforce would ask for
+    # it too but also demands a PREEMPT_RT kernel, which this machine lacks.
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+    except OSError as e:
+        print(f"libfranka_rehearsal: SCHED_FIFO 80 refused ({e}); running best-effort", file=sys.stderr)
     robot = franka.Robot(address, franka.RealtimeConfig.kIgnore)
     state = robot.read_once()
     if state.robot_mode == franka.RobotMode.Reflex:

@@ -52,6 +52,8 @@ impl<T: Logged, const N: usize> OffPathLog<T, N> {
         let thread = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
+                // Started by a real-time loop: writing logs must not preempt it.
+                crate::sched::normal();
                 loop {
                     let done = flag.load(Ordering::Acquire);
                     while let Some(event) = consumer.dequeue() {
