@@ -77,7 +77,10 @@ fn scale(c: &mut Criterion) {
                 world.step().unwrap()
             })
         });
-        world.settle(2.0).unwrap_or_else(|e| panic!("{e}"));
+        // The perception stages see a fresh pile, not the one the step
+        // benches shook for as long as criterion chose: the same frame in
+        // every run, whatever benches the filter selects.
+        let mut world = pile(n);
         let mut seed = 0;
         g.bench_function(id("render 320x240"), |b| {
             b.iter(|| {

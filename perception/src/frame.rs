@@ -1,7 +1,7 @@
 //! A camera frame read in place from its shared-memory slice.
 
 use duqim_shared::msg::{CameraFrameHeader, FrameLayout};
-use glam::DVec3;
+use glam::{DAffine3, DVec3};
 
 use crate::error::{PerceptionError, Result};
 
@@ -12,10 +12,14 @@ pub const SELF_RANGE: f64 = 0.2;
 /// A validated view of one RGB-D frame; nothing is copied.
 #[derive(Debug, Clone)]
 pub struct FrameView<'a> {
-    /// The frame's header.
+    /// The frame's header (read it; the view keeps the camera pose it had).
     pub header: CameraFrameHeader,
     layout: FrameLayout,
     data: &'a [u8],
+    /// `header.camera_pose` as a matrix, once: every base-frame point needs
+    /// it, and converting the quaternion per pixel was most of the cost of
+    /// a depth profile.
+    camera: DAffine3,
 }
 
 impl<'a> FrameView<'a> {
@@ -25,6 +29,7 @@ impl<'a> FrameView<'a> {
             .validate(data.len())
             .map_err(|e| PerceptionError::Frame(e.to_string()))?;
         Ok(Self {
+            camera: header.camera_pose.to_affine(),
             header,
             layout,
             data,
@@ -46,6 +51,11 @@ impl<'a> FrameView<'a> {
         &self.data[self.layout.rgb.clone()]
     }
 
+    /// The camera's pose in the base frame (`header.camera_pose`).
+    pub fn camera(&self) -> &DAffine3 {
+        &self.camera
+    }
+
     /// Depth (m) at (u, v); `None` outside the image, without a reading, or non-finite.
     pub fn depth(&self, u: usize, v: usize) -> Option<f32> {
         self.layout
@@ -64,6 +74,6 @@ impl<'a> FrameView<'a> {
             .header
             .intrinsics
             .unproject(u as f64 + 0.5, v as f64 + 0.5, z);
-        Some(self.header.camera_pose.to_affine().transform_point3(p))
+        Some(self.camera.transform_point3(p))
     }
 }

@@ -304,7 +304,7 @@ fn placement(
     let p = frame.point(u, v)?;
     let h = &frame.header;
     let closing = closing_direction(
-        &h.camera_pose.to_affine(),
+        frame.camera(),
         &h.intrinsics,
         (u as f64 + 0.5, v as f64 + 0.5),
         p.z,

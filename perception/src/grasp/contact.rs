@@ -171,7 +171,7 @@ fn profile(
     reach: f64,
 ) -> Option<Vec<(f64, f64)>> {
     let h = &frame.header;
-    let camera = h.camera_pose.to_affine();
+    let camera = *frame.camera();
     let inv = camera.inverse();
     let mid = DVec3::new(centre.x, centre.y, top);
     let (u0, v0) = h.intrinsics.project(inv.transform_point3(mid))?;

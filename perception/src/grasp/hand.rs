@@ -106,7 +106,7 @@ pub(crate) fn candidate(
     let tcp_z = p.tip_z + FINGERTIP_BELOW_TCP;
     let position = DVec3::new(p.centre.x, p.centre.y, tcp_z);
     let pose = DAffine3::from_mat3_translation(DMat3::from_cols(x, y, z), position);
-    let camera_inv = frame.header.camera_pose.to_affine().inverse();
+    let camera_inv = frame.camera().inverse();
     let pc = camera_inv.transform_point3(position);
     let pa = camera_inv.transform_point3(position + 0.02 * y);
     let (u, v) = frame.header.intrinsics.project(pc)?;
