@@ -21,9 +21,7 @@ use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::time::Duration;
 
 use duqim_shared::clock::monotonic_ns;
-use duqim_shared::services::Ipc;
-use iceoryx2::node::NodeView;
-use iceoryx2::prelude::*;
+use duqim_shared::services;
 
 use crate::controller::Source;
 use crate::{ControllerError, Result};
@@ -101,10 +99,8 @@ impl PeerWatch {
             at_ns: Default::default(),
             stop: AtomicBool::new(false),
         });
-        let names: Vec<String> = peers
-            .iter()
-            .map(|p| format!("{}@{prefix}", p.process))
-            .collect();
+        let processes: Vec<&'static str> = peers.iter().map(|p| p.process).collect();
+        let prefix = prefix.to_owned();
         let theirs = shared.clone();
         let thread = std::thread::Builder::new()
             .name("peer-watch".into())
@@ -112,7 +108,7 @@ impl PeerWatch {
                 // It sleeps in poll; at the loop's priority it would only
                 // steal its core when a registry read takes long.
                 duqim_shared::sched::normal();
-                watch(&names, &theirs)
+                watch(&prefix, &processes, &theirs)
             })
             .map_err(|e| ControllerError::Process(format!("cannot start the peer watch: {e}")))?;
         Ok(Self {
@@ -156,19 +152,21 @@ impl Drop for PeerWatch {
 }
 
 /// The thread: find, open, poll, mark.
-fn watch(names: &[String], shared: &Shared) {
+fn watch(prefix: &str, processes: &[&'static str], shared: &Shared) {
     let own = std::process::id();
-    let mut fds: Vec<Option<OwnedFd>> = names.iter().map(|_| None).collect();
+    let mut fds: Vec<Option<OwnedFd>> = processes.iter().map(|_| None).collect();
     while !shared.stop.load(Ordering::Acquire) {
         if fds.iter().any(Option::is_none) {
-            for (i, pid) in alive_pids(names).into_iter().enumerate() {
+            // A registry that cannot be read now is read again next look.
+            let pids = services::alive_pids(prefix, processes).unwrap_or_default();
+            for (i, pid) in pids.into_iter().enumerate() {
                 let Some(pid) = pid.filter(|&p| p != own && fds[i].is_none()) else {
                     continue;
                 };
                 shared.pid[i].store(pid, Ordering::Release);
                 match pidfd_open(pid) {
                     Some(fd) => {
-                        tracing::info!("watching {} (pid {pid})", names[i]);
+                        tracing::info!("watching {}@{prefix} (pid {pid})", processes[i]);
                         fds[i] = Some(fd);
                         shared.watching.fetch_or(1 << i, Ordering::AcqRel);
                     }
@@ -221,25 +219,6 @@ fn mark_gone(shared: &Shared, i: usize) {
     shared.at_ns[i].store(monotonic_ns(), Ordering::Release);
     shared.watching.fetch_and(!(1 << i), Ordering::AcqRel);
     shared.gone.fetch_or(1 << i, Ordering::AcqRel);
-}
-
-/// The PID of a live node of each name, from iceoryx2's registry.
-fn alive_pids(names: &[String]) -> Vec<Option<u32>> {
-    let mut out = vec![None; names.len()];
-    let _ = Node::<Ipc>::list(&Config::default(), |state| {
-        if let NodeState::Alive(view) = &state
-            && let Some(details) = view.details()
-        {
-            let name = details.name().to_string();
-            if let Some(i) = names.iter().position(|n| *n == name)
-                && let Ok(pid) = view.id().pid::<Ipc>()
-            {
-                out[i] = u32::try_from(pid.value()).ok();
-            }
-        }
-        CallbackProgression::Continue
-    });
-    out
 }
 
 /// A pidfd on `pid`, `None` when no such process runs.

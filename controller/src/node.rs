@@ -361,5 +361,11 @@ fn control_loop(
         }
         waited = Instant::now();
     }
+    let unlogged = ctl.dropped_events() + notes.dropped();
+    if unlogged > 0 {
+        tracing::warn!(
+            "{unlogged} guard events were not logged: the queue was full (each abort still reached its motion's status)"
+        );
+    }
     Ok(ticks)
 }

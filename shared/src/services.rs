@@ -447,18 +447,44 @@ pub enum Peer {
 /// up after it, and a killed process leaves nothing behind once a peer has
 /// looked. Nodes of other prefixes are left alone.
 pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
+    Ok(registry(prefix, processes, true)?
+        .into_iter()
+        .map(|(peer, _)| peer)
+        .collect())
+}
+
+/// The PID of a live node of each of `processes` under `prefix`, in order
+/// (`None`: no live node of that name). Reads the node registry as
+/// [`peers`] does, but removes nothing: for a watcher that opens a pidfd on
+/// each peer and learns of its end from the kernel.
+pub fn alive_pids(prefix: &str, processes: &[&str]) -> Result<Vec<Option<u32>>> {
+    Ok(registry(prefix, processes, false)?
+        .into_iter()
+        .map(|(peer, pid)| pid.filter(|_| peer == Peer::Alive))
+        .collect())
+}
+
+/// One walk of the node registry: each of `processes`' state and, when
+/// alive, its PID; with `clean`, dead nodes of `prefix` lose their stale
+/// resources on the way (see [`peers`]).
+fn registry(prefix: &str, processes: &[&str], clean: bool) -> Result<Vec<(Peer, Option<u32>)>> {
     let names: Vec<String> = processes.iter().map(|p| format!("{p}@{prefix}")).collect();
     let ours = format!("@{prefix}");
-    let mut out = vec![Peer::Absent; processes.len()];
+    let mut out = vec![(Peer::Absent, None); processes.len()];
     Node::<Ipc>::list(&Config::default(), |state| {
-        let (name, seen) = match &state {
+        let (name, seen, pid) = match &state {
             NodeState::Alive(v) => (
                 v.details().as_ref().map(|d| d.name().to_string()),
                 Peer::Alive,
+                v.id()
+                    .pid::<Ipc>()
+                    .ok()
+                    .and_then(|p| u32::try_from(p.value()).ok()),
             ),
             NodeState::Dead(v) => (
                 v.details().as_ref().map(|d| d.name().to_string()),
                 Peer::Dead,
+                None,
             ),
             _ => return CallbackProgression::Continue,
         };
@@ -467,11 +493,12 @@ pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
         };
         for (slot, wanted) in out.iter_mut().zip(&names) {
             // A restarted process leaves a dead node beside its live one.
-            if &name == wanted && *slot != Peer::Alive {
-                *slot = seen;
+            if &name == wanted && slot.0 != Peer::Alive {
+                *slot = (seen, pid);
             }
         }
-        if let NodeState::Dead(view) = state
+        if clean
+            && let NodeState::Dead(view) = state
             && name.ends_with(&ours)
         {
             // It fails only while another process cleans the same node up.

@@ -566,6 +566,12 @@ pub fn serve(mut world: World, model: &PandaModel, cfg: &ServerConfig) -> Result
             ports.publish_truth(&world.ground_truth())?;
         }
     }
+    if events.dropped() > 0 {
+        tracing::warn!(
+            "{} robot events were not logged: the log queue was full (the counts above include them)",
+            events.dropped()
+        );
+    }
     Ok(finish(report, seq))
 }
 
