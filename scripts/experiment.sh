@@ -137,5 +137,10 @@ for d in "$out"/*/*/*/*/; do
   fi
 done
 echo "experiment: $failed episode(s) without a result; the table leaves them out" >&2
-"$bin_dir/duqim-planner" table --runs "$results" --markdown "$results.md"
+"$bin_dir/duqim-planner" table --runs "$results" --markdown "$results.md" --json "$results.json"
+# The page's figures from the same table (matplotlib is in .venv: training/setup_venv.sh).
+if [[ -x .venv/bin/python ]]; then
+  .venv/bin/python scripts/plots.py bins --table "$results.json" --out "${results}_figures" --embed "$results.md" \
+    --title "$(basename "$results")" >/dev/null || echo "experiment: the figures were not made (see above)" >&2
+fi
 echo "experiment: $results.md (episode JSON in $results/, logs under $out)" >&2

@@ -95,12 +95,19 @@ enum Command {
         /// Write the Markdown table here (printed too).
         #[arg(long)]
         markdown: Option<PathBuf>,
+        /// Write the table as JSON here (for `scripts/plots.py`).
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Table { runs, markdown } => table(&runs, markdown.as_deref()),
+        Command::Table {
+            runs,
+            markdown,
+            json,
+        } => table(&runs, markdown.as_deref(), json.as_deref()),
         Command::Latency {
             prefix,
             frames,
@@ -112,9 +119,17 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn table(runs: &std::path::Path, markdown: Option<&std::path::Path>) -> Result<()> {
+fn table(runs: &Path, markdown: Option<&Path>, json: Option<&Path>) -> Result<()> {
     use duqim_planner::table;
     let cells = table::collect(runs)?;
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&table::json(&cells))
+            .map_err(|e| PlannerError::Config(e.to_string()))?;
+        std::fs::write(path, text + "\n").map_err(|source| PlannerError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+    }
     let h_th = f64::from(duqim_planner::decision::DecisionConfig::default().h_th);
     let results = table::markdown(&cells);
     let decisions = table::decisions_markdown(&cells, h_th);

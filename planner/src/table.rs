@@ -74,6 +74,9 @@ pub struct Cell {
     pub episodes: Vec<Episode>,
     /// H_max (nats) at every decision that computed it (views and grasps).
     pub h_max: Vec<f64>,
+    /// The same decisions as (views already taken for this decision, H_max):
+    /// how certain Alg. 1 was after 0, 1, 2, … extra views.
+    pub h_max_by_views: Vec<(u32, f64)>,
     /// Grasps taken because the view budget was spent, not because H_max ≤ H_th.
     pub forced: f64,
     /// Failed grasp attempts per reason (the scorer's `failure`; `unrecorded`
@@ -246,10 +249,18 @@ pub fn collect(dir: &Path) -> Result<BTreeMap<Key, Cell>> {
             spilled: num("spilled"),
             broken: num("broken"),
         });
+        // Views taken since the last grasp or push: one decision's views.
+        let mut round_views = 0u32;
         for a in v["actions"].as_array().into_iter().flatten() {
             if let Some(h) = a["h_max"].as_f64() {
                 c.h_max.push(h);
+                c.h_max_by_views.push((round_views, h));
             }
+            round_views = if a["kind"] == "view" {
+                round_views + 1
+            } else {
+                0
+            };
             if a["kind"] == "grasp" && a["success"] == false {
                 let why = a["failure"].as_str().unwrap_or(UNRECORDED).to_owned();
                 *c.failures.entry(why).or_default() += 1.0;
@@ -399,6 +410,41 @@ pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
     s
 }
 
+/// The table as data, for plots (`scripts/plots.py`): each cell's
+/// percentages with their intervals, its decisions' H_max by views taken,
+/// and the paper's rows.
+pub fn json(cells: &BTreeMap<Key, Cell>) -> serde_json::Value {
+    let est = |e: Estimate| {
+        serde_json::json!({
+            "mean": e.mean, "mean_ci": [e.mean_ci.0, e.mean_ci.1],
+            "pooled": e.pooled, "pooled_ci": [e.pooled_ci.0, e.pooled_ci.1],
+        })
+    };
+    let rows: Vec<serde_json::Value> = cells
+        .iter()
+        .map(|((perception, family, policy, grasps), c)| {
+            serde_json::json!({
+                "perception": perception, "family": family, "policy": policy, "grasp_model": grasps,
+                "episodes": c.episodes.len(),
+                "grasp_success_pct": est(c.estimate(|e| (e.successes, e.attempts))),
+                "action_efficiency_pct": est(c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views))),
+                "order_error_pct": est(c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes))),
+                "h_max_by_views": c.h_max_by_views,
+            })
+        })
+        .collect();
+    let paper: Vec<serde_json::Value> = PAPER
+        .iter()
+        .map(|(family, policy, p)| {
+            serde_json::json!({
+                "family": family, "policy": policy,
+                "grasp_success_pct": p[3], "action_efficiency_pct": p[4], "order_error_pct": p[5],
+            })
+        })
+        .collect();
+    serde_json::json!({ "rows": rows, "paper": paper })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -479,6 +525,20 @@ mod tests {
             f.contains("| oracle | orderly | duqim | – | 10 | 2 | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 1 |"),
             "{f}"
         );
+        // Per decision, the views already taken: the completed episode's
+        // view (0 before it), then its grasps (1, then 0 after the first).
+        let mut by = c.h_max_by_views.clone();
+        by.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        assert_eq!(by, vec![(0, 0.1), (0, 0.4), (0, 0.6), (1, 0.5)]);
+        let j = json(&cells);
+        let row = &j["rows"][0];
+        assert_eq!(row["episodes"], 2);
+        assert!((row["grasp_success_pct"]["mean"].as_f64().unwrap() - success.mean).abs() < 1e-9);
+        assert_eq!(
+            row["order_error_pct"]["mean_ci"].as_array().map(Vec::len),
+            Some(2)
+        );
+        assert_eq!(j["paper"].as_array().map(Vec::len), Some(4));
         let _ = std::fs::remove_dir_all(&dir);
         assert!(collect(&dir).is_err());
     }
