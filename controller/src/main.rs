@@ -118,8 +118,8 @@ impl FciArgs {
     fn config(&self, realtime: bool) -> duqim_controller::fci::FciConfig {
         let rt_kernel = duqim_shared::sched::preempt_rt();
         if realtime && !rt_kernel {
-            eprintln!(
-                "duqim-controller: no PREEMPT_RT kernel: franka-rs's real-time check is not enforced; \
+            tracing::warn!(
+                "no PREEMPT_RT kernel: franka-rs's real-time check is not enforced; \
                  the control loop runs at SCHED_FIFO 80 on this kernel"
             );
         }
@@ -141,7 +141,7 @@ fn try_realtime() -> bool {
         .into_iter()
         .filter_map(|r| r.as_ref().err())
     {
-        eprintln!("duqim-controller: {refused}; running best-effort");
+        tracing::warn!("{refused}; running best-effort");
     }
     fifo.is_ok()
 }
@@ -285,8 +285,8 @@ fn rehearse(
     }
     let realtime = rt && try_realtime();
     let mut link = FciLink::connect(&args.config(realtime))?;
-    eprintln!(
-        "duqim-controller: rehearsal on {} (FCI v{}){}",
+    tracing::info!(
+        "rehearsal on {} (FCI v{}){}",
         args.robot_ip,
         link.protocol_version(),
         if realtime {
@@ -381,8 +381,8 @@ fn main() -> ExitCode {
                 None,
                 &mut stats,
             )?;
-            eprintln!(
-                "duqim-controller: stopped after {ticks} ticks (real-time scheduling {})",
+            tracing::info!(
+                "stopped after {ticks} ticks (real-time scheduling {})",
                 if realtime { "on" } else { "off" }
             );
             eprint!("{}", stats.table());
@@ -420,7 +420,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("duqim-controller: {e}");
+            tracing::error!("{e}");
             ExitCode::from(e.exit_code())
         }
     }

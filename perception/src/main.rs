@@ -206,9 +206,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                 }
                 BackendKind::Oracle => {
-                    eprintln!(
-                        "duqim-perception: ORACLE backend (ground truth + noise), simulation only"
-                    );
+                    tracing::warn!("ORACLE backend (ground truth + noise), simulation only");
                     Backend::Oracle(Box::new(Oracle::new(OracleConfig {
                         miss: oracle_miss,
                         jitter_px: oracle_jitter,
@@ -238,8 +236,8 @@ fn run(cli: Cli) -> Result<()> {
                 idle_timeout,
             })?;
             let p = &report.processing_us;
-            eprintln!(
-                "duqim-perception: {} estimates, {} frames skipped, {} refused; processing median {:.2} ms, p99 {:.2} ms",
+            tracing::info!(
+                "{} estimates, {} frames skipped, {} refused; processing median {:.2} ms, p99 {:.2} ms",
                 report.estimates,
                 report.skipped,
                 report.refused,
@@ -247,7 +245,7 @@ fn run(cli: Cli) -> Result<()> {
                 p.value_at_quantile(0.99) as f64 / 1e3
             );
             if let Some(r) = report.last_refusal {
-                eprintln!("duqim-perception: last refused frame: {r}");
+                tracing::warn!("last refused frame: {r}");
             }
             Ok(())
         }
@@ -314,7 +312,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("duqim-perception: error: {e}");
+            tracing::error!("{e}");
             ExitCode::from(e.exit_code())
         }
     }

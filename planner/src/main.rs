@@ -248,7 +248,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("duqim-planner: error: {e}");
+            tracing::error!("{e}");
             ExitCode::from(e.exit_code())
         }
     }

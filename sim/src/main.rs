@@ -243,7 +243,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("duqim-sim: {e}");
+            tracing::error!("{e}");
             ExitCode::from(e.exit_code())
         }
     }
