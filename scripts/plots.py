@@ -38,6 +38,15 @@ class Bad(Exception):
     """Input the script cannot use; the message says why."""
 
 
+def save(fig, out, name):
+    """Lays out, writes and closes `fig` as DIR/name; returns the path."""
+    fig.tight_layout()
+    path = os.path.join(out, name)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def load_table(path):
     try:
         with open(path) as f:
@@ -79,11 +88,7 @@ def plot_rates(table, out, title):
     axes[0].set_yticks(ys, labels)
     axes[0].invert_yaxis()
     fig.suptitle(f"{title}: mean over episodes with its 95 % bootstrap interval (blue), the paper's figure (red)")
-    fig.tight_layout()
-    path = os.path.join(out, "rates.png")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save(fig, out, "rates.png")
 
 
 def plot_h_max(table, out, title):
@@ -105,11 +110,7 @@ def plot_h_max(table, out, title):
         ax.legend(fontsize=7)
     else:
         ax.text(0.5, 0.5, "no decision computed H_max", ha="center", transform=ax.transAxes)
-    fig.tight_layout()
-    path = os.path.join(out, "h_max_by_views.png")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save(fig, out, "h_max_by_views.png")
 
 
 def latency_tables(page):
@@ -162,11 +163,7 @@ def plot_latency(tables, out):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Latency tails through the tables' percentiles (p50, p90, p99, p99.9, max)")
-    fig.tight_layout()
-    path = os.path.join(out, "latency_cdf.png")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save(fig, out, "latency_cdf.png")
 
 
 def embed(page, paths, note):

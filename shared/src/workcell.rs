@@ -144,17 +144,12 @@ impl Workcell {
     /// each with `centre`, `half_inner`, `wall_height` and `thickness` in
     /// metres in the robot's base frame).
     pub fn load(path: &Path) -> Result<Self> {
+        let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| Error::Workcell {
-            path: path.display().to_string(),
+            path: origin.clone(),
             detail: format!("cannot read it: {e}"),
         })?;
-        Self::parse(&text).map_err(|e| match e {
-            Error::Workcell { detail, .. } => Error::Workcell {
-                path: path.display().to_string(),
-                detail,
-            },
-            other => other,
-        })
+        Self::parse_from(&text, &origin)
     }
 
     /// The cell a process works in: the file given with `--workcell`, or
@@ -165,8 +160,13 @@ impl Workcell {
 
     /// Parses and checks a description (see [`Workcell::load`]).
     pub fn parse(text: &str) -> Result<Self> {
+        Self::parse_from(text, "<text>")
+    }
+
+    /// [`Workcell::parse`], naming `origin` in its errors.
+    fn parse_from(text: &str, origin: &str) -> Result<Self> {
         let bad = |detail: String| Error::Workcell {
-            path: "<text>".into(),
+            path: origin.to_owned(),
             detail,
         };
         let file: WorkcellFile = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
