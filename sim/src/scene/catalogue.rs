@@ -231,17 +231,23 @@ pub fn default_catalogue() -> Vec<ObjectFamily> {
         // finds it as attractive as what rests on its end. Chosen on seeds
         // 900–929 (oracle, GR-ConvNet-faithful baseline): its order error
         // went from 16.0 % to 21.4 % of actions with the case in the family.
-        only_hierarchy(fam(
-            "case",
-            ShapeKind::Box,
-            [0.09, 0.020, 0.014],
-            [0.12, 0.026, 0.024],
-            450.0,
-            &[[30, 30, 35], [90, 140, 60], [170, 60, 120]],
-            &[Plain, Noise, Stripes],
-            false,
-            Role::Support,
-        )),
+        // Drawn three times as often as each other support: on seeds 900–949
+        // the same baseline's order error went from 18.5 % to 24.2 % (mean
+        // over episodes; results/hierarchy_params/README.md).
+        ObjectFamily {
+            weight: 3.0,
+            ..only_hierarchy(fam(
+                "case",
+                ShapeKind::Box,
+                [0.09, 0.020, 0.014],
+                [0.12, 0.026, 0.024],
+                450.0,
+                &[[30, 30, 35], [90, 140, 60], [170, 60, 120]],
+                &[Plain, Noise, Stripes],
+                false,
+                Role::Support,
+            ))
+        },
         // A spatula or ruler: a thin strip that bridges or leans.
         only_hierarchy(fam(
             "spatula",
