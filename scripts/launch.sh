@@ -226,6 +226,9 @@ for ((k = 0; k < EPISODES; k++)); do
   prefix="launch-$$-$k/"
   ep="$out/episode-$POLICY-$FAMILY-$seed$([[ $RUN -gt 0 ]] && echo "-run$RUN").json"
   echo "launch: episode $((k + 1))/$EPISODES: $POLICY, $FAMILY scene $seed, $PERCEPTION perception, $clock_name" >&2
+  # Every line the four processes log carries this stamp (duqim_shared::logging).
+  scene_name="scene$seed"; [[ -n "$SCENE" ]] && scene_name="$(basename "$SCENE" .toml)"
+  export DUQIM_EPISODE="$PERCEPTION-$FAMILY-$POLICY-$scene_name-run$RUN"
   scene=(--family "$FAMILY" --seed "$seed" --run "$RUN")
   [[ -n "$SCENE" ]] && scene=(--scene "$SCENE" --run "$RUN")
   unscored=()

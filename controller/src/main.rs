@@ -385,7 +385,8 @@ fn main() -> ExitCode {
                 "stopped after {ticks} ticks (real-time scheduling {})",
                 if realtime { "on" } else { "off" }
             );
-            eprint!("{}", stats.table());
+            // A report, not a log event: on stdout, as `latency`'s.
+            print!("{}", stats.table());
             Ok(())
         })(),
         Command::Latency {

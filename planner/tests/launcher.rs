@@ -127,6 +127,32 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     let (can, box_) = (at(2).expect("the can"), at(1).expect("the box"));
     assert!(can < box_, "order {order:?}");
     assert!(at(0).is_none_or(|board| box_ < board), "order {order:?}");
+    // Every event the four processes logged names the episode (a log file
+    // also holds what a process reports on stdout at its end, such as the
+    // controller's latency table).
+    for name in [
+        "duqim-sim",
+        "duqim-controller",
+        "duqim-perception",
+        "duqim-planner",
+    ] {
+        let log = std::fs::read_to_string(out.join(format!("{name}.log"))).unwrap();
+        let events: Vec<&str> = log
+            .lines()
+            .filter(|l| {
+                [" INFO ", " WARN ", " ERROR "]
+                    .iter()
+                    .any(|lv| l.contains(lv))
+            })
+            .collect();
+        assert!(events.len() >= 2, "{name}: {log}");
+        for line in events {
+            assert!(
+                line.starts_with("episode=oracle-orderly-duqim-stack-run0 "),
+                "{name}: an event without the episode's stamp: {line:?}"
+            );
+        }
+    }
     // Every child is gone and nothing is left in shared memory.
     assert_started_gone(stderr.lines());
     let left = leftovers(launcher, 1);

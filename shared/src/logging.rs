@@ -1,6 +1,16 @@
 //! How every process logs: through `tracing` to stderr, one line per event
 //! (time, level, target: the module that logged), at `info` unless `RUST_LOG`
-//! says otherwise. The launcher keeps each process's stderr in its own file.
+//! says otherwise. The launcher keeps each process's stderr in its own file
+//! and names the episode in [`EPISODE_ENV`]; every line then carries that
+//! stamp, so the four processes' logs of one episode read side by side.
+
+use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields, format};
+use tracing_subscriber::registry::LookupSpan;
+
+/// The environment variable that names the episode a process serves
+/// (`<perception>-<family>-<policy>-scene<seed>-run<r>`, as the experiment
+/// names its JSON file); set by `scripts/launch.sh` for each episode.
+pub const EPISODE_ENV: &str = "DUQIM_EPISODE";
 
 /// Installs the subscriber; call once, first thing in `main`.
 pub fn init() {
@@ -12,7 +22,49 @@ pub fn init() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(ansi)
+        .event_format(Stamped::from_env(format()))
         .init();
+}
+
+/// A line format that writes the episode's stamp after the time and before
+/// the rest of `inner`'s line; without a stamp, `inner`'s line alone.
+pub struct Stamped<F> {
+    stamp: Option<String>,
+    inner: F,
+}
+
+impl<F> Stamped<F> {
+    /// The stamp from [`EPISODE_ENV`]; unset, empty or not one printable
+    /// word (it would break the line's fields apart), no stamp.
+    pub fn from_env(inner: F) -> Self {
+        let stamp = std::env::var(EPISODE_ENV).ok().and_then(|s| stamp(&s));
+        Self { stamp, inner }
+    }
+}
+
+/// `episode=<name>` when `name` is one word of printable ASCII.
+fn stamp(name: &str) -> Option<String> {
+    let word = !name.is_empty() && name.bytes().all(|b| b.is_ascii_graphic());
+    word.then(|| format!("episode={name} "))
+}
+
+impl<S, N, F> FormatEvent<S, N> for Stamped<F>
+where
+    S: tracing::Subscriber + for<'a> LookupSpan<'a>,
+    N: for<'a> FormatFields<'a> + 'static,
+    F: FormatEvent<S, N>,
+{
+    fn format_event(
+        &self,
+        ctx: &FmtContext<'_, S, N>,
+        mut writer: format::Writer<'_>,
+        event: &tracing::Event<'_>,
+    ) -> std::fmt::Result {
+        if let Some(stamp) = &self.stamp {
+            writer.write_str(stamp)?;
+        }
+        self.inner.format_event(ctx, writer, event)
+    }
 }
 
 /// An event that a real-time loop hands to [`OffPathLog`] to be logged.
@@ -109,6 +161,70 @@ mod tests {
         fn log(&self) {
             SEEN.lock().unwrap().push(self.0);
         }
+    }
+
+    /// A writer into a shared buffer, for reading lines back.
+    #[derive(Clone, Default)]
+    struct Buffer(std::sync::Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Buffer {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// The lines two events make under `format`.
+    fn lines_with(format: Stamped<format::Format>) -> Vec<String> {
+        let buffer = Buffer::default();
+        let out = buffer.clone();
+        let subscriber = tracing_subscriber::fmt()
+            .with_writer(move || out.clone())
+            .with_ansi(false)
+            .event_format(format)
+            .finish();
+        tracing::subscriber::with_default(subscriber, || {
+            tracing::info!(target: "duqim_test", "first");
+            tracing::error!(target: "duqim_test", "second");
+        });
+        let text = String::from_utf8(buffer.0.lock().unwrap().clone()).unwrap();
+        text.lines().map(str::to_owned).collect()
+    }
+
+    #[test]
+    fn every_line_carries_the_episode_stamp_before_its_level_and_target() {
+        let stamped = Stamped {
+            stamp: stamp("oracle-hierarchy-baseline-scene904-run0"),
+            inner: format(),
+        };
+        let lines = lines_with(stamped);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        for (line, (level, text)) in lines.iter().zip([("INFO", "first"), ("ERROR", "second")]) {
+            let at = line
+                .find("episode=oracle-hierarchy-baseline-scene904-run0 ")
+                .unwrap_or_else(|| panic!("no stamp in {line:?}"));
+            let lv = line
+                .find(level)
+                .unwrap_or_else(|| panic!("no {level} in {line:?}"));
+            assert!(at < lv, "the stamp comes before the level: {line:?}");
+            assert!(line.ends_with(&format!("duqim_test: {text}")), "{line:?}");
+        }
+    }
+
+    #[test]
+    fn without_a_usable_name_lines_carry_no_stamp() {
+        for bad in ["", "two words", "line\nbreak"] {
+            assert_eq!(stamp(bad), None, "{bad:?}");
+        }
+        let lines = lines_with(Stamped {
+            stamp: None,
+            inner: format(),
+        });
+        assert_eq!(lines.len(), 2);
+        assert!(lines.iter().all(|l| !l.contains("episode=")), "{lines:?}");
     }
 
     #[test]
