@@ -47,14 +47,13 @@ fn perception(c: &mut Criterion) {
 
 /// Heightmap grasps for every object of a random pile seen from the observe pose.
 fn grasp_detector(c: &mut Criterion) {
-    use duqim_perception::frame::FrameView;
+    use duqim_benches::Observed;
     use duqim_perception::grasp::{GraspConfig, HeightMap, grasps};
     use duqim_perception::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
-    use duqim_perception::oracle::{Oracle, OracleConfig};
-    use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
+    use duqim_perception::oracle::OracleConfig;
+    use duqim_sim::camera::CameraConfig;
     use duqim_sim::scene::{Family, default_catalogue, generate};
     use duqim_sim::world::World;
-    use glam::DVec3;
 
     let scene = generate(
         Family::Random,
@@ -64,24 +63,16 @@ fn grasp_detector(c: &mut Criterion) {
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let mut world = World::new(&scene).unwrap_or_else(|e| panic!("{e}"));
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
     let cam = CameraConfig::d435_like(320, 240);
-    let f = render(&world.snapshot(), &pose, &cam, 3);
-    let bytes = f.rgbd_bytes();
-    let header = frame_header(&cam, 1, 0, 0, &pose);
-    let truth = f.seen(world.ground_truth(), 1);
-    let view = FrameView::new(header, &bytes).unwrap_or_else(|e| panic!("{e}"));
-    let boxes = Oracle::new(OracleConfig::default())
-        .and_then(|mut o| o.estimate(&truth, &header))
-        .unwrap_or_else(|e| panic!("{e}"))
-        .boxes;
+    let seen = Observed::new(&mut world, &cam, 3, OracleConfig::default());
+    let (view, boxes) = (seen.view(), &seen.oracle.boxes[..]);
     let cfg = GraspConfig::default();
     c.bench_function("height map 320x240", |b| {
         b.iter(|| HeightMap::from_frame(&view, cfg.cell))
     });
     c.bench_function(
         &format!("grasps, random pile ({} boxes)", boxes.len()),
-        |b| b.iter(|| grasps(&view, &boxes, &cfg)),
+        |b| b.iter(|| grasps(&view, boxes, &cfg)),
     );
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/grasp.onnx");
     let mut net = GraspNet::load(&path, 1).unwrap_or_else(|e| panic!("{e}"));
@@ -98,7 +89,7 @@ fn grasp_detector(c: &mut Criterion) {
             "grasps from the network's maps, random pile ({} boxes)",
             boxes.len()
         ),
-        |b| b.iter(|| grasps_from_maps(&view, &map, &maps, &boxes, &cfg, &mcfg)),
+        |b| b.iter(|| grasps_from_maps(&view, &map, &maps, boxes, &cfg, &mcfg)),
     );
 }
 

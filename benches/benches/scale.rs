@@ -15,20 +15,19 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use duqim_benches::{Observed, observation_pose};
 use duqim_perception::adjnet::AdjNet;
-use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, HeightMap, grasps};
 use duqim_perception::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
-use duqim_perception::oracle::{Oracle, OracleConfig};
+use duqim_perception::oracle::OracleConfig;
 use duqim_perception::position::object_position;
 use duqim_planner::decision::{DecisionConfig, Policy, decide};
 use duqim_planner::views::{best_view, candidate_views};
 use duqim_planner::workcell::Workcell;
 use duqim_shared::panda::{PandaModel, READY};
-use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
+use duqim_sim::camera::{CameraConfig, render};
 use duqim_sim::scene::{Family, default_catalogue, generate};
 use duqim_sim::world::World;
-use glam::DVec3;
 
 /// Object counts measured.
 const COUNTS: [usize; 4] = [5, 10, 20, 32];
@@ -47,8 +46,7 @@ fn models() -> PathBuf {
 fn scale(c: &mut Criterion) {
     let model = PandaModel::default();
     let cam = CameraConfig::d435_like(320, 240);
-    // The observation pose of the episodes: above the bin, looking down.
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let pose = observation_pose();
     let mut adjnet =
         AdjNet::load(&models().join("adjnet.onnx"), 1).unwrap_or_else(|e| panic!("{e}"));
     let mut net = GraspNet::load(&models().join("grasp.onnx"), 1).unwrap_or_else(|e| panic!("{e}"));
@@ -88,10 +86,18 @@ fn scale(c: &mut Criterion) {
                 black_box(render(&world.snapshot(), &pose, &cam, seed))
             })
         });
-        let f = render(&world.snapshot(), &pose, &cam, 1);
-        let bytes = f.rgbd_bytes();
-        let header = frame_header(&cam, 1, 0, 0, &pose);
-        let view = FrameView::new(header, &bytes).unwrap_or_else(|e| panic!("{e}"));
+        // What perception sees of the pile: the frame and the oracle's boxes
+        // with blurred relations, a matrix uncertain enough to ask for a view.
+        let seen = Observed::new(
+            &mut world,
+            &cam,
+            1,
+            OracleConfig {
+                blur: 0.3,
+                ..OracleConfig::default()
+            },
+        );
+        let view = seen.view();
         g.bench_function(id("adjnet inference"), |b| {
             b.iter(|| {
                 adjnet
@@ -104,26 +110,17 @@ fn scale(c: &mut Criterion) {
                 net.infer(&view).unwrap();
             })
         });
-        // What perception sees of the pile: the oracle's boxes and, with
-        // blurred relations, a matrix uncertain enough to ask for a view.
-        let truth = f.seen(world.ground_truth(), 1);
-        let est = Oracle::new(OracleConfig {
-            blur: 0.3,
-            ..OracleConfig::default()
-        })
-        .and_then(|mut o| o.estimate(&truth, &header))
-        .unwrap_or_else(|e| panic!("{e}"));
-        let boxes = est.boxes;
+        let (header, boxes) = (seen.header, &seen.oracle.boxes[..]);
         g.bench_function(id("height map"), |b| {
             b.iter(|| HeightMap::from_frame(&view, gcfg.cell))
         });
         let maps = net.infer(&view).unwrap_or_else(|e| panic!("{e}")).to_vec();
         let map = HeightMap::from_frame(&view, gcfg.cell).unwrap_or_else(|| panic!("no depth"));
         g.bench_function(id("grasps from the network's maps"), |b| {
-            b.iter(|| grasps_from_maps(&view, &map, &maps, &boxes, &gcfg, &mcfg))
+            b.iter(|| grasps_from_maps(&view, &map, &maps, boxes, &gcfg, &mcfg))
         });
         g.bench_function(id("analytic grasps"), |b| {
-            b.iter(|| grasps(&view, &boxes, &gcfg))
+            b.iter(|| grasps(&view, boxes, &gcfg))
         });
         g.bench_function(id("object positions"), |b| {
             b.iter(|| {
@@ -133,20 +130,20 @@ fn scale(c: &mut Criterion) {
                     .collect::<Vec<_>>()
             })
         });
-        let candidates = grasps_from_maps(&view, &map, &maps, &boxes, &gcfg, &mcfg);
+        let candidates = grasps_from_maps(&view, &map, &maps, boxes, &gcfg, &mcfg);
         let positions: Vec<_> = boxes
             .iter()
             .map(|bx| object_position(&view, bx, &gcfg.bin))
             .collect();
-        let a = est.adjacency;
+        let a = &seen.oracle.adjacency;
         let eye = [pose.translation];
         g.bench_function(id("planner decision and next view"), |b| {
             b.iter(|| {
-                let d = decide(Policy::Duqim, &a, &candidates, 0, &dcfg);
+                let d = decide(Policy::Duqim, a, &candidates, 0, &dcfg);
                 let v = best_view(
                     &views,
                     &[],
-                    &a,
+                    a,
                     &positions,
                     &eye,
                     &header.intrinsics,

@@ -12,8 +12,9 @@ pub const SELF_RANGE: f64 = 0.2;
 /// A validated view of one RGB-D frame; nothing is copied.
 #[derive(Debug, Clone)]
 pub struct FrameView<'a> {
-    /// The frame's header (read it; the view keeps the camera pose it had).
-    pub header: CameraFrameHeader,
+    /// The frame's header; private so that it cannot change under the
+    /// camera matrix computed from it in [`FrameView::new`].
+    header: CameraFrameHeader,
     layout: FrameLayout,
     data: &'a [u8],
     /// `header.camera_pose` as a matrix, once: every base-frame point needs
@@ -34,6 +35,11 @@ impl<'a> FrameView<'a> {
             layout,
             data,
         })
+    }
+
+    /// The frame's header (intrinsics, camera pose, stamps) as checked.
+    pub fn header(&self) -> &CameraFrameHeader {
+        &self.header
     }
 
     /// Width (px).

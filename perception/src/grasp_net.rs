@@ -302,7 +302,7 @@ fn placement(
     cfg: &GraspConfig,
 ) -> Option<Placement> {
     let p = frame.point(u, v)?;
-    let h = &frame.header;
+    let h = frame.header();
     let closing = closing_direction(
         frame.camera(),
         &h.intrinsics,

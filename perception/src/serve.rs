@@ -110,7 +110,7 @@ pub fn estimate(
     grasp_cfg: &GraspConfig,
 ) -> Result<SceneEstimate> {
     let mut out = SceneEstimate::empty();
-    let h = &frame.header;
+    let h = frame.header();
     out.source_frame_seq = h.seq;
     out.source_stamp_ns = h.stamp_ns;
     out.camera_pose = h.camera_pose;

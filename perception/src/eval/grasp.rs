@@ -194,7 +194,7 @@ fn rectangle(
     width: f64,
 ) -> Option<ImageGrasp> {
     let p = frame.point(u, v)?;
-    let h = &frame.header;
+    let h = frame.header();
     let pose = h.camera_pose.to_affine();
     let d = duqim_shared::grasp::closing_direction(
         &pose,
@@ -220,7 +220,7 @@ fn candidate_rectangle(
     if known == 0.0 {
         return None;
     }
-    let h = &frame.header;
+    let h = frame.header();
     image_rectangle(
         &h.camera_pose.to_affine(),
         &h.intrinsics,

@@ -170,7 +170,7 @@ fn profile(
     top: f64,
     reach: f64,
 ) -> Option<Vec<(f64, f64)>> {
-    let h = &frame.header;
+    let h = frame.header();
     let camera = *frame.camera();
     let inv = camera.inverse();
     let mid = DVec3::new(centre.x, centre.y, top);

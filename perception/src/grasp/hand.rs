@@ -109,8 +109,8 @@ pub(crate) fn candidate(
     let camera_inv = frame.camera().inverse();
     let pc = camera_inv.transform_point3(position);
     let pa = camera_inv.transform_point3(position + 0.02 * y);
-    let (u, v) = frame.header.intrinsics.project(pc)?;
-    let (ua, va) = frame.header.intrinsics.project(pa)?;
+    let (u, v) = frame.header().intrinsics.project(pc)?;
+    let (ua, va) = frame.header().intrinsics.project(pa)?;
     let mut angle = (va - v).atan2(ua - u);
     if angle <= -std::f64::consts::FRAC_PI_2 {
         angle += std::f64::consts::PI;
