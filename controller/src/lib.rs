@@ -25,5 +25,6 @@ pub mod node;
 pub mod rehearsal;
 pub mod stats;
 pub mod trajectory;
+mod wait;
 
 pub use error::{ControllerError, Result};

@@ -16,6 +16,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::error::{ControllerError, Result};
+use crate::wait::{self, Woken};
 
 /// Anything that plays the robot: states in, torques out.
 pub trait RobotLink {
@@ -119,31 +120,16 @@ fn wait_readable(listener: &Listener<Ipc>, timeout: Duration) -> Result<bool> {
     // SAFETY: the listener owns the descriptor for as long as it lives, and
     // it outlives this call; ppoll only reads it.
     let fd = unsafe { listener.file_descriptor().native_handle() };
-    let mut polled = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    let ts = libc::timespec {
-        tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
-    };
-    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
-    let n = unsafe { libc::ppoll(&mut polled, 1, &ts, core::ptr::null()) };
-    if n < 0 {
-        let e = std::io::Error::last_os_error();
-        if e.raw_os_error() == Some(libc::EINTR) {
-            return Ok(false);
-        }
-        return Err(ControllerError::Process(format!(
-            "waiting for the simulator's state event: {e}"
-        )));
-    }
-    if n > 0 {
-        match listener.try_wait(|_| {}) {
+    let woken = wait::wait(&mut [wait::readable(fd)], timeout).map_err(|e| {
+        ControllerError::Process(format!("waiting for the simulator's state event: {e}"))
+    })?;
+    match woken {
+        Woken::Interrupted => return Ok(false),
+        Woken::TimedOut => {}
+        Woken::Ready(_) => match listener.try_wait(|_| {}) {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(ipc("state event take")(e).into()),
-        }
+        },
     }
     Ok(true)
 }

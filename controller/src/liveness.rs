@@ -24,6 +24,7 @@ use duqim_shared::clock::monotonic_ns;
 use duqim_shared::services;
 
 use crate::controller::Source;
+use crate::wait::{self, Woken};
 use crate::{ControllerError, Result};
 
 /// A process the controller depends on.
@@ -178,33 +179,16 @@ fn watch(prefix: &str, processes: &[&'static str], shared: &Shared) {
         let (slots, mut raw): (Vec<usize>, Vec<libc::pollfd>) = fds
             .iter()
             .enumerate()
-            .filter_map(|(i, fd)| {
-                let fd = fd.as_ref()?.as_raw_fd();
-                Some((
-                    i,
-                    libc::pollfd {
-                        fd,
-                        events: libc::POLLIN,
-                        revents: 0,
-                    },
-                ))
-            })
+            .filter_map(|(i, fd)| Some((i, wait::readable(fd.as_ref()?.as_raw_fd()))))
             .unzip();
         if raw.is_empty() {
             std::thread::sleep(LOOK);
             continue;
         }
-        // SAFETY: `raw` is a valid array of `raw.len()` pollfds that lives
-        // across the call; the fds stay open (owned by `fds`) until after it.
-        let n = unsafe {
-            libc::poll(
-                raw.as_mut_ptr(),
-                raw.len() as libc::nfds_t,
-                LOOK.as_millis() as libc::c_int,
-            )
-        };
-        if n <= 0 {
-            continue; // timeout, or EINTR: look again
+        // The fds stay open (owned by `fds`) until after the wait. A timeout,
+        // a signal or a failed wait: look again (the stop flag, new peers).
+        if !matches!(wait::wait(&mut raw, LOOK), Ok(Woken::Ready(_))) {
+            continue;
         }
         for (&i, p) in slots.iter().zip(&raw) {
             if p.revents != 0 {
