@@ -35,6 +35,8 @@ import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 
+from progress import Eta
+
 from .data import VmrdDataset, collate, load_split
 from .loss import Weights, cxcywh_to_xyxy, generalized_iou, total_loss
 from .model import AdjNet
@@ -265,6 +267,7 @@ def _train(args, rank: int, world: int, device: torch.device) -> int:
         if opt is None:
             opt, sched = make_optimizer(model, stage, args, total_steps)
         net = _Training(model)
+        eta = Eta(state["step"], total_steps)
         if world > 1:
             # Stage 1 leaves the adjacency head out of the loss: DDP must not wait for its gradients.
             net = DistributedDataParallel(net, find_unused_parameters=gamma == 0.0)
@@ -305,7 +308,8 @@ def _train(args, rank: int, world: int, device: torch.device) -> int:
                     rate = seen / max(1e-9, time.monotonic() - t_epoch)
                     say(f"{stage} epoch {state['epoch']} step {state['step']}/{total_steps} loss {loss.item():.3f} "
                           + " ".join(f"{k} {v:.3f}" for k, v in parts.items())
-                          + f" lr {sched.get_last_lr()[0]:.2e} {rate:.0f} img/s", flush=True)
+                          + f" lr {sched.get_last_lr()[0]:.2e} {rate:.0f} img/s, stage {eta.text(state['step'])}",
+                          flush=True)
                 if now - t_ckpt > args.checkpoint_every:
                     checkpoint()
                     t_ckpt = now

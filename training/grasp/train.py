@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from progress import Eta
+
 from .data import GraspDataset, load_split, loss
 from .model import GraspNet, count_parameters
 
@@ -113,6 +115,7 @@ def main(argv=None) -> int:
           f"{total} steps of batch {args.batch}")
     log = (args.out / "log.jsonl").open("a")
     start = last_ck = time.time()
+    eta = Eta(step, total)
 
     def checkpoint():
         save(ck_path, {"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
@@ -136,7 +139,8 @@ def main(argv=None) -> int:
             pos += len(idx)
             if step % args.log_every == 0:
                 rec = {"step": step, "epoch": epoch, "loss": float(total_loss), **terms,
-                       "lr": sched.get_last_lr()[0], "elapsed_s": round(time.time() - start, 1)}
+                       "lr": sched.get_last_lr()[0], "elapsed_s": round(time.time() - start, 1),
+                       "eta_s": round(eta.seconds(step) or 0.0), "of_steps": total}
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
                 print(json.dumps(rec), flush=True)
