@@ -1,4 +1,5 @@
-//! Push: slide an object that has no grasp away from the wall it lies against.
+//! Push: slide an object that has no grasp away from the wall it lies against,
+//! or, with none near a wall, away from the neighbour it lies against.
 
 use duqim_shared::msg::GripperAction;
 use duqim_shared::panda::limits::{
@@ -14,6 +15,15 @@ use crate::workcell::{Poses, Workcell, solve_tcp, top_down};
 /// Objects whose centre is this close to a wall (m) and that have no grasp
 /// are slid away from it.
 const PUSH_NEAR_WALL: f64 = 0.08;
+/// Objects whose centres are this close (m, horizontally) at about the same
+/// height, with no grasp, are slid apart: two long supports side by side,
+/// 1–3 cm apart, leave no room for a finger between them and are too long to
+/// grasp along.
+const PUSH_NEAR_NEIGHBOUR: f64 = 0.09;
+/// Centres further apart in height than this (m) are a stack or a tall
+/// object beside a low one, not two objects side by side: a top is not slid
+/// off its support.
+const NEIGHBOUR_MAX_DZ: f64 = 0.02;
 /// How far (mm) the push's start may move off the wall to clear it.
 const MAX_START_SHIFT_MM: u32 = 20;
 /// How far a push slides an object (m).
@@ -25,9 +35,11 @@ pub const MAX_PUSHES: usize = 12;
 const PUSH_MIN_HEIGHT: f64 = 0.008;
 
 /// The object to slide and the way to slide it: of the detected objects near
-/// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`].
-/// Objects already pushed twice from about here, and detections no higher
-/// than the floor, are left alone.
+/// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`];
+/// with none near a wall, of the objects beside another (see
+/// [`PUSH_NEAR_NEIGHBOUR`]), the one nearest its neighbour, away from it,
+/// where the slide ends inside the bin. Objects already pushed twice from
+/// about here, and detections no higher than the floor, are left alone.
 pub fn push_target(
     positions: &[Option<DVec3>],
     bin: &duqim_shared::workcell::Container,
@@ -57,6 +69,49 @@ pub fn push_target(
             .count();
         if again < 2 && best.is_none_or(|(g, _, _)| gap < g) {
             best = Some((gap, *p, away));
+        }
+    }
+    best.map(|(_, p, n)| (p, n))
+        .or_else(|| apart(positions, bin, pushed))
+}
+
+/// Of the objects side by side, the one nearest its neighbour and the way
+/// away from that neighbour, if the slide ends inside the bin.
+fn apart(
+    positions: &[Option<DVec3>],
+    bin: &duqim_shared::workcell::Container,
+    pushed: &[DVec3],
+) -> Option<(DVec3, DVec3)> {
+    let objects: Vec<DVec3> = positions
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|p| bin.contains_xy(*p, 0.0) && p.z >= bin.centre.z + PUSH_MIN_HEIGHT)
+        .collect();
+    let mut best: Option<(f64, DVec3, DVec3)> = None;
+    for (i, p) in objects.iter().enumerate() {
+        let again = pushed
+            .iter()
+            .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
+            .count();
+        if again >= 2 {
+            continue;
+        }
+        for (j, q) in objects.iter().enumerate() {
+            let d = (*p - *q).truncate();
+            let gap = d.length();
+            if i == j || gap >= PUSH_NEAR_NEIGHBOUR || (p.z - q.z).abs() > NEIGHBOUR_MAX_DZ {
+                continue;
+            }
+            let Some(away) = d.try_normalize() else {
+                continue;
+            };
+            let away = away.extend(0.0);
+            if bin.contains_xy(*p + away * PUSH_DISTANCE, 0.03)
+                && best.is_none_or(|(g, _, _)| gap < g)
+            {
+                best = Some((gap, *p, away));
+            }
         }
     }
     best.map(|(_, p, n)| (p, n))
@@ -187,5 +242,33 @@ mod tests {
         assert!(push_target(&[Some(DVec3::new(0.9, 0.0, 0.03)), None], &BIN, &[]).is_none());
         // Pushed twice from about here already: left alone.
         assert!(push_target(&[Some(near)], &BIN, &[near, near + DVec3::X * 0.005]).is_none());
+    }
+
+    #[test]
+    fn two_objects_side_by_side_in_the_middle_are_slid_apart_but_a_stack_is_not() {
+        // Two pencil cases 6 cm apart (centre to centre) in the bin's middle.
+        let a = BIN.centre + DVec3::new(0.0, -0.03, 0.03);
+        let b = BIN.centre + DVec3::new(0.0, 0.03, 0.03);
+        let (p, away) = push_target(&[Some(a), Some(b)], &BIN, &[]).unwrap();
+        let other = if p == a { b } else { a };
+        assert!(p == a || p == b);
+        // Away from the other one, horizontally.
+        assert!((away - (p - other).truncate().normalize().extend(0.0)).length() < 1e-9);
+        // A wall push comes first.
+        let walled = BIN.centre + DVec3::new(BIN.half_inner[0] - 0.03, 0.1, 0.03);
+        assert_eq!(
+            push_target(&[Some(a), Some(b), Some(walled)], &BIN, &[])
+                .unwrap()
+                .0,
+            walled
+        );
+        // A top on its support (its centre 4 cm higher) is not a neighbour.
+        let top = a + DVec3::new(0.02, 0.0, 0.04);
+        assert!(push_target(&[Some(a), Some(top)], &BIN, &[]).is_none());
+        // Far apart: nothing to separate.
+        let far = a + DVec3::new(0.0, 0.12, 0.0);
+        assert!(push_target(&[Some(a), Some(far)], &BIN, &[]).is_none());
+        // Each pushed twice already: left alone.
+        assert!(push_target(&[Some(a), Some(b)], &BIN, &[a, a, b, b]).is_none());
     }
 }
