@@ -45,11 +45,9 @@ pub fn push_target(
     bin: &duqim_shared::workcell::Container,
     pushed: &[DVec3],
 ) -> Option<(DVec3, DVec3)> {
+    let objects = objects(positions, bin);
     let mut best: Option<(f64, DVec3, DVec3)> = None;
-    for p in positions.iter().flatten() {
-        if !bin.contains_xy(*p, 0.0) || p.z < bin.centre.z + PUSH_MIN_HEIGHT {
-            continue;
-        }
+    for p in &objects {
         let d = p.truncate() - bin.centre.truncate();
         let gaps = [
             (bin.half_inner[0] - d.x, DVec3::NEG_X),
@@ -63,38 +61,43 @@ pub fn push_target(
             continue;
         };
         let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
-        let again = pushed
-            .iter()
-            .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
-            .count();
-        if again < 2 && best.is_none_or(|(g, _, _)| gap < g) {
+        if !pushed_twice(*p, pushed) && best.is_none_or(|(g, _, _)| gap < g) {
             best = Some((gap, *p, away));
         }
     }
     best.map(|(_, p, n)| (p, n))
-        .or_else(|| apart(positions, bin, pushed))
+        .or_else(|| apart(&objects, bin, pushed))
 }
 
-/// Of the objects side by side, the one nearest its neighbour and the way
-/// away from that neighbour, if the slide ends inside the bin.
-fn apart(
-    positions: &[Option<DVec3>],
-    bin: &duqim_shared::workcell::Container,
-    pushed: &[DVec3],
-) -> Option<(DVec3, DVec3)> {
-    let objects: Vec<DVec3> = positions
+/// The detections a push may move: inside the bin and higher than its floor.
+fn objects(positions: &[Option<DVec3>], bin: &duqim_shared::workcell::Container) -> Vec<DVec3> {
+    positions
         .iter()
         .flatten()
         .copied()
         .filter(|p| bin.contains_xy(*p, 0.0) && p.z >= bin.centre.z + PUSH_MIN_HEIGHT)
-        .collect();
+        .collect()
+}
+
+/// Whether an object at `p` was pushed twice from about there already.
+fn pushed_twice(p: DVec3, pushed: &[DVec3]) -> bool {
+    pushed
+        .iter()
+        .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
+        .count()
+        >= 2
+}
+
+/// Of the `objects` side by side, the one nearest its neighbour and the way
+/// away from that neighbour, if the slide ends inside the bin.
+fn apart(
+    objects: &[DVec3],
+    bin: &duqim_shared::workcell::Container,
+    pushed: &[DVec3],
+) -> Option<(DVec3, DVec3)> {
     let mut best: Option<(f64, DVec3, DVec3)> = None;
     for (i, p) in objects.iter().enumerate() {
-        let again = pushed
-            .iter()
-            .filter(|q| (q.truncate() - p.truncate()).length() < 0.02)
-            .count();
-        if again >= 2 {
+        if pushed_twice(*p, pushed) {
             continue;
         }
         for (j, q) in objects.iter().enumerate() {
