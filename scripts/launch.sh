@@ -10,7 +10,7 @@
 #                     [--out DIR] [--max-actions N] [--scene FILE.toml] [--oracle-seed N]
 #                     [--run N] [--latency-frames N] [--no-build] [--bin-dir DIR]
 #                     [--robot sim|fci] [--robot-ip ADDR] [--free-clock] [--lockstep-sleep]
-#                     [--spin] [--no-rt] [--workcell FILE.toml]
+#                     [--spin] [--no-rt] [--workcell FILE.toml] [--record]
 #
 # Lockstep (the default) runs with the planner holding the simulator's clock:
 # simulated time stops while perception and the planner think, so the same
@@ -28,6 +28,14 @@
 # truth); the camera comes from CAMERA_CMD in the config, an RGB-D driver that
 # answers duqim/v1/camera/request with duqim/v1/camera/frame (see
 # shared/src/services.rs). The launcher refuses to start without one.
+#
+# --record also starts duqim-recorder, which subscribes to every service and
+# leaves a Rerun recording beside each episode JSON (same name, .rrd; open it
+# with `rerun FILE.rrd`). Nothing else depends on it; if it dies the episode
+# goes on. Its first build takes about a quarter of an hour (the rerun crate).
+#
+# With --episodes K > 1 each episode's process logs are kept beside its JSON
+# (<episode>.duqim-sim.log, ...); with one episode they are <out>/duqim-*.log.
 #
 # --latency-frames N times N frames from capture to planner decision instead
 # of running an episode (forces --realtime) and prints the percentile table.
@@ -62,6 +70,7 @@ FREE_CLOCK=0
 LOCKSTEP_SLEEP=0
 SPIN=0
 RT=1
+RECORD=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) shift 2 ;;
@@ -88,7 +97,8 @@ while [[ $# -gt 0 ]]; do
     --lockstep-sleep) LOCKSTEP_SLEEP=1; shift ;;
     --spin) SPIN=1; shift ;;
     --no-rt) RT=0; shift ;;
-    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
+    --record) RECORD=1; shift ;;
+    -h|--help) sed -n '2,42p' "$0"; exit 0 ;;
     *) echo "launch: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -126,6 +136,13 @@ if [[ "$GRASPS" == network && ! -f "$GRASP_MODEL" ]]; then echo "launch: grasp m
 if [[ $build == 1 ]]; then
   cargo build --release --locked -p duqim-sim -p duqim-controller -p duqim-perception -p duqim-planner >&2 \
     || { echo "launch: build failed" >&2; exit 2; }
+  if [[ $RECORD == 1 ]]; then
+    cargo build --release --locked -p duqim-recorder >&2 || { echo "launch: building duqim-recorder failed" >&2; exit 2; }
+  fi
+fi
+if [[ $RECORD == 1 && ! -x "$bin/duqim-recorder" ]]; then
+  echo "launch: --record needs $bin/duqim-recorder (run without --no-build, or cargo build --release -p duqim-recorder)" >&2
+  exit 2
 fi
 for b in duqim-sim duqim-controller duqim-perception duqim-planner; do
   [[ "$ROBOT" == fci && "$b" == duqim-sim ]] && continue
@@ -146,12 +163,14 @@ mkdir -p "$out"
 pids=()
 names=()
 planner=""
+recorder=""
 # Every child asks for SIGTERM when this script dies, even by SIGKILL
 # (duqim_shared::services::node reads this), so none is orphaned.
 export DUQIM_PARENT_PID=$$
 stop_all() {
   local all=("${pids[@]}")
   [[ -n "$planner" ]] && all+=("$planner")
+  [[ -n "$recorder" ]] && all+=("$recorder")
   # The planner first: a stop must end motion while the controller still runs.
   [[ -n "$planner" ]] && kill -TERM "$planner" 2>/dev/null
   for p in "${all[@]}"; do kill -TERM "$p" 2>/dev/null; done
@@ -166,6 +185,23 @@ stop_all() {
   pids=()
   names=()
   planner=""
+  recorder=""
+}
+
+# The recorder, told to stop, writes what it still holds and exits; it may
+# take a few seconds with frames queued. A recorder that died is reported,
+# not fatal.
+stop_recorder() {
+  [[ -n "$recorder" ]] || return 0
+  if running "$recorder"; then
+    kill -TERM "$recorder" 2>/dev/null
+    for _ in $(seq 300); do running "$recorder" || break; sleep 0.1; done
+    running "$recorder" && { echo "launch: duqim-recorder did not finish its recording in 30 s; killing it" >&2; kill -KILL "$recorder" 2>/dev/null; }
+  fi
+  wait "$recorder" 2>/dev/null
+  local rc=$?
+  [[ $rc == 0 ]] || echo "launch: duqim-recorder exited with code $rc; see $out/duqim-recorder.log" >&2
+  recorder=""
 }
 trap 'stop_all; echo "launch: interrupted" >&2; exit 130' INT TERM
 trap 'stop_all' EXIT
@@ -232,6 +268,26 @@ for ((k = 0; k < EPISODES; k++)); do
   scene=(--family "$FAMILY" --seed "$seed" --run "$RUN")
   [[ -n "$SCENE" ]] && scene=(--scene "$SCENE" --run "$RUN")
   unscored=()
+  if [[ $RECORD == 1 ]]; then
+    # Started first, so that it sees every message; not one of the
+    # processes whose death stops the episode.
+    "$bin/duqim-recorder" run --prefix "$prefix" --out "${ep%.json}.rrd" >"$out/duqim-recorder.log" 2>&1 &
+    recorder=$!
+    echo "launch: started duqim-recorder (pid $recorder)" >&2
+    t=0
+    while ! grep -q "ready" "$out/duqim-recorder.log" 2>/dev/null; do
+      if ! running "$recorder"; then
+        wait "$recorder"; code=$?
+        echo "launch: duqim-recorder exited (code $code) before it was ready; its log:" >&2
+        tail -n 20 "$out/duqim-recorder.log" >&2
+        recorder=""
+        status=$([[ $code == 2 ]] && echo 2 || echo 3)
+        break 2
+      fi
+      sleep 0.1; t=$((t + 1))
+      ((t > READY_TIMEOUT * 10)) && { echo "launch: duqim-recorder not ready after $READY_TIMEOUT s" >&2; status=3; break 2; }
+    done
+  fi
   if [[ "$ROBOT" == sim ]]; then
     start duqim-sim "$out/duqim-sim.log" "$bin/duqim-sim" run "${scene[@]}" "${clock[@]}" \
       --camera-period 0 --width "$CAMERA_WIDTH" --height "$CAMERA_HEIGHT" --prefix "$prefix" --workcell "$WORKCELL"
@@ -284,7 +340,13 @@ for ((k = 0; k < EPISODES; k++)); do
   rc=$?
   planner=""
   cat "$out/duqim-planner.out"
+  stop_recorder
   stop_all
+  if ((EPISODES > 1)); then
+    for f in "$out"/duqim-*.log "$out/camera.log"; do
+      [[ -f "$f" ]] && mv "$f" "${ep%.json}.$(basename "$f")"
+    done
+  fi
   if [[ $rc != 0 ]]; then
     echo "launch: the planner failed (exit $rc); log:" >&2
     tail -n 20 "$out/duqim-planner.log" >&2

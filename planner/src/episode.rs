@@ -6,7 +6,9 @@
 use std::time::{Duration, Instant};
 
 use duqim_shared::adjacency::{Adjacency, Association, Posterior};
-use duqim_shared::msg::{GraspCandidate, GripperAction, SceneEstimate};
+use duqim_shared::msg::{
+    ActionKind, GraspCandidate, GripperAction, PlannerAction, SceneEstimate, action_flags,
+};
 use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
 use glam::DVec3;
 
@@ -127,6 +129,8 @@ struct Round {
     extra: usize,
     /// This round's grasp candidates; ones the arm cannot execute drop out.
     candidates: Vec<GraspCandidate>,
+    /// Robot time of the latest decision (ns).
+    decided_ns: u64,
 }
 
 /// One episode: the robot, the scorer and the counters that end it.
@@ -213,10 +217,12 @@ impl<'a> Episode<'a> {
             used: Vec::new(),
             extra: 0,
             candidates: penalised(scene.grasps(), &self.failed),
+            decided_ns: 0,
             scene,
         };
         loop {
             let a = round.posterior.adjacency();
+            round.decided_ns = self.robot.robot_ns();
             let next = match decide(
                 self.cfg.policy,
                 &a,
@@ -241,6 +247,20 @@ impl<'a> Episode<'a> {
             self.robot.move_to(&self.poses.observe, self.cfg.speed)?;
         }
         Ok(None)
+    }
+
+    /// The message for the action just recorded (the record's last), on
+    /// `belief`; the caller fills in what the kind adds.
+    fn action(&self, round: &Round, kind: ActionKind, belief: &Adjacency) -> PlannerAction {
+        let mut a = PlannerAction::new(self.actions.saturating_sub(1) as u64, kind, belief);
+        a.decided_ns = round.decided_ns;
+        a.ended_ns = self.robot.robot_ns();
+        a.scene_seq = round.scene.seq;
+        a.views = round.extra as u32 + 1;
+        if self.cfg.policy.is_duqim() {
+            a.flags |= action_flags::BELIEF_USED;
+        }
+        a
     }
 
     /// Alg. 1's view: the most informative reachable viewpoint, fused (eq. 4).
@@ -284,6 +304,11 @@ impl<'a> Episode<'a> {
         round.extra += 1;
         self.actions += 1;
         self.scorer.record(ActionRecord::view(h_max))?;
+        let mut action = self.action(round, ActionKind::View, &round.posterior.adjacency());
+        action.h_max = h_max;
+        action.view = v as i32;
+        action.target = round.observed.last().map_or([0.0; 3], |c| c.to_array());
+        self.robot.publish_action(&action)?;
         Ok(Next::Decide)
     }
 
@@ -384,6 +409,27 @@ impl<'a> Episode<'a> {
         } else {
             record
         })?;
+        let mut action = self.action(round, ActionKind::Grasp, &round.posterior.adjacency());
+        action.object = grasp.object;
+        // The baseline decides without P(¬ε) (NaN): record the belief's value.
+        action.p_safe = if p_safe.is_finite() {
+            p_safe
+        } else {
+            usize::try_from(grasp.object)
+                .map_or(0.0, |i| action.safe().get(i).copied().unwrap_or(0.0))
+        };
+        if h_max.is_finite() {
+            action.h_max = h_max;
+        }
+        action.grasp = grasp;
+        action.target = at.to_array();
+        if forced {
+            action.flags |= action_flags::FORCED;
+        }
+        if held {
+            action.flags |= action_flags::HELD;
+        }
+        self.robot.publish_action(&action)?;
         if let Some(last) = self.scorer.last()
             && last.broke + last.spilled > 0
         {
@@ -440,6 +486,15 @@ impl<'a> Episode<'a> {
         self.actions += 1;
         let who = self.scorer.action_ended(false, false)?;
         self.scorer.record(ActionRecord::push(who, note))?;
+        let mut action = self.action(round, ActionKind::Push, &round.posterior.adjacency());
+        action.object = round
+            .positions
+            .iter()
+            .position(|x| *x == Some(p))
+            .map_or(-1, |i| i as i32);
+        action.target = p.to_array();
+        action.direction = away.to_array();
+        self.robot.publish_action(&action)?;
         Ok(Next::Look)
     }
 }

@@ -19,7 +19,7 @@ use duqim_shared::clock::monotonic_ns;
 use duqim_shared::msg::{
     CameraRequest, ClockGrant, ClockHeld, ControllerStatus, FrameRefusal, GripperAction,
     GripperCommand, JointState, MotionError, MotionKind, MotionRequest, MotionState, MotionStatus,
-    RobotMode, SceneEstimate,
+    PlannerAction, RobotMode, SceneEstimate,
 };
 use duqim_shared::panda::Joints;
 use duqim_shared::services::{self, Ipc};
@@ -105,6 +105,7 @@ pub struct Robot {
     scenes: Subscriber<Ipc, SceneEstimate, ()>,
     refusals: Subscriber<Ipc, FrameRefusal, ()>,
     health: Subscriber<Ipc, ControllerStatus, ()>,
+    actions: Publisher<Ipc, PlannerAction, ()>,
     last: Option<JointState>,
     guards: GuardCounts,
     next_id: u64,
@@ -161,6 +162,7 @@ impl Robot {
         let scenes = services::subscriber(&node, prefix, &services::SCENE)?;
         let refusals = services::subscriber(&node, prefix, &services::FRAME_REFUSAL)?;
         let health = services::subscriber(&node, prefix, &services::CONTROLLER_STATUS)?;
+        let actions = services::publisher(&node, prefix, &services::PLANNER_ACTION)?;
         Ok(Self {
             node,
             state,
@@ -171,6 +173,7 @@ impl Robot {
             scenes,
             refusals,
             health,
+            actions,
             last: None,
             guards: GuardCounts::default(),
             next_id: 1,
@@ -507,6 +510,24 @@ impl Robot {
             s.gripper_busy != 0 || (s.gripper_width - before).abs() > 0.002
         })?;
         self.wait_robot_time(4_000_000_000, "the hand to finish", |s| s.gripper_busy == 0)
+    }
+
+    /// Robot time (ns) of the newest joint state received, 0 before the first.
+    pub fn robot_ns(&self) -> u64 {
+        self.last.map_or(0, |s| s.stamp_ns)
+    }
+
+    /// Publishes an action taken, for recordings; nobody decides on it.
+    pub fn publish_action(&self, action: &PlannerAction) -> Result<()> {
+        let sample = self
+            .actions
+            .loan_uninit()
+            .map_err(ipc("planner action loan"))?;
+        sample
+            .write_payload(*action)
+            .send()
+            .map_err(ipc("planner action send"))?;
+        Ok(())
     }
 
     /// Lets `robot_ns` of robot time pass (e.g. for the arm to settle).

@@ -24,7 +24,7 @@ use crate::error::{Error, Result};
 use crate::msg::{
     CameraFrameHeader, CameraRequest, ClockGrant, ClockHeld, ControllerStatus, FrameRefusal,
     GraspMapHeader, GripperCommand, GroundTruth, JointState, MAX_FRAME_BYTES, MAX_GRASP_MAP_VALUES,
-    MotionRequest, MotionStatus, SceneEstimate, TorqueCommand,
+    MotionRequest, MotionStatus, PlannerAction, SceneEstimate, TorqueCommand,
 };
 
 /// The shared-memory service type every process uses.
@@ -208,6 +208,17 @@ pub const CONTROLLER_STATUS: ServiceSpec<ControllerStatus> = fixed(
     4,
 );
 
+/// Each action the planner took and the belief it chose it on, for
+/// recordings. Publisher: planner; subscriber: the recorder (no process
+/// decides on it). A history of 16 lets a recorder that starts late still
+/// see the episode's first actions.
+pub const PLANNER_ACTION: ServiceSpec<PlannerAction> = fixed(
+    "duqim/v1/planner/action",
+    "duqim::v1::PlannerAction",
+    16,
+    16,
+);
+
 /// Lockstep with a planner-held clock: the ticks the simulator may run.
 /// Publisher: planner; subscriber: sim.
 pub const CLOCK_GRANT: ServiceSpec<ClockGrant> =
@@ -231,6 +242,7 @@ pub const ALL: &[ServiceInfo] = &[
     MOTION_REQUEST.info(),
     MOTION_STATUS.info(),
     CONTROLLER_STATUS.info(),
+    PLANNER_ACTION.info(),
     CLOCK_GRANT.info(),
     CLOCK_HELD.info(),
 ];
@@ -750,6 +762,14 @@ mod tests {
                 q: READY,
             },
         );
+        let mut action = PlannerAction::new(
+            2,
+            ActionKind::Grasp,
+            &crate::adjacency::Adjacency::from_fn(2, |i, _| if i == 0 { 0.8 } else { 0.1 })
+                .unwrap(),
+        );
+        action.object = 1;
+        round_trip(&node, &p, &PLANNER_ACTION, action);
         round_trip(
             &node,
             &p,

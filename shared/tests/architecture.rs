@@ -48,7 +48,7 @@ fn the_service_table_lists_every_service_and_its_payload() {
 
 #[test]
 fn process_crates_import_only_the_shared_crate() {
-    let crates = ["sim", "controller", "planner", "perception"];
+    let crates = ["sim", "controller", "planner", "perception", "recorder"];
     for krate in crates {
         let deps = dependencies(krate);
         for other in crates {
@@ -67,4 +67,14 @@ fn process_crates_import_only_the_shared_crate() {
         !dependencies("shared").contains("duqim-"),
         "duqim-shared imports no project crate"
     );
+    // The rerun crate (hundreds of crates, a quarter of an hour to build)
+    // belongs to the recorder alone.
+    for krate in ["shared", "sim", "controller", "planner", "perception"] {
+        assert!(
+            !dependencies(krate)
+                .lines()
+                .any(|l| l.trim_start().starts_with("rerun")),
+            "{krate} depends on rerun: only the recorder may"
+        );
+    }
 }

@@ -11,6 +11,7 @@
 //!
 //! [`ZeroCopySend`]: iceoryx2::prelude::ZeroCopySend
 
+mod action;
 mod camera;
 mod clock;
 mod geometry;
@@ -21,6 +22,7 @@ mod robot;
 mod scene;
 mod truth;
 
+pub use action::*;
 pub use camera::*;
 pub use clock::*;
 pub use geometry::*;
