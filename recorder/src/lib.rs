@@ -8,18 +8,17 @@
 //! frame) falls behind, the queue drops and counts messages instead of
 //! growing. The recording holds only what was published.
 //!
-//! Rooms: [`inbox`] (the subscriptions, validation, counts), [`geometry`]
-//! (what the pictures are made of), [`paint`] (messages as Rerun entities).
+//! Rooms: [`inbox`] (the subscriptions, validation, counts), [`queue`] (the
+//! bounded hand-over to the writer), [`geometry`] (what the pictures are
+//! made of), [`paint`] (messages as Rerun entities).
 
 pub mod error;
 pub mod geometry;
 pub mod inbox;
 pub mod paint;
+pub mod queue;
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc::{TrySendError, sync_channel};
 use std::time::Duration;
 
 use duqim_shared::services;
@@ -110,46 +109,22 @@ pub fn record(o: &Options, ready: impl FnOnce()) -> Result<Summary> {
     let node = services::process_node("duqim-recorder", &o.prefix)?;
     let mut inbox = Inbox::open(&node, &o.prefix, o.state_period_ns)?;
 
-    let (tx, rx) = sync_channel::<Message>(o.queue);
-    let heavy = Arc::new(AtomicUsize::new(0));
-    let writer = {
-        let heavy = Arc::clone(&heavy);
-        std::thread::Builder::new()
-            .name("rrd-writer".into())
-            .spawn(move || {
-                let mut painter = Painter::new(rec);
-                for m in rx {
-                    painter.paint(&m);
-                    if m.is_heavy() {
-                        heavy.fetch_sub(1, Ordering::Relaxed);
-                    }
-                }
-                let flushed = painter.recording().flush_blocking();
-                (painter.failed, flushed.is_ok())
-            })
-            .map_err(|_| RecorderError::Writer("could not be started"))?
-    };
+    let (mut tx, rx) = queue::bounded(o.queue, o.heavy_queue);
+    let writer = std::thread::Builder::new()
+        .name("rrd-writer".into())
+        .spawn(move || {
+            let mut painter = Painter::new(rec);
+            while let Some(m) = rx.next() {
+                painter.paint(&m);
+            }
+            let flushed = painter.recording().flush_blocking();
+            (painter.failed, flushed.is_ok())
+        })
+        .map_err(|_| RecorderError::Writer("could not be started"))?;
     ready();
 
-    let mut dropped = [0u64; 9];
     let mut offer = |m: Message| {
-        let k = m.kind() as usize;
-        if m.is_heavy() {
-            if heavy.load(Ordering::Relaxed) >= o.heavy_queue {
-                dropped[k] += 1;
-                return;
-            }
-            heavy.fetch_add(1, Ordering::Relaxed);
-        }
-        match tx.try_send(m) {
-            Ok(()) => {}
-            Err(TrySendError::Full(m) | TrySendError::Disconnected(m)) => {
-                if m.is_heavy() {
-                    heavy.fetch_sub(1, Ordering::Relaxed);
-                }
-                dropped[k] += 1;
-            }
-        }
+        tx.offer(m);
     };
     loop {
         let got = inbox.drain(&mut offer)?;
@@ -162,6 +137,7 @@ pub fn record(o: &Options, ready: impl FnOnce()) -> Result<Summary> {
     }
     // What arrived with the stop signal still goes in.
     inbox.drain(&mut offer)?;
+    let dropped = tx.dropped;
     drop(tx);
     let (paint_failures, flushed) = writer
         .join()
