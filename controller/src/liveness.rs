@@ -155,9 +155,9 @@ impl Drop for PeerWatch {
 /// The thread: find, open, poll, mark.
 fn watch(prefix: &str, processes: &[&'static str], shared: &Shared) {
     let own = std::process::id();
-    let mut fds: Vec<Option<OwnedFd>> = processes.iter().map(|_| None).collect();
+    let mut fds: [Option<OwnedFd>; MAX_PEERS] = std::array::from_fn(|_| None);
     while !shared.stop.load(Ordering::Acquire) {
-        if fds.iter().any(Option::is_none) {
+        if fds[..processes.len()].iter().any(Option::is_none) {
             // A registry that cannot be read now is read again next look.
             let pids = services::alive_pids(prefix, processes).unwrap_or_default();
             for (i, pid) in pids.into_iter().enumerate() {
@@ -176,21 +176,32 @@ fn watch(prefix: &str, processes: &[&'static str], shared: &Shared) {
                 }
             }
         }
-        let (slots, mut raw): (Vec<usize>, Vec<libc::pollfd>) = fds
-            .iter()
-            .enumerate()
-            .filter_map(|(i, fd)| Some((i, wait::readable(fd.as_ref()?.as_raw_fd()))))
-            .unzip();
-        if raw.is_empty() {
+        // Fixed arrays: the thread looks 20 times a second for as long as
+        // the controller runs, and allocates nothing to do so.
+        let mut slots = [0usize; MAX_PEERS];
+        let mut raw = [libc::pollfd {
+            fd: -1,
+            events: 0,
+            revents: 0,
+        }; MAX_PEERS];
+        let mut n = 0;
+        for (i, fd) in fds.iter().enumerate() {
+            if let Some(fd) = fd {
+                slots[n] = i;
+                raw[n] = wait::readable(fd.as_raw_fd());
+                n += 1;
+            }
+        }
+        if n == 0 {
             std::thread::sleep(LOOK);
             continue;
         }
         // The fds stay open (owned by `fds`) until after the wait. A timeout,
         // a signal or a failed wait: look again (the stop flag, new peers).
-        if !matches!(wait::wait(&mut raw, LOOK), Ok(Woken::Ready(_))) {
+        if !matches!(wait::wait(&mut raw[..n], LOOK), Ok(Woken::Ready(_))) {
             continue;
         }
-        for (&i, p) in slots.iter().zip(&raw) {
+        for (&i, p) in slots[..n].iter().zip(&raw[..n]) {
             if p.revents != 0 {
                 fds[i] = None;
                 mark_gone(shared, i);
