@@ -13,23 +13,7 @@ fn absurd_options_are_refused_with_exit_code_2() {
         &["run", "--nms", "5"],
     ];
     for args in cases {
-        let out = Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
-            .args(*args)
-            .output()
-            .expect("the binary runs");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        // One logging style: the error goes through `tracing` (level and target), not a bare eprintln.
-        assert!(
-            err.contains(" ERROR ") && err.contains(": "),
-            "{args:?}: not logged through tracing: {err}"
-        );
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
-        let option = args[1].split('=').next().unwrap_or(args[1]);
-        assert!(
-            err.contains(option),
-            "{args:?} does not name {option}: {err}"
-        );
+        duqim_testkit::assert_usage_error(env!("CARGO_BIN_EXE_duqim-perception"), args, None);
     }
 }
 

@@ -8,28 +8,7 @@ use std::time::{Duration, Instant};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The folder with this build's binaries (the workspace test run builds them all).
-fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
-    for b in [
-        "duqim-sim",
-        "duqim-controller",
-        "duqim-perception",
-        "duqim-planner",
-    ] {
-        assert!(
-            dir.join(b).exists(),
-            "{} is missing: run `cargo build --workspace` (scripts/test.sh does)",
-            dir.join(b).display()
-        );
-    }
-    dir
-}
+use duqim_testkit::{alive, bin_dir, root};
 
 /// The iceoryx2 files the launcher with PID `pid` left of its systems
 /// (`launch-<pid>-<episode>/`): another iceoryx2 user on the machine does not count.
@@ -40,9 +19,7 @@ fn leftovers(pid: u32, episodes: usize) -> Vec<PathBuf> {
 }
 
 fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("duqim-launch-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    duqim_testkit::out_dir("duqim-launch", name)
 }
 
 fn launch(out: &Path, extra: &[&str]) -> Command {
@@ -73,11 +50,6 @@ fn assert_started_gone<'a>(launcher_log: impl Iterator<Item = &'a str>) {
             .unwrap();
         assert!(!alive(pid), "pid {pid} still running: {line}");
     }
-}
-
-fn alive(pid: u32) -> bool {
-    Path::new(&format!("/proc/{pid}")).exists()
-        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
 }
 
 #[test]

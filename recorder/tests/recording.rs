@@ -5,30 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The folder with this build's binaries (the workspace test run builds them all).
-fn bin_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_BIN_EXE_duqim-recorder"))
-        .parent()
-        .unwrap()
-        .to_path_buf();
-    for b in [
-        "duqim-sim",
-        "duqim-controller",
-        "duqim-perception",
-        "duqim-planner",
-    ] {
-        assert!(
-            dir.join(b).exists(),
-            "{} is missing: run `cargo build --workspace` (scripts/test.sh does)",
-            dir.join(b).display()
-        );
-    }
-    dir
-}
+use duqim_testkit::{bin_dir, root};
 
 fn python() -> PathBuf {
     let p = root().join(".venv/bin/python");
@@ -41,9 +18,7 @@ fn python() -> PathBuf {
 }
 
 fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("duqim-record-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    duqim_testkit::out_dir("duqim-record", name)
 }
 
 /// Runs the stack scene's episode; `--record` when `record`. The episode JSON.
@@ -135,13 +110,13 @@ fn a_recorded_episode_reads_back_as_it_ran_and_runs_as_without_the_recorder() {
 fn bad_options_are_usage_errors_that_say_what_to_change() {
     let exe = env!("CARGO_BIN_EXE_duqim-recorder");
     for (args, says) in [
-        (vec!["run", "--out", "/tmp/x.txt"], ".rrd"),
+        (&["run", "--out", "/tmp/x.txt"][..], ".rrd"),
         (
-            vec!["run", "--out", "/tmp/x.rrd", "--state-period-ms", "0"],
+            &["run", "--out", "/tmp/x.rrd", "--state-period-ms", "0"],
             "--state-period-ms",
         ),
         (
-            vec![
+            &[
                 "run",
                 "--out",
                 "/tmp/x.rrd",
@@ -152,15 +127,18 @@ fn bad_options_are_usage_errors_that_say_what_to_change() {
             ],
             "--frame-queue",
         ),
-        (
-            vec!["run", "--out", "/nonexistent-dir/x.rrd"],
-            "/nonexistent-dir/x.rrd",
-        ),
     ] {
-        let r = Command::new(exe).args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&r.stderr);
-        let want = if says.starts_with('/') { 1 } else { 2 };
-        assert_eq!(r.status.code(), Some(want), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
+        duqim_testkit::assert_usage_error(exe, args, Some(says));
     }
+    // A recording that cannot be written: the job failed (1), and says where.
+    let r = Command::new(exe)
+        .args(["run", "--out", "/nonexistent-dir/x.rrd"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/nonexistent-dir/x.rrd") && err.contains("writable"),
+        "{err}"
+    );
 }
