@@ -624,3 +624,62 @@ fn a_failed_start_stops_what_it_started_and_calls_none_of_its_files_stale() {
     let left = leftovers(launcher, 1);
     assert!(left.is_empty(), "stale iceoryx2 files: {left:?}");
 }
+
+#[test]
+fn each_of_several_episodes_keeps_its_own_process_logs() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("two");
+    let result = launch(
+        &out,
+        &[
+            "--family",
+            "orderly",
+            "--seed",
+            "1",
+            "--max-actions",
+            "1",
+            "--episodes",
+            "2",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        result.status.success(),
+        "launcher failed: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let mut episodes: Vec<PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    episodes.sort();
+    assert_eq!(episodes.len(), 2, "{episodes:?}");
+    for ep in &episodes {
+        let stem = ep.file_stem().unwrap().to_string_lossy().into_owned();
+        for name in [
+            "duqim-sim",
+            "duqim-controller",
+            "duqim-perception",
+            "duqim-planner",
+        ] {
+            let log = out.join(format!("{stem}.{name}.log"));
+            let text =
+                std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+            // Each file is its own episode's: its events carry that
+            // episode's stamp, whose scene is the JSON's seed.
+            let seed = stem.rsplit('-').next().unwrap();
+            let stamp = format!("episode=oracle-orderly-duqim-scene{seed}-run0 ");
+            let events: Vec<&str> = text.lines().filter(|l| l.contains(" INFO ")).collect();
+            assert!(!events.is_empty(), "{}: {text}", log.display());
+            assert!(
+                events.iter().all(|l| l.starts_with(&stamp)),
+                "{}: not all of {stamp}: {text}",
+                log.display()
+            );
+        }
+    }
+    // No unnamed logs left over from the last episode.
+    assert!(!out.join("duqim-sim.log").exists());
+}
