@@ -38,9 +38,10 @@ def max_diff(model: torch.nn.Module, out: Path, x: torch.Tensor, inputs: list[st
 
 def main(
     argv, doc: str, load_model: Callable[[Path], torch.nn.Module],
-    example: Callable[[int, int], torch.Tensor], inputs: list[str], outputs: list[str], train_cmd: str,
+    example: Callable[[torch.nn.Module, int, int], torch.Tensor], inputs: list[str], outputs: list[str], train_cmd: str,
 ) -> int:
-    """The `python -m <net>.export --checkpoint C --out O` command line."""
+    """The `python -m <net>.export --checkpoint C --out O` command line; `example(model, batch, seed)` makes
+    inputs for the loaded model (its input may depend on how it was built)."""
     p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
@@ -49,8 +50,8 @@ def main(
         print(f"error: {args.checkpoint} not found (train first: {train_cmd})", file=sys.stderr)
         return 2
     model = load_model(args.checkpoint)
-    export(model, example(2, 0), args.out, inputs, outputs)
-    err = max_diff(model, args.out, example(3, 7), inputs, outputs)
+    export(model, example(model, 2, 0), args.out, inputs, outputs)
+    err = max_diff(model, args.out, example(model, 3, 7), inputs, outputs)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB); onnxruntime vs PyTorch max |diff| {err:.2e}")
     if err > TOLERANCE:
         print(f"error: the exported graph disagrees with PyTorch by more than {TOLERANCE:g}", file=sys.stderr)

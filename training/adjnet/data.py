@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from PIL import Image
 
+from grasp.data import read_depth
+
 from .model import INPUT_H, INPUT_W
 
 
@@ -116,20 +118,36 @@ def load_image(path: Path) -> np.ndarray:
     return np.asarray(im, dtype=np.uint8)
 
 
-def to_tensor(rgb: np.ndarray) -> torch.Tensor:
-    """[H, W, 3] u8 -> [3, H, W] float in 0..255 (the ONNX input contract)."""
-    return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float()
+def load_depth(image: Path) -> np.ndarray:
+    """The depth [H, W] (m) beside a data set's RGB image (`JPEGImages/<id>.png` → `Depth/<id>.png`)."""
+    path = image.parent.parent / "Depth" / f"{image.stem}.png"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing: an RGB-D Adj-Net needs the data set's depth images "
+                                f"(duqim-sim dataset writes them)")
+    depth = read_depth(path)
+    if depth.shape != (INPUT_H, INPUT_W):
+        raise ValueError(f"{path}: depth must be {INPUT_W}×{INPUT_H}, got {depth.shape[1]}×{depth.shape[0]}")
+    return depth
+
+
+def to_tensor(rgb: np.ndarray, depth: np.ndarray | None = None) -> torch.Tensor:
+    """[H, W, 3] u8 (and [H, W] depth in m) -> [3 or 4, H, W] float, RGB in 0..255 (the ONNX input contract)."""
+    x = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float()
+    if depth is None:
+        return x
+    return torch.cat([x, torch.from_numpy(np.ascontiguousarray(depth)).float()[None]], 0)
 
 
 class VmrdDataset(torch.utils.data.Dataset):
     """Images with normalised cxcywh targets; optional light augmentation."""
 
-    def __init__(self, samples: list[Sample], augment: bool, seed: int = 0):
+    def __init__(self, samples: list[Sample], augment: bool, seed: int = 0, depth: bool = False):
         self.samples = samples
         self.augment = augment
         self.seed = seed
+        self.depth = depth
         self.epoch = 0  # augmentation is a function of (seed, epoch, index): resumable
-        self.cache: dict[int, np.ndarray] = {}
+        self.cache: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -137,8 +155,8 @@ class VmrdDataset(torch.utils.data.Dataset):
     def __getitem__(self, k: int):
         s = self.samples[k]
         if k not in self.cache:
-            self.cache[k] = load_image(s.image)
-        rgb = self.cache[k]
+            self.cache[k] = (load_image(s.image), load_depth(s.image) if self.depth else None)
+        rgb, depth = self.cache[k]
         boxes = s.boxes.copy()
         boxes[:, [0, 2]] *= INPUT_W / s.width
         boxes[:, [1, 3]] *= INPUT_H / s.height
@@ -146,6 +164,7 @@ class VmrdDataset(torch.utils.data.Dataset):
             rng = random.Random(hash((self.seed, self.epoch, k)))
             if rng.random() < 0.5:  # a mirror image keeps every relation
                 rgb = rgb[:, ::-1]
+                depth = depth[:, ::-1] if depth is not None else None
                 boxes[:, [0, 2]] = INPUT_W - boxes[:, [2, 0]]
             gain = rng.uniform(0.8, 1.2)
             bias = rng.uniform(-15, 15)
@@ -159,7 +178,7 @@ class VmrdDataset(torch.utils.data.Dataset):
             "labels": torch.from_numpy(s.labels),
             "rel": torch.from_numpy(s.rel),
         }
-        return to_tensor(rgb), target
+        return to_tensor(rgb, depth), target
 
 
 def collate(batch):

@@ -28,9 +28,15 @@ def load_model(path: Path) -> AdjNet:
     return model.eval()
 
 
-def example(batch: int, seed: int) -> torch.Tensor:
-    """Random RGB images (0–255)."""
-    return torch.rand(batch, 3, INPUT_H, INPUT_W, generator=torch.Generator().manual_seed(seed)) * 255
+def example(model: AdjNet, batch: int, seed: int) -> torch.Tensor:
+    """Random RGB images (0–255); for an RGB-D model, depth 0.5–1.0 m with a band of missing readings."""
+    g = torch.Generator().manual_seed(seed)
+    rgb = torch.rand(batch, 3, INPUT_H, INPUT_W, generator=g) * 255
+    if model.in_channels == 3:
+        return rgb
+    depth = 0.5 + 0.5 * torch.rand(batch, 1, INPUT_H, INPUT_W, generator=g)
+    depth[:, :, :10] = 0.0
+    return torch.cat([rgb, depth], 1)
 
 
 def main(argv=None) -> int:

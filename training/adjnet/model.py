@@ -14,8 +14,9 @@ the paper's encoder-only head must recover through g; `--paper-head` turns it
 off. Box centres are offsets from a learned reference point per query
 (Deformable DETR's trick), which converges much faster from scratch.
 
-ONNX contract: input `image` float32 [B, 3, 240, 320], RGB in 0..255
-(normalisation happens inside); outputs `class_logits` [B, q, c+1] (last =
+ONNX contract: input `image` float32 [B, C, 240, 320]: C = 3, RGB in 0..255,
+or C = 4 (`in_channels=4`, `--depth`), RGB then depth in metres (0 = no reading),
+as the grasp network's `rgbd` (normalisation happens inside); outputs `class_logits` [B, q, c+1] (last =
 no object), `boxes` [B, q, 4] normalised cx, cy, w, h, and `adjacency`
 [B, q, q] with adjacency[b, i, j] = P(query i rests directly on query j).
 """
@@ -33,6 +34,15 @@ MEAN = (0.485, 0.456, 0.406)
 STD = (0.229, 0.224, 0.225)
 
 
+def normalise_depth(d: torch.Tensor) -> torch.Tensor:
+    """Depth [B, 1, H, W] in metres → relative to its mean over valid pixels, in decimetres, clipped to ±3,
+    0 where there is no reading: the grasp network's normalisation. Relative depth carries what rests on
+    what (a top is nearer the camera than its support) without depending on the camera's height."""
+    valid = (d > 0).float()
+    mean = (d * valid).sum(dim=(2, 3), keepdim=True) / valid.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
+    return ((d - mean) * 10.0 * valid).clamp(-3.0, 3.0)
+
+
 def conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
@@ -42,10 +52,10 @@ def conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
 class Backbone(nn.Module):
     """120×160 → 15×20 feature map (stride 8 on the pooled image)."""
 
-    def __init__(self, hidden: int):
+    def __init__(self, hidden: int, in_channels: int = 3):
         super().__init__()
         self.body = nn.Sequential(
-            conv_bn(3, 24, 2),
+            conv_bn(in_channels, 24, 2),
             conv_bn(24, 48, 2),
             conv_bn(48, 48, 1),
             conv_bn(48, 96, 2),
@@ -127,19 +137,23 @@ class AdjNet(nn.Module):
         ffn: int = 256,
         dropout: float = 0.0,
         adj_decoder_features: bool = True,
+        in_channels: int = 3,
     ):
         super().__init__()
+        if in_channels not in (3, 4):
+            raise ValueError(f"in_channels {in_channels}: Adj-Net takes RGB (3) or RGB-D (4)")
         self.config = dict(
             num_classes=num_classes, queries=queries, hidden=hidden, enc_layers=enc_layers,
             dec_layers=dec_layers, heads=heads, ffn=ffn, dropout=dropout,
-            adj_decoder_features=adj_decoder_features,
+            adj_decoder_features=adj_decoder_features, in_channels=in_channels,
         )
+        self.in_channels = in_channels
         self.hidden = hidden
         self.queries = queries
         self.adj_decoder_features = adj_decoder_features
         self.register_buffer("mean", torch.tensor(MEAN).view(1, 3, 1, 1) * 255)
         self.register_buffer("std", torch.tensor(STD).view(1, 3, 1, 1) * 255)
-        self.backbone = Backbone(hidden)
+        self.backbone = Backbone(hidden, in_channels)
         self.grid = (INPUT_H // 16, INPUT_W // 16)  # 15 × 20 tokens
         tokens = self.grid[0] * self.grid[1]
         self.register_buffer("pos", sine_position(*self.grid, hidden)[None])
@@ -165,9 +179,15 @@ class AdjNet(nn.Module):
         size = torch.sigmoid(d[..., 2:] - 2.0)
         return torch.cat([centre, size], -1)
 
+    def normalise(self, image: torch.Tensor) -> torch.Tensor:
+        """The backbone's input: ImageNet-normalised RGB (and normalised depth), 2× average-pooled."""
+        x = (image[:, :3] - self.mean) / self.std
+        if self.in_channels == 4:
+            x = torch.cat([x, normalise_depth(image[:, 3:4])], 1)
+        return F.avg_pool2d(x, 2)
+
     def features(self, image: torch.Tensor):
-        x = (image - self.mean) / self.std
-        x = F.avg_pool2d(x, 2)
+        x = self.normalise(image)
         f = self.backbone(x)
         b = f.shape[0]
         xe = f.flatten(2).transpose(1, 2)  # [B, e, h]
@@ -191,6 +211,19 @@ class AdjNet(nn.Module):
         chi = torch.cat(parts, -1)
         adj_logits = self.f1(chi) @ self.f2(chi).transpose(1, 2) / self.adj_scale
         return logits, xb, adj_logits
+
+    def with_depth(self) -> "AdjNet":
+        """An RGB-D model that computes exactly what this RGB model does: every weight copied, the first
+        convolution's depth column zero. Training then learns what depth adds, from this model's figures."""
+        if self.in_channels != 3:
+            raise ValueError("the model already takes depth")
+        wide = AdjNet(**{**self.config, "in_channels": 4})
+        state = self.state_dict()
+        key = "backbone.body.0.0.weight"
+        w = state[key]
+        state[key] = torch.cat([w, torch.zeros_like(w[:, :1])], 1)
+        wide.load_state_dict(state)
+        return wide
 
     def forward(self, image: torch.Tensor):
         """Inference: (class_logits, boxes, adjacency probabilities)."""

@@ -63,6 +63,8 @@ def parse_args(argv=None):
     p.add_argument("--enc-layers", type=int, default=2)
     p.add_argument("--dec-layers", type=int, default=3)
     p.add_argument("--paper-head", action="store_true", help="adjacency head on g(x_e) ∪ x_b only (eq. 5)")
+    p.add_argument("--depth", action="store_true", help="RGB-D input (depth as a fourth channel); with an RGB "
+                   "--init, the new depth weights start at zero, so training starts from the RGB model's figures")
     p.add_argument("--init", type=Path, help="weights to start from when OUT has no checkpoint "
                    "(a model.pt, or adjnet.warm_start's output from a committed ONNX model)")
     p.add_argument("--threads", type=int, default=2, help="CPU threads per process")
@@ -101,6 +103,11 @@ def parameter_digest(model: torch.nn.Module) -> str:
     for p in model.parameters():
         h.update(p.detach().cpu().contiguous().numpy().tobytes())
     return h.hexdigest()[:16]
+
+
+def config_of(ck: dict) -> dict:
+    """A saved model's configuration; files written before RGB-D models existed hold RGB ones."""
+    return {"in_channels": 3, **ck["config"]}
 
 
 def to_device(images, targets, device):
@@ -200,10 +207,11 @@ def _train(args, rank: int, world: int, device: torch.device) -> int:
     if args.queries < 2 * most:
         print(f"error: --queries {args.queries} is below twice the largest object count ({most})", file=sys.stderr)
         return 2
-    ds = VmrdDataset(train, augment=True, seed=args.seed)
-    vds = VmrdDataset(val, augment=False)
+    ds = VmrdDataset(train, augment=True, seed=args.seed, depth=args.depth)
+    vds = VmrdDataset(val, augment=False, depth=args.depth)
     model = AdjNet(num_classes=1, queries=args.queries, hidden=args.hidden, enc_layers=args.enc_layers,
-                   dec_layers=args.dec_layers, adj_decoder_features=not args.paper_head)
+                   dec_layers=args.dec_layers, adj_decoder_features=not args.paper_head,
+                   in_channels=4 if args.depth else 3)
     w = Weights()
     steps_per_epoch = math.ceil(len(ds) / args.batch)
     epochs = {"detector": args.detector_epochs, "adjacency": args.adjacency_epochs}
@@ -217,7 +225,7 @@ def _train(args, rank: int, world: int, device: torch.device) -> int:
     opt = sched = None
     if ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False, map_location="cpu")
-        if ck["config"] != model.config:
+        if config_of(ck) != model.config:
             print(f"error: {ckpt_path} was trained with {ck['config']}, not {model.config}; use another --out",
                   file=sys.stderr)
             return 2
@@ -236,12 +244,21 @@ def _train(args, rank: int, world: int, device: torch.device) -> int:
                   file=sys.stderr)
             return 2
         ck = torch.load(args.init, weights_only=False, map_location="cpu")
-        if ck["config"] != model.config:
-            print(f"error: --init {args.init} holds a model built with {ck['config']}, not {model.config}; "
-                  f"pass the matching --queries/--hidden/--enc-layers/--dec-layers/--paper-head", file=sys.stderr)
+        cfg = config_of(ck)
+        if cfg == model.config:
+            model.load_state_dict(ck["model"])
+            say(f"starting from {args.init}", flush=True)
+        elif args.depth and cfg == {**model.config, "in_channels": 3}:
+            rgb = AdjNet(**cfg)
+            rgb.load_state_dict(ck["model"])
+            model.load_state_dict(rgb.with_depth().state_dict())
+            say(f"starting from {args.init} (an RGB model), its first convolution widened by a zero depth channel",
+                flush=True)
+        else:
+            print(f"error: --init {args.init} holds a model built with {cfg}, not {model.config}; "
+                  f"pass the matching --queries/--hidden/--enc-layers/--dec-layers/--paper-head/--depth",
+                  file=sys.stderr)
             return 2
-        model.load_state_dict(ck["model"])
-        say(f"starting from {args.init}", flush=True)
     model.to(device)
     params = sum(p.numel() for p in model.parameters())
     say(f"Adj-Net {params / 1e6:.2f} M parameters; {len(ds)} training images ({steps_per_epoch} steps/epoch), "

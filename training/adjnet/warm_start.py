@@ -110,6 +110,20 @@ def load_onnx_weights(model: AdjNet, path: Path, order: list[tuple[str, str]] | 
     model.load_state_dict(state)
 
 
+def input_channels(path: Path) -> int:
+    """The channel count of the ONNX model's `image` input: 3 (RGB) or 4 (RGB-D)."""
+    import onnx
+
+    inputs = {i.name: i for i in onnx.load(str(path)).graph.input}
+    if "image" not in inputs:
+        raise ValueError(f"{path} has no input named 'image': it is not an Adj-Net export")
+    dims = inputs["image"].type.tensor_type.shape.dim
+    c = dims[1].dim_value if len(dims) == 4 else 0
+    if c not in (3, 4):
+        raise ValueError(f"{path}: input 'image' has {c or 'no fixed'} channels, expected 3 (RGB) or 4 (RGB-D)")
+    return c
+
+
 def onnx_diff(model: AdjNet, path: Path, images: torch.Tensor) -> float:
     import onnxruntime as ort
 
@@ -123,8 +137,7 @@ def onnx_diff(model: AdjNet, path: Path, images: torch.Tensor) -> float:
 def calibrate_batch_norm(model: AdjNet, images: torch.Tensor) -> None:
     """Sets each folded batch norm to the statistics of its convolution's output on `images` (see above)."""
     model.eval()
-    x = (images - model.mean) / model.std
-    x = torch.nn.functional.avg_pool2d(x, 2)
+    x = model.normalise(images)
     with torch.no_grad():
         for block in model.backbone.body:
             conv, bn = block[0], block[1]
@@ -183,11 +196,13 @@ def main(argv=None) -> int:
         return 2
     rng = np.random.default_rng(0)
     pick = rng.choice(len(samples), size=min(args.images, len(samples)), replace=False)
-    ds = VmrdDataset([samples[int(k)] for k in pick], augment=False)
-    images = torch.stack([ds[k][0] for k in range(len(ds))])
     try:
-        model, err = recover(args.onnx, images, {"adj_decoder_features": not args.paper_head})
-    except ValueError as e:
+        channels = input_channels(args.onnx)
+        ds = VmrdDataset([samples[int(k)] for k in pick], augment=False, depth=channels == 4)
+        images = torch.stack([ds[k][0] for k in range(len(ds))])
+        model, err = recover(args.onnx, images, {"adj_decoder_features": not args.paper_head,
+                                                 "in_channels": channels})
+    except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     args.out.parent.mkdir(parents=True, exist_ok=True)

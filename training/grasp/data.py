@@ -55,12 +55,18 @@ def _u16(path: Path) -> np.ndarray:
     return a.astype(np.float32)
 
 
+def read_depth(path: Path) -> np.ndarray:
+    """A data set's 16-bit depth PNG (mm) → metres, 0 where there is no reading or, as in duqim-perception,
+    where the reading is nearer than the robot's own fingers (frame::SELF_RANGE)."""
+    depth = _u16(path) / 1000.0
+    depth[depth < SELF_RANGE] = 0.0
+    return depth
+
+
 def load_rgbd(v: View) -> np.ndarray:
     """[4, H, W] float32: RGB 0–255, depth in metres (the ONNX input contract)."""
     rgb = np.asarray(Image.open(v.root / "JPEGImages" / f"{v.id}.png").convert("RGB"), dtype=np.float32)
-    depth = _u16(v.root / "Depth" / f"{v.id}.png") / 1000.0
-    # As duqim-perception: nearer readings are the robot's own fingers (frame::SELF_RANGE).
-    depth[depth < SELF_RANGE] = 0.0
+    depth = read_depth(v.root / "Depth" / f"{v.id}.png")
     if rgb.shape[:2] != (INPUT_H, INPUT_W) or depth.shape != (INPUT_H, INPUT_W):
         raise ValueError(f"{v.id}: views must be {INPUT_W}×{INPUT_H}, got {rgb.shape[1]}×{rgb.shape[0]}")
     return np.concatenate([rgb.transpose(2, 0, 1), depth[None]], 0)

@@ -26,7 +26,7 @@ def load_model(path: Path) -> GraspNet:
     return model.eval()
 
 
-def example(batch: int, seed: int) -> torch.Tensor:
+def example(model: GraspNet, batch: int, seed: int) -> torch.Tensor:
     """Random RGB (0–255) and depth (0.3–0.6 m), with a band of missing depth."""
     g = torch.Generator().manual_seed(seed)
     rgb = torch.rand(batch, 3, INPUT_H, INPUT_W, generator=g) * 255

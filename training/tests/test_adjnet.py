@@ -131,11 +131,80 @@ class ModelTest(unittest.TestCase):
         # Training mode normalises by the batch: the calibrated batch norm keeps the first layer's output.
         got.train()
         with torch.no_grad():
-            xin = torch.nn.functional.avg_pool2d((x - got.mean) / got.std, 2)
+            xin = got.normalise(x)
             y_train = got.backbone.body[0](xin)
             got.eval()
             y_eval = got.backbone.body[0](xin)
         self.assertLess(float((y_train - y_eval).abs().max()), 1e-3)
+
+
+class DepthTest(unittest.TestCase):
+    """RGB-D Adj-Net: depth as a fourth channel, started from an RGB model."""
+
+    @staticmethod
+    def rgbd(batch: int, seed: int) -> torch.Tensor:
+        g = torch.Generator().manual_seed(seed)
+        rgb = torch.rand(batch, 3, INPUT_H, INPUT_W, generator=g) * 255
+        depth = 0.5 + 0.5 * torch.rand(batch, 1, INPUT_H, INPUT_W, generator=g)
+        depth[:, :, :20] = 0.0
+        return torch.cat([rgb, depth], 1)
+
+    def test_a_widened_model_computes_what_the_rgb_model_did_until_it_learns(self):
+        torch.manual_seed(2)
+        rgb = AdjNet(queries=8, hidden=32, enc_layers=1, dec_layers=2).eval()
+        wide = rgb.with_depth().eval()
+        self.assertEqual(wide.config["in_channels"], 4)
+        x = self.rgbd(2, 0)
+        with torch.no_grad():
+            for a, b in zip(rgb(x[:, :3]), wide(x)):
+                self.assertLess(float((a - b).abs().max()), 1e-5)
+            # Once its depth weights are not zero, depth changes what it sees.
+            wide.backbone.body[0][0].weight[:, 3].normal_(0.0, 0.5)
+            far = x.clone()
+            far[:, 3] = torch.where(far[:, 3] > 0, far[:, 3] + torch.linspace(0, 0.3, INPUT_W), 0.0)
+            self.assertGreater(float((wide(x)[0] - wide(far)[0]).abs().max()), 1e-4)  # class logits
+        with self.assertRaises(ValueError):
+            wide.with_depth()
+        with self.assertRaises(ValueError):
+            AdjNet(in_channels=2)
+
+    def test_depth_is_relative_to_the_mean_of_valid_pixels_and_missing_stays_zero(self):
+        from adjnet.model import normalise_depth
+
+        d = torch.zeros(1, 1, 4, 4)
+        d[..., :2, :] = 1.0
+        d[..., 2:3, :] = 1.2
+        n = normalise_depth(d)
+        # valid mean (8·1.0 + 4·1.2) / 12 = 1.0667 m; in decimetres
+        self.assertAlmostEqual(float(n[0, 0, 0, 0]), -0.6667, places=3)
+        self.assertAlmostEqual(float(n[0, 0, 2, 0]), 1.3333, places=3)
+        self.assertEqual(float(n[0, 0, 3].abs().sum()), 0.0)
+        # The same scene seen 30 cm further away gives the same input.
+        self.assertLess(float((normalise_depth(torch.where(d > 0, d + 0.3, d)) - n).abs().max()), 1e-5)
+
+    def test_warm_start_reads_the_channel_count_of_an_rgbd_export(self):
+        import onnx_export
+        from adjnet.export import example
+        from adjnet.warm_start import input_channels, recover
+
+        torch.manual_seed(3)
+        config = dict(queries=8, hidden=32, enc_layers=1, dec_layers=2, in_channels=4)
+        m = AdjNet(**config)
+        with torch.no_grad():
+            for p in m.parameters():
+                p.add_(torch.randn_like(p) * 0.02)
+        x = self.rgbd(6, 1)
+        m.train()
+        with torch.no_grad():
+            m(x)
+        m.eval()
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "adjnet.onnx"
+            onnx_export.export(m, example(m, 2, 0), path, ["image"], ["class_logits", "boxes", "adjacency"])
+            self.assertEqual(input_channels(path), 4)
+            got, err = recover(path, x, config)
+        self.assertLess(err, 1e-4)
+        self.assertEqual(got.in_channels, 4)
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ class OnnxExportTest(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             rc = onnx_export.main(
                 ["--checkpoint", str(Path(d) / "none.pt"), "--out", str(Path(d) / "m.onnx")],
-                "doc", lambda p: _TwoHeads(0), _example, ["x"], ["y", "m"], "train it",
+                "doc", lambda p: _TwoHeads(0), lambda m, b, s: _example(b, s), ["x"], ["y", "m"], "train it",
             )
             self.assertEqual(rc, 2)
             self.assertFalse((Path(d) / "m.onnx").exists())
