@@ -35,6 +35,12 @@ cargo build --locked -p duqim-sim
   && ../"$py" -m adjnet.export --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --out "$DUQIM_PARITY_DIR/tiny.onnx" \
   && ../"$py" -m adjnet.parity --checkpoint "$DUQIM_PARITY_DIR/run/model.pt" --data "$DUQIM_PARITY_DIR/data" \
        --images 4 --out "$DUQIM_PARITY_DIR/reference.json" --other-io "$DUQIM_PARITY_DIR/other_io.onnx" \
+  && ../"$py" -m adjnet.train --data "$DUQIM_PARITY_DIR/data" --out "$DUQIM_PARITY_DIR/run-rgbd" --depth \
+       --max-steps 3 --batch 2 --log-every 1 --val-split trainval --val-images 2 \
+  && ../"$py" -m adjnet.export --checkpoint "$DUQIM_PARITY_DIR/run-rgbd/model.pt" \
+       --out "$DUQIM_PARITY_DIR/tiny-rgbd.onnx" \
+  && ../"$py" -m adjnet.parity --checkpoint "$DUQIM_PARITY_DIR/run-rgbd/model.pt" --data "$DUQIM_PARITY_DIR/data" \
+       --images 4 --out "$DUQIM_PARITY_DIR/reference-rgbd.json" \
   && ../"$py" -m grasp.train --data "$DUQIM_PARITY_DIR/data" --out "$DUQIM_PARITY_DIR/grasp-run" \
        --max-steps 3 --batch 2 --log-every 1 --val-split trainval \
   && ../"$py" -m grasp.export --checkpoint "$DUQIM_PARITY_DIR/grasp-run/model.pt" \

@@ -100,9 +100,7 @@ fn scale(c: &mut Criterion) {
         let view = seen.view();
         g.bench_function(id("adjnet inference"), |b| {
             b.iter(|| {
-                adjnet
-                    .infer(view.rgb(), view.width(), view.height())
-                    .unwrap();
+                adjnet.infer_frame(&view).unwrap();
             })
         });
         g.bench_function(id("grasp network inference"), |b| {

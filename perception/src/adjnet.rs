@@ -1,8 +1,9 @@
 //! Adj-Net through ONNX Runtime: the I/O contract, preprocessing and decoding.
 //!
 //! Contract (written by `training/adjnet/export.py`, documented in
-//! `models/README.md`): input `image` f32 `[B, 3, H, W]`, RGB in 0..255
-//! (the graph normalises); outputs `class_logits` `[B, q, c+1]` (last = no
+//! `models/README.md`): input `image` f32 `[B, C, H, W]`, C = 3 (RGB in
+//! 0..255) or C = 4 (RGB-D: RGB, then depth in metres, 0 = no reading, as the
+//! grasp network's input; the graph normalises both); outputs `class_logits` `[B, q, c+1]` (last = no
 //! object), `boxes` `[B, q, 4]` normalised (cx, cy, w, h), `adjacency`
 //! `[B, q, q]`, `adjacency[b, i, j]` = P(query i rests directly on query j).
 
@@ -15,6 +16,7 @@ use ort::session::Session;
 use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
+use crate::frame::{FrameView, fill_rgbd};
 use crate::runtime;
 
 /// The model's name in contract errors.
@@ -27,6 +29,8 @@ pub const OUTPUTS: [&str; 3] = ["class_logits", "boxes", "adjacency"];
 /// What a loaded model takes and gives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Contract {
+    /// Input channels: 3 (RGB) or 4 (RGB-D).
+    pub channels: usize,
     /// Input height (px).
     pub height: usize,
     /// Input width (px).
@@ -70,9 +74,9 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
     };
     let io = runtime::check_io(path, MODEL_NAME, session, &[INPUT], &OUTPUTS)?;
     let shape = &io.inputs[0];
-    if shape.len() != 4 || shape[1] != 3 || shape[2] < 16 || shape[3] < 16 {
+    if shape.len() != 4 || !(shape[1] == 3 || shape[1] == 4) || shape[2] < 16 || shape[3] < 16 {
         return Err(bad(format!(
-            "input shape is {shape:?}, expected [batch, 3, H, W]"
+            "input shape is {shape:?}, expected [batch, 3, H, W] (RGB) or [batch, 4, H, W] (RGB-D)"
         )));
     }
     let (height, width) = (shape[2] as usize, shape[3] as usize);
@@ -100,6 +104,7 @@ fn contract_of(path: &Path, session: &Session) -> Result<Contract> {
         )));
     }
     Ok(Contract {
+        channels: shape[1] as usize,
         height,
         width,
         queries: q as usize,
@@ -131,7 +136,7 @@ impl AdjNet {
         let session = runtime::session(path, threads)?;
         let contract = contract_of(path, &session)?;
         Ok(Self {
-            input: vec![0.0; 3 * contract.height * contract.width],
+            input: vec![0.0; contract.channels * contract.height * contract.width],
             raw: RawOutputs {
                 class_logits: vec![0.0; contract.queries * contract.classes],
                 boxes: vec![0.0; contract.queries * 4],
@@ -148,14 +153,47 @@ impl AdjNet {
         self.contract
     }
 
-    /// Runs the model on an RGB8 image (`width·height·3` bytes, row-major),
-    /// read in place (e.g. straight from the camera's shared-memory slice).
+    /// Runs an RGB model on an RGB8 image (`width·height·3` bytes,
+    /// row-major), read in place (e.g. straight from the camera's
+    /// shared-memory slice). An RGB-D model needs the whole frame:
+    /// [`AdjNet::infer_frame`].
     pub fn infer(&mut self, rgb: &[u8], width: usize, height: usize) -> Result<&RawOutputs> {
+        if self.contract.channels != 3 {
+            return Err(PerceptionError::Frame(format!(
+                "{} takes RGB-D; give it the whole frame (AdjNet::infer_frame)",
+                self.path.display()
+            )));
+        }
         fill_input(&mut self.input, rgb, width, height, &self.contract)?;
+        self.run()
+    }
+
+    /// Runs the model on a camera frame: its RGB, and its depth too where the
+    /// model takes RGB-D.
+    pub fn infer_frame(&mut self, frame: &FrameView<'_>) -> Result<&RawOutputs> {
         let c = self.contract;
-        let input =
-            TensorRef::from_array_view(([1usize, 3, c.height, c.width], self.input.as_slice()))
-                .map_err(|e| PerceptionError::Inference(e.to_string()))?;
+        if c.channels == 4 {
+            fill_rgbd(&mut self.input, frame, MODEL_NAME, c.width, c.height)?;
+        } else {
+            fill_input(
+                &mut self.input,
+                frame.rgb(),
+                frame.width(),
+                frame.height(),
+                &c,
+            )?;
+        }
+        self.run()
+    }
+
+    /// One inference on the filled input buffer; every output checked finite.
+    fn run(&mut self) -> Result<&RawOutputs> {
+        let c = self.contract;
+        let input = TensorRef::from_array_view((
+            [1usize, c.channels, c.height, c.width],
+            self.input.as_slice(),
+        ))
+        .map_err(|e| PerceptionError::Inference(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![INPUT => input])

@@ -83,3 +83,48 @@ impl<'a> FrameView<'a> {
         Some(self.camera.transform_point3(p))
     }
 }
+
+/// A frame → a network's RGB-D input, planar: R, G, B (0–255) and depth (m),
+/// 0 where there is no reading or only the robot's own fingers
+/// ([`SELF_RANGE`]), as both the grasp network and an RGB-D Adj-Net take it
+/// (`training/grasp/data.py::read_depth` does the same to the training views).
+/// `model` names the network in the errors.
+pub fn fill_rgbd(
+    input: &mut [f32],
+    frame: &FrameView<'_>,
+    model: &str,
+    width: usize,
+    height: usize,
+) -> Result<()> {
+    if frame.width() != width || frame.height() != height {
+        return Err(PerceptionError::Frame(format!(
+            "frame is {}×{} but {model} takes {width}×{height}; run the camera at that size \
+             (duqim-sim --width {width} --height {height})",
+            frame.width(),
+            frame.height()
+        )));
+    }
+    let n = width * height;
+    if input.len() != 4 * n {
+        return Err(PerceptionError::Frame(format!(
+            "{model} input buffer has {} values, expected {}",
+            input.len(),
+            4 * n
+        )));
+    }
+    let (rgb, depth) = input.split_at_mut(3 * n);
+    for (k, px) in frame.rgb().chunks_exact(3).enumerate() {
+        for c in 0..3 {
+            rgb[c * n + k] = f32::from(px[c]);
+        }
+    }
+    for v in 0..height {
+        for u in 0..width {
+            depth[v * width + u] = frame
+                .depth(u, v)
+                .filter(|&d| f64::from(d) >= SELF_RANGE)
+                .unwrap_or(0.0);
+        }
+    }
+    Ok(())
+}

@@ -23,7 +23,7 @@ use ort::session::Session;
 use ort::value::TensorRef;
 
 use crate::error::{PerceptionError, Result};
-use crate::frame::{FrameView, SELF_RANGE};
+use crate::frame::FrameView;
 use crate::grasp::{
     GraspConfig, HeightMap, Placement, balance_factor, candidate, hand_fits, widest_factor,
 };
@@ -153,44 +153,14 @@ impl GraspNet {
 }
 
 /// A frame → the network's input: RGB planes (0–255) and depth (m), 0 where
-/// there is no reading or only the robot's own fingers ([`SELF_RANGE`]).
+/// there is no reading or only the robot's own fingers ([`SELF_RANGE`](crate::frame::SELF_RANGE)).
 pub fn fill_input(
     input: &mut [f32],
     frame: &FrameView<'_>,
     width: usize,
     height: usize,
 ) -> Result<()> {
-    if frame.width() != width || frame.height() != height {
-        return Err(PerceptionError::Frame(format!(
-            "frame is {}×{} but the grasp network takes {width}×{height}; run the camera at that size \
-             (duqim-sim --width {width} --height {height})",
-            frame.width(),
-            frame.height()
-        )));
-    }
-    let n = width * height;
-    if input.len() != 4 * n {
-        return Err(PerceptionError::Frame(format!(
-            "grasp network input buffer has {} values, expected {}",
-            input.len(),
-            4 * n
-        )));
-    }
-    let (rgb, depth) = input.split_at_mut(3 * n);
-    for (k, px) in frame.rgb().chunks_exact(3).enumerate() {
-        for c in 0..3 {
-            rgb[c * n + k] = f32::from(px[c]);
-        }
-    }
-    for v in 0..height {
-        for u in 0..width {
-            depth[v * width + u] = frame
-                .depth(u, v)
-                .filter(|&d| f64::from(d) >= SELF_RANGE)
-                .unwrap_or(0.0);
-        }
-    }
-    Ok(())
+    crate::frame::fill_rgbd(input, frame, "the grasp network", width, height)
 }
 
 /// How grasps are read off the maps.

@@ -122,7 +122,7 @@ pub fn estimate(
             nms_iou,
         } => {
             let c = model.contract();
-            let raw = model.infer(frame.rgb(), frame.width(), frame.height())?;
+            let raw = model.infer_frame(frame)?;
             let d = decode(
                 raw,
                 &c,

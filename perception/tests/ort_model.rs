@@ -9,7 +9,8 @@ use std::path::PathBuf;
 
 use duqim_perception::PerceptionError;
 use duqim_perception::adjnet::{AdjNet, Contract, decode, fill_input};
-use duqim_perception::eval::dataset::read_rgb;
+use duqim_perception::eval::dataset::{read_frame, read_rgb};
+use duqim_perception::frame::FrameView;
 
 fn parity_dir() -> PathBuf {
     let dir = std::env::var("DUQIM_PARITY_DIR")
@@ -23,19 +24,20 @@ fn parity_dir() -> PathBuf {
     dir
 }
 
-#[test]
-fn ort_outputs_equal_pytorch_within_1e_4() {
-    let dir = parity_dir();
+/// Largest |ort − PyTorch| over the images of `reference` (a file
+/// `adjnet.parity` wrote), each run through `infer`.
+fn worst_difference(
+    reference: &str,
+    mut infer: impl FnMut(&serde_json::Value) -> duqim_perception::adjnet::RawOutputs,
+) -> (f32, usize) {
     let reference: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("reference.json")).unwrap())
+        serde_json::from_str(&std::fs::read_to_string(parity_dir().join(reference)).unwrap())
             .unwrap();
-    let mut model = AdjNet::load(&dir.join("tiny.onnx"), 1).unwrap();
     let images = reference["images"].as_array().unwrap();
     assert!(images.len() >= 2);
     let mut worst = 0.0f32;
     for img in images {
-        let (w, h, rgb) = read_rgb(std::path::Path::new(img["image"].as_str().unwrap())).unwrap();
-        let raw = model.infer(&rgb, w, h).unwrap().clone();
+        let raw = infer(img);
         for (name, got) in [
             ("class_logits", &raw.class_logits),
             ("boxes", &raw.boxes),
@@ -53,11 +55,46 @@ fn ort_outputs_equal_pytorch_within_1e_4() {
             }
         }
     }
+    (worst, images.len())
+}
+
+#[test]
+fn ort_outputs_equal_pytorch_within_1e_4() {
+    let mut model = AdjNet::load(&parity_dir().join("tiny.onnx"), 1).unwrap();
+    assert_eq!(model.contract().channels, 3);
+    let (worst, n) = worst_difference("reference.json", |img| {
+        let (w, h, rgb) = read_rgb(std::path::Path::new(img["image"].as_str().unwrap())).unwrap();
+        model.infer(&rgb, w, h).unwrap().clone()
+    });
     assert!(worst <= 1e-4, "largest |ort − PyTorch| = {worst}");
-    eprintln!(
-        "largest |ort − PyTorch| over {} images: {worst:.2e}",
-        images.len()
-    );
+    eprintln!("largest |ort − PyTorch| over {n} images: {worst:.2e}");
+}
+
+/// An RGB-D Adj-Net reads the frame's depth as training read the data set's
+/// depth PNG (metres, nothing nearer than the robot's own fingers): the same
+/// outputs from the same view.
+#[test]
+fn an_rgbd_model_reads_depth_from_the_frame_as_training_read_it() {
+    let mut model = AdjNet::load(&parity_dir().join("tiny-rgbd.onnx"), 1).unwrap();
+    assert_eq!(model.contract().channels, 4);
+    let (worst, n) = worst_difference("reference-rgbd.json", |img| {
+        assert_eq!(img["channels"], 4);
+        let view = read_frame(
+            std::path::Path::new(img["root"].as_str().unwrap()),
+            img["id"].as_str().unwrap(),
+        )
+        .unwrap();
+        let frame = FrameView::new(view.header, &view.bytes).unwrap();
+        model.infer_frame(&frame).unwrap().clone()
+    });
+    assert!(worst <= 1e-4, "largest |ort − PyTorch| = {worst}");
+    eprintln!("RGB-D: largest |ort − PyTorch| over {n} images: {worst:.2e}");
+    // RGB bytes alone are refused, with what to call instead.
+    let c = model.contract();
+    let err = model
+        .infer(&vec![0; c.width * c.height * 3], c.width, c.height)
+        .unwrap_err();
+    assert!(err.to_string().contains("infer_frame"), "{err}");
 }
 
 #[test]
@@ -110,6 +147,7 @@ fn a_wrong_shaped_frame_is_refused_and_names_the_size_the_model_takes() {
 #[test]
 fn preprocessing_is_planar_rgb_in_0_to_255() {
     let c = Contract {
+        channels: 3,
         height: 2,
         width: 2,
         queries: 1,
@@ -130,6 +168,7 @@ fn preprocessing_is_planar_rgb_in_0_to_255() {
 fn duplicate_suppression_keeps_the_better_of_two_overlapping_boxes() {
     use duqim_perception::adjnet::RawOutputs;
     let c = Contract {
+        channels: 3,
         height: 100,
         width: 100,
         queries: 3,
@@ -152,6 +191,7 @@ fn duplicate_suppression_keeps_the_better_of_two_overlapping_boxes() {
 fn decoding_keeps_confident_queries_best_first_with_their_submatrix() {
     use duqim_perception::adjnet::RawOutputs;
     let c = Contract {
+        channels: 3,
         height: 100,
         width: 200,
         queries: 3,

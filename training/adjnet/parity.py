@@ -2,8 +2,9 @@
 
     python -m adjnet.parity --checkpoint M.pt --data DIR --images 4 --out ref.json
 
-The JSON holds, per image, its path and the three outputs flattened
-(row-major), so `duqim-perception` can compare ort's results on the same PNGs.
+The JSON holds, per image, its path (and its data set folder and id, from which
+an RGB-D model's depth is read) and the three outputs flattened (row-major), so
+`duqim-perception` can compare ort's results on the same PNGs.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-from .data import load_image, load_split, to_tensor
+from .data import load_depth, load_image, load_split, to_tensor
 from .export import load_model
 
 
@@ -51,10 +52,14 @@ def main(argv=None) -> int:
     records = []
     with torch.no_grad():
         for s in samples:
-            x = to_tensor(load_image(s.image))[None]
+            depth = load_depth(s.image) if model.in_channels == 4 else None
+            x = to_tensor(load_image(s.image), depth)[None]
             logits, boxes, adj = model(x)
             records.append({
                 "image": str(s.image.resolve()),
+                "root": str(args.data.resolve()),
+                "id": s.id,
+                "channels": model.in_channels,
                 "class_logits": logits[0].flatten().tolist(),
                 "boxes": boxes[0].flatten().tolist(),
                 "adjacency": adj[0].flatten().tolist(),

@@ -16,6 +16,8 @@ pub struct Entry {
     pub id: String,
     /// Scene family (the id's prefix, e.g. `orderly`).
     pub family: String,
+    /// The data set's folder (for the view's depth and sidecar).
+    pub root: PathBuf,
     /// The RGB image file.
     pub image: PathBuf,
     /// The annotation file.
@@ -50,6 +52,7 @@ pub fn split(root: &Path, split: &str) -> Result<Vec<Entry>> {
             Ok(Entry {
                 id: id.to_owned(),
                 family: id.split('_').next().unwrap_or("all").to_owned(),
+                root: root.to_path_buf(),
                 image,
                 annotation: root.join("Annotations").join(format!("{id}.xml")),
             })

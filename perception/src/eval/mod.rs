@@ -17,6 +17,7 @@ use serde_json::json;
 
 use crate::adjnet::{AdjNet, decode};
 use crate::error::{PerceptionError, Result};
+use crate::frame::FrameView;
 use metrics::{
     DetectedImage, EntropyTotals, RelationTotals, Report, image_entropy, match_greedy, score_image,
 };
@@ -71,11 +72,23 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalResult> {
     let mut pairs = Vec::new();
     let mut entropy = std::collections::BTreeMap::<String, EntropyTotals>::new();
     for e in &entries {
-        let (w, h, rgb) = dataset::read_rgb(&e.image)?;
         let truth = dataset::read_truth(&e.annotation)?;
-        let t = Instant::now();
-        let raw = model.infer(&rgb, w, h)?;
-        latency.saturating_record(t.elapsed().as_micros() as u64);
+        // An RGB model reads the image alone; an RGB-D one the view's frame
+        // (its depth and sidecar as well).
+        let (w, h, raw) = if c.channels == 4 {
+            let view = dataset::read_frame(&e.root, &e.id)?;
+            let frame = FrameView::new(view.header, &view.bytes)?;
+            let t = Instant::now();
+            let raw = model.infer_frame(&frame)?;
+            latency.saturating_record(t.elapsed().as_micros() as u64);
+            (frame.width(), frame.height(), raw)
+        } else {
+            let (w, h, rgb) = dataset::read_rgb(&e.image)?;
+            let t = Instant::now();
+            let raw = model.infer(&rgb, w, h)?;
+            latency.saturating_record(t.elapsed().as_micros() as u64);
+            (w, h, raw)
+        };
         let d = decode(raw, &c, cfg.threshold, cfg.nms_iou, w as f32, h as f32)?;
         let det = DetectedImage {
             boxes: d
