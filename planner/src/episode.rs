@@ -18,7 +18,8 @@ use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
 use crate::score::{ActionRecord, AttemptEnd, Attribution, EpisodeScore, Scorer};
 use crate::skills::{
-    EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, execute_grasp, execute_push, push_target, recover,
+    EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, Push, execute_grasp, execute_push, push_target,
+    recover,
 };
 use crate::views::{Viewpoint, best_view, candidate_views};
 use crate::workcell::{Poses, Workcell};
@@ -451,7 +452,12 @@ impl<'a> Episode<'a> {
         let target = (self.pushed.len() < MAX_PUSHES)
             .then(|| push_target(&round.positions, &cfg.cell.bin, &self.pushed))
             .flatten();
-        let Some((p, away)) = target else {
+        let Some(Push {
+            index,
+            top: p,
+            away,
+        }) = target
+        else {
             tracing::info!(
                 "no grasp for any of the {} objects seen, and no push ({} of {MAX_PUSHES} made; none of the objects left lies within reach of a wall or each was pushed twice)",
                 round.positions.iter().flatten().count(),
@@ -487,11 +493,7 @@ impl<'a> Episode<'a> {
         let who = self.scorer.action_ended(false, false)?;
         self.scorer.record(ActionRecord::push(who, note))?;
         let mut action = self.action(round, ActionKind::Push, &round.posterior.adjacency());
-        action.object = round
-            .positions
-            .iter()
-            .position(|x| *x == Some(p))
-            .map_or(-1, |i| i as i32);
+        action.object = index as i32;
         action.target = p.to_array();
         action.direction = away.to_array();
         self.robot.publish_action(&action)?;

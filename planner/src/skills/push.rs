@@ -34,6 +34,17 @@ pub const MAX_PUSHES: usize = 12;
 /// floor itself (Adj-Net's false detections in an emptied bin): nothing to push.
 const PUSH_MIN_HEIGHT: f64 = 0.008;
 
+/// A push chosen by [`push_target`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Push {
+    /// The object's index among the positions given (the detection's index).
+    pub index: usize,
+    /// The object's top (m, base frame).
+    pub top: DVec3,
+    /// The horizontal unit direction to slide it along.
+    pub away: DVec3,
+}
+
 /// The object to slide and the way to slide it: of the detected objects near
 /// a wall, the one nearest, away from every wall within [`PUSH_NEAR_WALL`];
 /// with none near a wall, of the objects beside another (see
@@ -44,10 +55,10 @@ pub fn push_target(
     positions: &[Option<DVec3>],
     bin: &duqim_shared::workcell::Container,
     pushed: &[DVec3],
-) -> Option<(DVec3, DVec3)> {
+) -> Option<Push> {
     let objects = objects(positions, bin);
-    let mut best: Option<(f64, DVec3, DVec3)> = None;
-    for p in &objects {
+    let mut best: Option<(f64, Push)> = None;
+    for &(index, p) in &objects {
         let d = p.truncate() - bin.centre.truncate();
         let gaps = [
             (bin.half_inner[0] - d.x, DVec3::NEG_X),
@@ -61,21 +72,32 @@ pub fn push_target(
             continue;
         };
         let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
-        if !pushed_twice(*p, pushed) && best.is_none_or(|(g, _, _)| gap < g) {
-            best = Some((gap, *p, away));
+        if !pushed_twice(p, pushed) && best.is_none_or(|(g, _)| gap < g) {
+            best = Some((
+                gap,
+                Push {
+                    index,
+                    top: p,
+                    away,
+                },
+            ));
         }
     }
-    best.map(|(_, p, n)| (p, n))
+    best.map(|(_, push)| push)
         .or_else(|| apart(&objects, bin, pushed))
 }
 
-/// The detections a push may move: inside the bin and higher than its floor.
-fn objects(positions: &[Option<DVec3>], bin: &duqim_shared::workcell::Container) -> Vec<DVec3> {
+/// The detections a push may move, with their indices: inside the bin and
+/// higher than its floor.
+fn objects(
+    positions: &[Option<DVec3>],
+    bin: &duqim_shared::workcell::Container,
+) -> Vec<(usize, DVec3)> {
     positions
         .iter()
-        .flatten()
-        .copied()
-        .filter(|p| bin.contains_xy(*p, 0.0) && p.z >= bin.centre.z + PUSH_MIN_HEIGHT)
+        .enumerate()
+        .filter_map(|(i, p)| p.map(|p| (i, p)))
+        .filter(|(_, p)| bin.contains_xy(*p, 0.0) && p.z >= bin.centre.z + PUSH_MIN_HEIGHT)
         .collect()
 }
 
@@ -91,17 +113,17 @@ fn pushed_twice(p: DVec3, pushed: &[DVec3]) -> bool {
 /// Of the `objects` side by side, the one nearest its neighbour and the way
 /// away from that neighbour, if the slide ends inside the bin.
 fn apart(
-    objects: &[DVec3],
+    objects: &[(usize, DVec3)],
     bin: &duqim_shared::workcell::Container,
     pushed: &[DVec3],
-) -> Option<(DVec3, DVec3)> {
-    let mut best: Option<(f64, DVec3, DVec3)> = None;
-    for (i, p) in objects.iter().enumerate() {
-        if pushed_twice(*p, pushed) {
+) -> Option<Push> {
+    let mut best: Option<(f64, Push)> = None;
+    for (i, &(index, p)) in objects.iter().enumerate() {
+        if pushed_twice(p, pushed) {
             continue;
         }
-        for (j, q) in objects.iter().enumerate() {
-            let d = (*p - *q).truncate();
+        for (j, &(_, q)) in objects.iter().enumerate() {
+            let d = (p - q).truncate();
             let gap = d.length();
             if i == j || gap >= PUSH_NEAR_NEIGHBOUR || (p.z - q.z).abs() > NEIGHBOUR_MAX_DZ {
                 continue;
@@ -110,14 +132,20 @@ fn apart(
                 continue;
             };
             let away = away.extend(0.0);
-            if bin.contains_xy(*p + away * PUSH_DISTANCE, 0.03)
-                && best.is_none_or(|(g, _, _)| gap < g)
+            if bin.contains_xy(p + away * PUSH_DISTANCE, 0.03) && best.is_none_or(|(g, _)| gap < g)
             {
-                best = Some((gap, *p, away));
+                best = Some((
+                    gap,
+                    Push {
+                        index,
+                        top: p,
+                        away,
+                    },
+                ));
             }
         }
     }
-    best.map(|(_, p, n)| (p, n))
+    best.map(|(_, push)| push)
 }
 
 /// Slides the object whose top is at `p` by [`PUSH_DISTANCE`] along `away`:
@@ -223,20 +251,20 @@ mod tests {
     #[test]
     fn pushes_go_away_from_the_nearest_wall_and_never_at_the_bare_floor() {
         let near = BIN.centre + DVec3::new(BIN.half_inner[0] - 0.03, 0.01, 0.03);
-        let (p, away) = push_target(&[Some(near)], &BIN, &[]).unwrap();
-        assert_eq!(p, near);
+        let Push { index, top, away } = push_target(&[None, Some(near)], &BIN, &[]).unwrap();
+        assert_eq!((index, top), (1, near));
         assert!((away - DVec3::NEG_X).length() < 1e-9, "{away}");
         // Two walls near a corner: away from both.
         let corner = BIN.centre + DVec3::new(0.14, -0.19, 0.03);
-        let (_, away) = push_target(&[Some(corner)], &BIN, &[]).unwrap();
+        let away = push_target(&[Some(corner)], &BIN, &[]).unwrap().away;
         assert!((away - DVec3::new(-1.0, 1.0, 0.0).normalize()).length() < 1e-9);
         // The nearest of two.
         let nearer = BIN.centre + DVec3::new(0.0, BIN.half_inner[1] - 0.01, 0.03);
         assert_eq!(
             push_target(&[Some(near), Some(nearer)], &BIN, &[])
                 .unwrap()
-                .0,
-            nearer
+                .index,
+            1
         );
         // A detection of the floor itself, the bin's middle, outside the bin: nothing.
         let floor = DVec3::new(near.x, near.y, BIN.centre.z + 0.003);
@@ -252,9 +280,13 @@ mod tests {
         // Two pencil cases 6 cm apart (centre to centre) in the bin's middle.
         let a = BIN.centre + DVec3::new(0.0, -0.03, 0.03);
         let b = BIN.centre + DVec3::new(0.0, 0.03, 0.03);
-        let (p, away) = push_target(&[Some(a), Some(b)], &BIN, &[]).unwrap();
-        let other = if p == a { b } else { a };
-        assert!(p == a || p == b);
+        let Push {
+            index,
+            top: p,
+            away,
+        } = push_target(&[Some(a), Some(b)], &BIN, &[]).unwrap();
+        assert_eq!(p, [a, b][index]);
+        let other = [b, a][index];
         // Away from the other one, horizontally.
         assert!((away - (p - other).truncate().normalize().extend(0.0)).length() < 1e-9);
         // A wall push comes first.
@@ -262,8 +294,8 @@ mod tests {
         assert_eq!(
             push_target(&[Some(a), Some(b), Some(walled)], &BIN, &[])
                 .unwrap()
-                .0,
-            walled
+                .index,
+            2
         );
         // A top on its support (its centre 4 cm higher) is not a neighbour.
         let top = a + DVec3::new(0.02, 0.0, 0.04);
