@@ -13,7 +13,7 @@ use glam::{DVec3, Vec3};
 pub const MIN_DRAWN: f32 = 0.05;
 
 /// The Panda as a chain of points in the base frame: base, links 1–7, the
-/// flange and the TCP.
+/// flange and the TCP (the last point).
 pub fn arm_chain(q: &Joints) -> Vec<[f32; 3]> {
     let f = forward(q);
     let mut out = Vec::with_capacity(f.links.len() + 3);
@@ -22,11 +22,6 @@ pub fn arm_chain(q: &Joints) -> Vec<[f32; 3]> {
     out.push(f.flange.translation.as_vec3().to_array());
     out.push(f.tcp.translation.as_vec3().to_array());
     out
-}
-
-/// The TCP's position (base frame).
-pub fn tcp(q: &Joints) -> [f32; 3] {
-    forward(q).tcp.translation.as_vec3().to_array()
 }
 
 /// One drawn relation: `from` rests on `to` with probability `p`.
@@ -122,7 +117,6 @@ mod tests {
         assert_eq!(chain[0], [0.0; 3]);
         let want = forward(&READY).tcp.translation.as_vec3().to_array();
         assert_eq!(chain[9], want);
-        assert_eq!(tcp(&READY), want);
         // The TCP hangs below the flange at the ready pose (hand pointing down).
         assert!(chain[9][2] < chain[8][2], "{chain:?}");
     }

@@ -32,7 +32,7 @@ use duqim_shared::msg::{
 use rerun::RecordingStream;
 
 use crate::geometry::{
-    arm_chain, arrow_between, centre, edge_colour, edges, gripper_outline, safe_colour, tcp,
+    arm_chain, arrow_between, centre, edge_colour, edges, gripper_outline, safe_colour,
 };
 use crate::inbox::Message;
 
@@ -227,6 +227,8 @@ impl Painter {
     fn state(&mut self, s: &JointState) {
         self.at(s.stamp_ns);
         let chain = arm_chain(&s.q);
+        // The chain ends at the TCP: one forward kinematics per state.
+        let p = chain.last().copied().unwrap_or_default();
         self.log(
             "world/arm/chain",
             &rerun::LineStrips3D::new([chain.clone()]).with_radii([0.02]),
@@ -235,7 +237,6 @@ impl Painter {
             "world/arm/joints",
             &rerun::Points3D::new(chain).with_radii([0.025]),
         );
-        let p = tcp(&s.q);
         self.log(
             "world/arm/tcp",
             &rerun::Points3D::new([p]).with_radii([0.01]),
@@ -272,7 +273,8 @@ impl Painter {
 
     fn status(&mut self, s: &MotionStatus) {
         self.at(s.stamp_ns);
-        let state = MotionState::try_from(s.state).map_or("unknown", |st| match st {
+        let state = MotionState::try_from(s.state).ok();
+        let name = state.map_or("unknown", |st| match st {
             MotionState::Idle => "idle",
             MotionState::Running => "running",
             MotionState::Finished => "finished",
@@ -282,21 +284,18 @@ impl Painter {
         let error =
             MotionError::try_from(s.error).map_or("unknown".to_owned(), |e| format!("{e:?}"));
         let line = if s.error == MotionError::None.code() {
-            format!("motion {}: {state}", s.request_id)
+            format!("motion {}: {name}", s.request_id)
         } else {
-            format!("motion {}: {state} ({error})", s.request_id)
+            format!("motion {}: {name} ({error})", s.request_id)
         };
         let mut log = rerun::TextLog::new(line);
-        if matches!(
-            MotionState::try_from(s.state),
-            Ok(MotionState::Failed | MotionState::Aborted)
-        ) {
+        if matches!(state, Some(MotionState::Failed | MotionState::Aborted)) {
             log = log.with_level(rerun::TextLogLevel::WARN);
         }
         self.log("motion/status", &log);
         if matches!(
-            MotionState::try_from(s.state),
-            Ok(MotionState::Finished | MotionState::Failed | MotionState::Aborted)
+            state,
+            Some(MotionState::Finished | MotionState::Failed | MotionState::Aborted)
         ) {
             self.close_path();
         }
