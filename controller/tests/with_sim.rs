@@ -10,46 +10,12 @@ use duqim_shared::msg::{JointState, MotionKind, MotionRequest, MotionState};
 use duqim_shared::panda::{JOINTS, PandaModel, READY, limits};
 use duqim_shared::services;
 use duqim_sim::server::Clock;
+use duqim_testkit::Running;
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// `duqim-sim` from the same target folder as this test (the workspace test
-/// run builds it); a missing binary is a clear failure, not a skip.
-fn sim_binary() -> std::path::PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().and_then(|d| d.parent()).unwrap();
-    let bin = dir.join("duqim-sim");
-    assert!(
-        bin.exists(),
-        "{} is missing: run `cargo build -p duqim-sim` (scripts/test.sh does)",
-        bin.display()
-    );
-    bin
-}
-
-struct SimProcess(std::process::Child);
-
-impl SimProcess {
-    fn wait(mut self) {
-        let t = Instant::now();
-        while self.0.try_wait().unwrap().is_none() {
-            assert!(
-                t.elapsed() < Duration::from_secs(20),
-                "duqim-sim did not stop"
-            );
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
-impl Drop for SimProcess {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-    }
-}
-
-fn start_sim(prefix: &str, clock: Clock, ticks: u64) -> SimProcess {
-    let mut cmd = std::process::Command::new(sim_binary());
+fn start_sim(prefix: &str, clock: Clock, ticks: u64) -> Running {
+    let mut cmd = std::process::Command::new(duqim_testkit::binary("duqim-sim"));
     cmd.args([
         "run",
         "--family",
@@ -65,7 +31,7 @@ fn start_sim(prefix: &str, clock: Clock, ticks: u64) -> SimProcess {
     if clock == Clock::Realtime {
         cmd.arg("--realtime");
     }
-    SimProcess(cmd.spawn().expect("start duqim-sim"))
+    Running::spawn(&mut cmd, "duqim-sim")
 }
 
 /// Runs `ticks` control cycles; `each` sees every state and the controller.
@@ -100,14 +66,15 @@ fn control(
 fn lockstep_holding_ready_for_10_s_drifts_under_1_mrad() {
     let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("ctl-{}-hold/", std::process::id());
-    let sim = start_sim(&prefix, Clock::Lockstep, 10_000);
+    let mut sim = start_sim(&prefix, Clock::Lockstep, 10_000);
     let mut worst = 0.0f64;
     control(&prefix, 10_000, |_, s, _, _| {
         for i in 0..JOINTS {
             worst = worst.max((s.q[i] - READY[i]).abs());
         }
     });
-    sim.wait();
+    // It leaves by itself after --max-ticks.
+    sim.wait_within(Duration::from_secs(20));
     assert!(worst < 1e-3, "drift {worst} rad");
 }
 
@@ -115,7 +82,7 @@ fn lockstep_holding_ready_for_10_s_drifts_under_1_mrad() {
 fn a_1_rad_motion_arrives_in_time_within_every_limit() {
     let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("ctl-{}-move/", std::process::id());
-    let sim = start_sim(&prefix, Clock::Lockstep, 6_000);
+    let mut sim = start_sim(&prefix, Clock::Lockstep, 6_000);
     let mut target = READY;
     target[0] += 1.0;
     let mut desired = Vec::new();
@@ -158,7 +125,7 @@ fn a_1_rad_motion_arrives_in_time_within_every_limit() {
         taus.push(*tau);
         states.push(*s);
     });
-    sim.wait();
+    sim.wait_within(Duration::from_secs(20));
     let (start, duration) = started.expect("the motion started");
     let end = finished.expect("the motion finished");
     let expected_ticks = (duration * 1000.0) as u64;
@@ -210,7 +177,7 @@ fn realtime_control_holds_the_arm_on_the_wall_clock() {
     // holds: answered late, the robot brakes against gravity, it never falls.
     let _s = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("ctl-{}-rt/", std::process::id());
-    let sim = start_sim(&prefix, Clock::Realtime, 2_100);
+    let mut sim = start_sim(&prefix, Clock::Realtime, 2_100);
     let node = services::node("test-ctl").unwrap();
     let mut link = SimLink::open(&node, &prefix, true, false).unwrap();
     let mut ctl = Controller::new(
@@ -244,7 +211,7 @@ fn realtime_control_holds_the_arm_on_the_wall_clock() {
         }
     }
     let elapsed = t.elapsed();
-    sim.wait();
+    sim.wait_within(Duration::from_secs(20));
     assert!(
         elapsed >= Duration::from_millis(1900),
         "realtime runs on the wall clock: {elapsed:?}"

@@ -1,57 +1,24 @@
 //! `duqim-perception run` against `duqim-sim` over iceoryx2: three processes.
 
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{GraspPlane, PerceptionBackend, SceneEstimate};
 use duqim_shared::panda::{READY, camera_pose};
 use duqim_shared::services;
+use duqim_testkit::Running;
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// `duqim-sim` from the same target folder (the workspace build makes it).
-fn sim_binary() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let bin = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .unwrap()
-        .join("duqim-sim");
-    assert!(
-        bin.exists(),
-        "{} is missing: run `cargo build -p duqim-sim` (scripts/test.sh does)",
-        bin.display()
-    );
-    bin
-}
-
-struct Process(Child);
-
-impl Drop for Process {
-    fn drop(&mut self) {
-        unsafe { libc_kill(self.0.id() as i32) };
-        let _ = self.0.wait();
-    }
-}
-
-unsafe extern "C" {
-    fn kill(pid: i32, sig: i32) -> i32;
-}
-
-/// SIGTERM, so the child leaves no shared memory behind.
-unsafe fn libc_kill(pid: i32) {
-    unsafe { kill(pid, 15) };
-}
-
-fn start_sim(prefix: &str) -> Process {
+fn start_sim(prefix: &str) -> Running {
     start_sim_with(prefix, &[])
 }
 
-fn start_sim_with(prefix: &str, extra: &[&str]) -> Process {
-    Process(
-        Command::new(sim_binary())
+fn start_sim_with(prefix: &str, extra: &[&str]) -> Running {
+    Running::spawn(
+        Command::new(duqim_testkit::binary("duqim-sim"))
             .args([
                 "run",
                 "--family",
@@ -63,14 +30,13 @@ fn start_sim_with(prefix: &str, extra: &[&str]) -> Process {
                 "150",
             ])
             .args(["--max-ticks", "20000", "--prefix", prefix])
-            .args(extra)
-            .spawn()
-            .expect("start duqim-sim"),
+            .args(extra),
+        "duqim-sim",
     )
 }
 
-fn start_perception(prefix: &str, extra: &[&str]) -> Process {
-    Process(
+fn start_perception(prefix: &str, extra: &[&str]) -> Running {
+    Running::spawn(
         Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
             .args([
                 "run",
@@ -81,9 +47,8 @@ fn start_perception(prefix: &str, extra: &[&str]) -> Process {
                 "--idle-timeout",
                 "15",
             ])
-            .args(extra)
-            .spawn()
-            .expect("start duqim-perception"),
+            .args(extra),
+        "duqim-perception",
     )
 }
 

@@ -5,8 +5,7 @@
 //! grasp, push or view. And a peer killed under the planner: named within
 //! seconds, not at the reply timeout.
 
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -14,50 +13,20 @@ use duqim_planner::PlannerError;
 use duqim_planner::robot::Robot;
 use duqim_planner::skills::recover;
 use duqim_planner::workcell::{Poses, Workcell, solve_tcp, top_down};
+use duqim_testkit::Running;
 use glam::DVec3;
 
 /// One pair of processes at a time: in lockstep, simulated time runs while the
 /// planner is descheduled, and two pairs on two cores starve each other.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().and_then(|d| d.parent()).unwrap();
-    let b = dir.join(name);
-    assert!(
-        b.exists(),
-        "{} is missing: run `cargo build --workspace` (scripts/test.sh does)",
-        b.display()
-    );
-    b
-}
-
-/// A child that is stopped (SIGTERM, then waited for) however the test ends.
-struct Process(Child);
-
-impl Drop for Process {
-    fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.0.id().to_string()])
-            .status();
-        let t = Instant::now();
-        while self.0.try_wait().ok().flatten().is_none() && t.elapsed() < Duration::from_secs(10) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn start(name: &str, args: &[&str], prefix: &str, log: &std::path::Path) -> Process {
-    let child = Command::new(bin(name))
-        .args(args)
+fn start(name: &str, args: &[&str], prefix: &str, log: &std::path::Path) -> Running {
+    let mut cmd = Command::new(duqim_testkit::binary(name));
+    cmd.args(args)
         .args(["--prefix", prefix])
         .stdout(Stdio::null())
-        .stderr(std::fs::File::create(log).unwrap())
-        .spawn()
-        .unwrap();
-    let p = Process(child);
+        .stderr(std::fs::File::create(log).unwrap());
+    let p = Running::spawn(&mut cmd, name);
     let t = Instant::now();
     while !std::fs::read_to_string(log)
         .unwrap_or_default()
@@ -79,7 +48,7 @@ fn sim_and_controller(
     scene: &std::path::Path,
     prefix: &str,
     dir: &std::path::Path,
-) -> [Process; 2] {
+) -> [Running; 2] {
     let sim = start(
         "duqim-sim",
         &[
@@ -200,9 +169,7 @@ fn a_killed_controller_is_named_within_seconds_not_at_the_timeout() {
     robot.timeout = Duration::from_secs(60);
     let poses = Poses::new(&Workcell::default()).unwrap();
     robot.move_to(&poses.observe, 0.6).unwrap();
-    let _ = Command::new("kill")
-        .args(["-KILL", &controller.0.id().to_string()])
-        .status();
+    let _ = controller.0.kill(); // SIGKILL: it has no chance to say goodbye
     let _ = controller.0.wait();
     let t = Instant::now();
     let err = robot

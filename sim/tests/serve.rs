@@ -1,12 +1,13 @@
 //! The simulator as a process: a test controller drives it over iceoryx2.
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use duqim_shared::msg::*;
 use duqim_shared::panda::{self, JOINTS, PandaModel, READY};
 use duqim_shared::services::{self, Ipc};
+use duqim_testkit::Running;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -14,7 +15,7 @@ use iceoryx2::prelude::*;
 /// The processes share 2 cores: never run two simulators at once.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-struct Sim(Child);
+struct Sim(Running);
 
 impl Sim {
     fn start(prefix: &str, extra: &[&str]) -> Self {
@@ -22,36 +23,16 @@ impl Sim {
     }
 
     fn start_logging_to(prefix: &str, extra: &[&str], stderr: Stdio) -> Self {
-        let child = Command::new(env!("CARGO_BIN_EXE_duqim-sim"))
-            .args(["run", "--prefix", prefix])
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_duqim-sim"));
+        cmd.args(["run", "--prefix", prefix])
             .args(extra)
-            .stderr(stderr)
-            .spawn()
-            .expect("start duqim-sim");
-        Self(child)
+            .stderr(stderr);
+        Self(Running::spawn(&mut cmd, "duqim-sim"))
     }
 
-    /// SIGTERM, then the exit status within 10 s.
-    fn stop(mut self) -> std::process::ExitStatus {
-        // SAFETY: plain kill(2) on our own child's pid.
-        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-        let t = Instant::now();
-        loop {
-            if let Some(status) = self.0.try_wait().unwrap() {
-                return status;
-            }
-            assert!(
-                t.elapsed() < Duration::from_secs(10),
-                "duqim-sim ignored SIGTERM"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
+    /// SIGTERM, then the exit status within the grace time.
+    fn stop(self) -> std::process::ExitStatus {
+        self.0.stop()
     }
 }
 
@@ -202,8 +183,8 @@ fn a_killed_simulator_leaves_files_that_the_peer_who_notices_removes() {
         .next_state(Duration::from_secs(20))
         .expect("a first state");
     ctl.answer(&s);
-    sim.0.kill().unwrap(); // SIGKILL: no chance to clean up
-    sim.0.wait().unwrap();
+    sim.0.0.kill().unwrap(); // SIGKILL: no chance to clean up
+    sim.0.0.wait().unwrap();
     // (The test's own node stays open: iceoryx2 also cleans dead nodes up
     // when a node is dropped, which would hide what is checked here.)
     let left = services::leftovers(&prefix);

@@ -1,11 +1,13 @@
 //! What the workspace's integration tests share: where the repository and
 //! this build's binaries are, a fresh folder per test, whether a process
-//! still runs, and the one check every binary's refused options go through.
+//! still runs, child processes stopped however a test ends, and the one check
+//! every binary's refused options go through.
 //!
 //! A dev-dependency only: no binary links it.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
 
 /// The four processes of a system; the workspace test run builds them all.
 pub const PROCESSES: [&str; 4] = [
@@ -39,6 +41,89 @@ pub fn bin_dir() -> PathBuf {
         );
     }
     dir
+}
+
+/// This build's binary `name` (beside the running test's `deps/`); a missing
+/// one is a clear failure naming the command that builds it, never a skip.
+pub fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test knows its own path");
+    let b = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("a test runs from target/<profile>/deps")
+        .join(name);
+    assert!(
+        b.exists(),
+        "{} is missing: run `cargo build --workspace` (scripts/test.sh does)",
+        b.display()
+    );
+    b
+}
+
+/// How long a child gets to leave after SIGTERM before it is killed.
+pub const STOP_GRACE: Duration = Duration::from_secs(10);
+
+/// A test's child process, stopped however the test ends (a failed assert
+/// included): SIGTERM first, so that it removes its iceoryx2 resources as it
+/// does in service, then [`STOP_GRACE`] to leave, then SIGKILL.
+#[derive(Debug)]
+pub struct Running(pub Child);
+
+impl Running {
+    /// Starts `cmd`; `what` names it if it cannot start.
+    pub fn spawn(cmd: &mut Command, what: &str) -> Self {
+        Self(cmd.spawn().unwrap_or_else(|e| panic!("start {what}: {e}")))
+    }
+
+    /// The child's PID.
+    pub fn id(&self) -> u32 {
+        self.0.id()
+    }
+
+    /// Sends `signal` (e.g. `libc::SIGSTOP`) to the child.
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: kill(2) on our own child's PID, which we have not reaped.
+        unsafe { libc::kill(self.0.id() as i32, signal) };
+    }
+
+    /// Its exit status once it has left by itself, within `within`;
+    /// panics if it still runs then.
+    pub fn wait_within(&mut self, within: Duration) -> ExitStatus {
+        let t = Instant::now();
+        loop {
+            if let Some(status) = self.0.try_wait().expect("wait for a child") {
+                return status;
+            }
+            assert!(
+                t.elapsed() < within,
+                "PID {} still runs {within:?} later",
+                self.0.id()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// SIGTERM, then its exit status within [`STOP_GRACE`]; panics if it
+    /// ignores SIGTERM.
+    pub fn stop(mut self) -> ExitStatus {
+        self.signal(libc::SIGTERM);
+        self.wait_within(STOP_GRACE)
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        if self.0.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        self.signal(libc::SIGTERM);
+        let t = Instant::now();
+        while self.0.try_wait().ok().flatten().is_none() && t.elapsed() < STOP_GRACE {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
 /// An empty folder under the temporary directory for test `name` of this
