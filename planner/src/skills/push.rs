@@ -72,19 +72,27 @@ pub fn push_target(
             continue;
         };
         let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
-        if !pushed_twice(p, pushed) && best.is_none_or(|(g, _)| gap < g) {
-            best = Some((
+        if !pushed_twice(p, pushed) {
+            keep_nearer(
+                &mut best,
                 gap,
                 Push {
                     index,
                     top: p,
                     away,
                 },
-            ));
+            );
         }
     }
     best.map(|(_, push)| push)
         .or_else(|| apart(&objects, bin, pushed))
+}
+
+/// Keeps `push` if its gap (to a wall or a neighbour) is the smallest so far.
+fn keep_nearer(best: &mut Option<(f64, Push)>, gap: f64, push: Push) {
+    if best.is_none_or(|(g, _)| gap < g) {
+        *best = Some((gap, push));
+    }
 }
 
 /// The detections a push may move, with their indices: inside the bin and
@@ -132,16 +140,16 @@ fn apart(
                 continue;
             };
             let away = away.extend(0.0);
-            if bin.contains_xy(p + away * PUSH_DISTANCE, 0.03) && best.is_none_or(|(g, _)| gap < g)
-            {
-                best = Some((
+            if bin.contains_xy(p + away * PUSH_DISTANCE, 0.03) {
+                keep_nearer(
+                    &mut best,
                     gap,
                     Push {
                         index,
                         top: p,
                         away,
                     },
-                ));
+                );
             }
         }
     }
