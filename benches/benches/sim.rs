@@ -15,21 +15,26 @@ fn pile(n: usize) -> World {
 
 fn physics(c: &mut Criterion) {
     // The Panda (7 links + 2 fingers) over 20 objects settled in the bin,
-    // under gravity compensation from the shared model.
-    let mut world = pile(20);
-    let model = PandaModel::default();
-    world.add_arm(&model, &READY).unwrap();
-    world.set_torques(&model.gravity(&READY)).unwrap();
-    c.bench_function("sim/step_arm_20_objects_asleep", |b| {
-        b.iter(|| world.step().unwrap())
-    });
-    // Worst case: every object awake and in contact, as when the arm disturbs the pile.
-    c.bench_function("sim/step_arm_20_objects_awake", |b| {
-        b.iter(|| {
-            world.wake_all();
-            world.step().unwrap()
-        })
-    });
+    // under gravity compensation from the shared model; at today's substep
+    // count and, as the baseline in the same run, at rapier's default of 4
+    // (the simulator's count before 2026-12-18).
+    for (substeps, suffix) in [(duqim_sim::world::SUBSTEPS, ""), (4, "_4_substeps")] {
+        let mut world = pile(20);
+        world.set_substeps(substeps).unwrap();
+        let model = PandaModel::default();
+        world.add_arm(&model, &READY).unwrap();
+        world.set_torques(&model.gravity(&READY)).unwrap();
+        c.bench_function(&format!("sim/step_arm_20_objects_asleep{suffix}"), |b| {
+            b.iter(|| world.step().unwrap())
+        });
+        // Worst case: every object awake and in contact, as when the arm disturbs the pile.
+        c.bench_function(&format!("sim/step_arm_20_objects_awake{suffix}"), |b| {
+            b.iter(|| {
+                world.wake_all();
+                world.step().unwrap()
+            })
+        });
+    }
 }
 
 fn camera(c: &mut Criterion) {

@@ -153,7 +153,13 @@ impl Arm {
         mb.update_rigid_bodies(&mut world.bodies, true);
     }
 
-    /// Joint positions and velocities read from the link bodies.
+    /// Joint positions read from the link bodies, velocities from the
+    /// multibody's own coordinates.
+    ///
+    /// Not from the links' angular velocities: rapier copies the multibody's
+    /// velocities onto its link bodies at the start of each substep but not
+    /// after the last one, so a body's velocity is one substep old (0.5 ms at
+    /// [`super::SUBSTEPS`]), and how old would change with the substep count.
     pub(crate) fn joint_state(&self, world: &PhysicsWorld) -> (Joints, Joints) {
         let mut q = [0.0; JOINTS];
         let mut dq = [0.0; JOINTS];
@@ -164,8 +170,7 @@ impl Arm {
             let jc = *child.position() * self.frame_child;
             let rel = (jp.rotation.inverse() * jc.rotation).normalize();
             q[i] = f64::from(2.0 * rel.x.atan2(rel.w));
-            let axis = jp.rotation * Vec3::X;
-            dq[i] = f64::from((child.angvel() - parent.angvel()).dot(axis));
+            dq[i] = f64::from(super::coordinate_velocity(world, self.bodies[i + 1]));
         }
         for v in &mut q {
             // Wrap into (−π, π].

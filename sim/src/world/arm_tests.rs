@@ -82,8 +82,10 @@ fn a_torque_step_gives_the_acceleration_the_model_predicts() {
         rhs[joint] = step;
         let ddq = solve(m, rhs);
         let rel = (measured - ddq[joint]).abs() / ddq[joint].abs();
+        // 1 %: the velocity is the solver's, as of this step. (Read from the
+        // link bodies it lagged one substep: 5 % low over 5 steps at 4 substeps.)
         assert!(
-            rel < 0.1,
+            rel < 0.01,
             "joint {joint}: measured {measured}, predicted {}",
             ddq[joint]
         );

@@ -171,7 +171,8 @@ impl Hand {
         let finger = &world.bodies[self.fingers[k]];
         let axis = joint.rotation * Vec3::X;
         let s = (finger.translation() - joint.translation).dot(axis) - PAD.y;
-        let v = (finger.linvel() - hand.velocity_at_point(finger.translation())).dot(axis);
+        // The joint's own velocity, not the bodies' (one substep old, see `Arm::joint_state`).
+        let v = super::coordinate_velocity(world, self.fingers[k]);
         (s, v)
     }
 

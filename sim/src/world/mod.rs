@@ -27,6 +27,16 @@ use crate::scene::{BinGeometry, ObjectSpec, Scene};
 /// Simulation step (s).
 pub const DT: f32 = 0.001;
 
+/// Solver substeps per step (rapier's default is 4).
+///
+/// Each substep rebuilds the arm's 9 × 9 joint-space mass matrix, which is
+/// most of a step's cost with the pile asleep; two substeps (0.5 ms) halve
+/// that. The contact springs keep their 300 Hz ([`CONTACT_FREQUENCY`]): rapier
+/// derives each substep's softness from the frequency, not from a count.
+pub const SUBSTEPS: usize = 2;
+/// More substeps than this buy no accuracy a 1 ms step can use.
+const MAX_SUBSTEPS: usize = 16;
+
 /// Speeds above this (m/s or rad/s) mean the integration blew up.
 const RUNAWAY_SPEED: f32 = 50.0;
 /// Objects below this height (m) fell off the table; they are frozen there.
@@ -98,6 +108,7 @@ impl World {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = DT;
+        physics.integration_parameters.num_solver_iterations = SUBSTEPS;
         // Stiffer contacts than rapier's 30 Hz default: a light finger pad
         // squeezing a light object with 20 N would otherwise sink centimetres in.
         physics
@@ -405,6 +416,18 @@ impl World {
         Ok(false)
     }
 
+    /// Sets the solver substeps per step (default [`SUBSTEPS`]), so that a
+    /// bench or a study can set today's count beside another in one run.
+    pub fn set_substeps(&mut self, n: usize) -> Result<()> {
+        if !(1..=MAX_SUBSTEPS).contains(&n) {
+            return Err(SimError::Config(format!(
+                "{n} solver substeps per step: give 1 to {MAX_SUBSTEPS} (default {SUBSTEPS})"
+            )));
+        }
+        self.physics.integration_parameters.num_solver_iterations = n;
+        Ok(())
+    }
+
     /// Wakes every body (sleeping bodies cost almost nothing to step).
     pub fn wake_all(&mut self) {
         self.physics.wake_up_all(true);
@@ -531,6 +554,20 @@ impl World {
 /// Whether `collider` is in contact with the robot (fingers or links). A
 /// fragile object squeezed between the fingers sees the solver's velocity
 /// corrections, not impacts: those must not break it.
+/// The velocity of the one coordinate of the multibody joint that moves
+/// `body` (rad/s or m/s), as the solver left it at the end of the step; 0 for
+/// a body that is not a multibody link.
+pub(crate) fn coordinate_velocity(world: &PhysicsWorld, body: RigidBodyHandle) -> f32 {
+    let joints = &world.multibody_joints;
+    joints
+        .rigid_body_link(body)
+        .and_then(|id| {
+            let mb = joints.get_multibody(id.multibody)?;
+            mb.joint_velocity(mb.link(id.id)?).iter().next().copied()
+        })
+        .unwrap_or(0.0)
+}
+
 fn touches_robot(world: &PhysicsWorld, collider: ColliderHandle) -> bool {
     world
         .narrow_phase

@@ -149,6 +149,21 @@ fn divergence_is_reported_not_ignored() {
 }
 
 #[test]
+fn a_substep_count_outside_one_to_sixteen_is_refused_and_says_what_it_takes() {
+    let mut world = stack_world();
+    for bad in [0, MAX_SUBSTEPS + 1] {
+        let err = world.set_substeps(bad).unwrap_err().to_string();
+        assert!(err.contains("give 1 to 16"), "{err}");
+    }
+    world.set_substeps(4).unwrap();
+    assert_eq!(
+        world.physics.integration_parameters.num_solver_iterations,
+        4
+    );
+    world.step().unwrap();
+}
+
+#[test]
 fn the_largest_flat_object_usually_supports_another() {
     // What a grasp-quality-only policy is drawn to (the widest flat top) should
     // often be a support: that is what makes the scenes test hierarchy.
