@@ -15,10 +15,10 @@ fn pile(n: usize) -> World {
 
 fn physics(c: &mut Criterion) {
     // The Panda (7 links + 2 fingers) over 20 objects settled in the bin,
-    // under gravity compensation from the shared model; at today's substep
-    // count and, as the baseline in the same run, at rapier's default of 4
-    // (the simulator's count before 2026-12-18).
-    for (substeps, suffix) in [(duqim_sim::world::SUBSTEPS, ""), (4, "_4_substeps")] {
+    // under gravity compensation from the shared model; at the simulator's
+    // substep count and, beside it in the same run, at the 2 that would
+    // nearly halve the step but change how grasps hold (`duqim_sim::world::SUBSTEPS`).
+    for (substeps, suffix) in [(duqim_sim::world::SUBSTEPS, ""), (2, "_2_substeps")] {
         let mut world = pile(20);
         world.set_substeps(substeps).unwrap();
         let model = PandaModel::default();

@@ -27,13 +27,16 @@ use crate::scene::{BinGeometry, ObjectSpec, Scene};
 /// Simulation step (s).
 pub const DT: f32 = 0.001;
 
-/// Solver substeps per step (rapier's default is 4).
+/// Solver substeps per step (rapier's default).
 ///
-/// Each substep rebuilds the arm's 9 × 9 joint-space mass matrix, which is
-/// most of a step's cost with the pile asleep; two substeps (0.5 ms) halve
-/// that. The contact springs keep their 300 Hz ([`CONTACT_FREQUENCY`]): rapier
-/// derives each substep's softness from the frequency, not from a count.
-pub const SUBSTEPS: usize = 2;
+/// Each substep rebuilds the arm's 9 × 9 joint-space mass matrix, most of a
+/// step's cost with the pile asleep, and two substeps would nearly halve the
+/// step (`cargo bench -p duqim-benches --bench sim` times both). They are not
+/// taken because they change how grasps hold: on 40 random dev episodes
+/// (seeds 300–319, two runs) slips in the lift and drops in the carry fell
+/// from 32 to 15 and misses rose from 15 to 21 (`results/sim_substeps.md`),
+/// a coarser friction solve, not a better hand.
+pub const SUBSTEPS: usize = 4;
 /// More substeps than this buy no accuracy a 1 ms step can use.
 const MAX_SUBSTEPS: usize = 16;
 
