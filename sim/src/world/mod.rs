@@ -6,6 +6,7 @@
 mod arm;
 pub(crate) mod environment;
 mod hand;
+mod roll;
 pub(crate) mod snapshot;
 mod truth;
 mod twist;
@@ -80,6 +81,8 @@ pub struct World {
     hand: Option<hand::Hand>,
     /// Torsional friction of the pads, carried from step to step.
     twist: twist::Twist,
+    /// Rolling resistance of the tubes, carried from step to step.
+    roll: roll::Roll,
     /// The scene is still settling: impacts are not part of the episode.
     settling: bool,
     /// Joint torques applied every step until replaced (N·m).
@@ -139,6 +142,7 @@ impl World {
             arm: None,
             hand: None,
             twist: twist::Twist::default(),
+            roll: roll::Roll::default(),
             settling: true,
             tau: [0.0; JOINTS],
             bin,
@@ -317,6 +321,7 @@ impl World {
                     .apply(&mut self.physics, hand.finger_bodies(), arm.hand_body(), DT);
             }
         }
+        self.roll.apply(&mut self.physics, &self.objects, DT);
         self.physics.step();
         self.tick += 1;
         // rapier quietly resets and disables bodies that went non-finite: that

@@ -164,6 +164,14 @@ fn a_substep_count_outside_one_to_sixteen_is_refused_and_says_what_it_takes() {
 }
 
 #[test]
+fn a_lying_tube_sent_rolling_stops_within_centimetres_and_a_can_rolls_on() {
+    let tube = roll::roll_distance("tube", 0.3);
+    let can = roll::roll_distance("cylinder", 0.3);
+    assert!(tube < 0.03, "the tube went {tube:.3} m");
+    assert!(can > 0.1, "the can went only {can:.3} m");
+}
+
+#[test]
 fn the_largest_flat_object_usually_supports_another() {
     // What a grasp-quality-only policy is drawn to (the widest flat top) should
     // often be a support: that is what makes the scenes test hierarchy.

@@ -1,0 +1,162 @@
+//! Rolling resistance of paste tubes.
+//!
+//! A paste tube is round at its cap and crimped flat at its other end, and
+//! its wall gives: lying on a surface, it does not roll. To roll, the crimp's
+//! fin (about as wide as the tube) must tip over, which takes a torque about
+//! the tube's axis of about its weight times its radius. The simulator's tube
+//! is a capsule (one round shape that the camera, the grasp labels and the
+//! contact model all read the same way), and a capsule on its own rolls like
+//! a steel bar: a finger brushing a lying tube sent it 20–30 cm across the
+//! bin, and the next grasp found it on the other side (random dev seeds 304,
+//! 305 and 311, `results/grasp_changes.md`): most of the grasps that closed
+//! on nothing were on tubes.
+//!
+//! Each step, for each awake tube in contact with anything but the robot, the
+//! torque about its axis that would stop its spin within the step is found
+//! from the last step's torque and the spin left over (as the pads' torsional
+//! friction does, `twist.rs`), and clamped to [`ROLLING_RESISTANCE`] times its
+//! radius times the contacts' normal force of the last step. It is applied
+//! to the tube and, opposite, to the dynamic objects it rests on, in
+//! proportion to their share of the normal force: momentum is kept. Spin
+//! about the other axes, and sliding, are left to the contact solver: a
+//! pushed tube slides (friction 0.8 is less than the 1.0 that rolling needs)
+//! and one that tips far enough still turns over. Bottles and cans are rigid
+//! and round all along: they keep rolling as rapier rolls them.
+
+use glam::Vec3;
+use rapier3d::prelude::*;
+
+use super::SimObject;
+use super::environment::{self, Tag};
+use duqim_shared::msg::ShapeKind;
+
+/// Torque that resists a lying tube's rolling per newton pressing it down
+/// and per metre of its radius (dimensionless): the crimp's fin, about as
+/// wide as the tube, tips over at a torque of the weight times about one
+/// radius.
+pub(crate) const ROLLING_RESISTANCE: f32 = 1.0;
+
+/// The rolling torques of the last step, per tube, to start the next step
+/// from (the static torque a tube resting on a slope needs).
+#[derive(Debug, Default)]
+pub(crate) struct Roll {
+    last: Vec<(RigidBodyHandle, f32)>,
+    /// This step's torques, swapped into `last` at its end (kept to reuse
+    /// the allocation: this runs every simulated millisecond).
+    applied: Vec<(RigidBodyHandle, f32)>,
+    /// The dynamic bodies a tube presses on, with their normal impulses.
+    partners: Vec<(RigidBodyHandle, f32)>,
+}
+
+impl Roll {
+    /// Applies this step's rolling resistance to the tubes among `objects`.
+    pub(crate) fn apply(&mut self, world: &mut PhysicsWorld, objects: &[SimObject], dt: f32) {
+        self.applied.clear();
+        for o in objects {
+            if o.removed || o.spec.shape != ShapeKind::Tube {
+                continue;
+            }
+            let Some(rb) = world.bodies.get(o.body) else {
+                continue;
+            };
+            if !rb.is_dynamic() || rb.is_sleeping() {
+                continue;
+            }
+            // The capsule runs along the body's local z (`World::spawn`).
+            let axis = rb.rotation() * Vec3::Z;
+            let inv = axis.dot(rb.mass_properties().effective_world_inv_inertia * axis);
+            if !(inv.is_finite() && inv > 0.0) {
+                continue;
+            }
+            let spin = rb.angvel().dot(axis);
+            let impulse = pressing(world, o.collider, &mut self.partners);
+            if impulse <= 0.0 {
+                continue;
+            }
+            let before = self
+                .last
+                .iter()
+                .find(|(b, _)| *b == o.body)
+                .map_or(0.0, |&(_, tau)| tau);
+            let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * impulse / dt;
+            let torque = (before - spin / (inv * dt)).clamp(-limit, limit);
+            if torque == 0.0 || !torque.is_finite() {
+                continue;
+            }
+            if let Some(rb) = world.bodies.get_mut(o.body) {
+                rb.apply_torque_impulse(axis * (torque * dt), false);
+            }
+            for &(partner, share) in &self.partners {
+                if let Some(p) = world.bodies.get_mut(partner) {
+                    p.apply_torque_impulse(-axis * (torque * dt * share / impulse), false);
+                }
+            }
+            self.applied.push((o.body, torque));
+        }
+        core::mem::swap(&mut self.last, &mut self.applied);
+    }
+}
+
+/// The normal impulse of the last step on `collider` from everything but
+/// the robot (N·s); the dynamic bodies among what it touches, with their
+/// part of it, into `partners`.
+fn pressing(
+    world: &PhysicsWorld,
+    collider: ColliderHandle,
+    partners: &mut Vec<(RigidBodyHandle, f32)>,
+) -> f32 {
+    partners.clear();
+    let mut total = 0.0;
+    for pair in world.narrow_phase.contact_pairs_with(collider) {
+        if !pair.has_any_active_contact() {
+            continue;
+        }
+        let other = if pair.collider1 == collider {
+            pair.collider2
+        } else {
+            pair.collider1
+        };
+        let Some(oc) = world.colliders.get(other) else {
+            continue;
+        };
+        if matches!(environment::tag(oc.user_data), Tag::Other) {
+            continue;
+        }
+        let impulse: f32 = pair
+            .manifolds()
+            .iter()
+            .map(|m| m.points.iter().map(|p| p.data.impulse).sum::<f32>())
+            .sum();
+        if impulse <= 0.0 {
+            continue;
+        }
+        total += impulse;
+        if let Some(body) = oc.parent()
+            && world.bodies.get(body).is_some_and(|b| b.is_dynamic())
+        {
+            partners.push((body, impulse));
+        }
+    }
+    total
+}
+
+/// A lying tube or cylinder given `speed` (m/s) across its axis on the
+/// table, and how far it travels in 2 s (m).
+#[cfg(test)]
+pub(crate) fn roll_distance(shape: &str, speed: f32) -> f32 {
+    let text = format!(
+        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n"
+    );
+    let mut w = super::World::from_toml(&text, "roll test").expect("a lying object");
+    let start = w.object_position(0).expect("placed");
+    let body = w.objects[0].body;
+    // Rolling without sliding along y: v = ω × r, ω about the axis (x).
+    let rb = &mut w.physics.bodies[body];
+    rb.set_linvel(Vector::new(0.0, speed, 0.0), true);
+    rb.set_angvel(Vector::new(-speed / 0.015, 0.0, 0.0), true);
+    for _ in 0..2000 {
+        w.step().expect("steps");
+    }
+    let end = w.object_position(0).expect("still there");
+    (end - start).truncate().length()
+}
