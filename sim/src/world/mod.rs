@@ -557,11 +557,6 @@ impl World {
     }
 }
 
-/// Where an object is: in the bin, in the drop-off box, fallen elsewhere
-/// (resting low outside both), or none of these (carried, or in flight).
-/// Whether `collider` is in contact with the robot (fingers or links). A
-/// fragile object squeezed between the fingers sees the solver's velocity
-/// corrections, not impacts: those must not break it.
 /// The velocity of the one coordinate of the multibody joint that moves
 /// `body` (rad/s or m/s), as the solver left it at the end of the step; 0 for
 /// a body that is not a multibody link.
@@ -576,6 +571,9 @@ pub(crate) fn coordinate_velocity(world: &PhysicsWorld, body: RigidBodyHandle) -
         .unwrap_or(0.0)
 }
 
+/// Whether `collider` is in contact with the robot (fingers or links). A
+/// fragile object squeezed between the fingers sees the solver's velocity
+/// corrections, not impacts: those must not break it.
 fn touches_robot(world: &PhysicsWorld, collider: ColliderHandle) -> bool {
     world
         .narrow_phase
@@ -594,6 +592,8 @@ fn touches_robot(world: &PhysicsWorld, collider: ColliderHandle) -> bool {
         })
 }
 
+/// Where an object is: in the bin, in the drop-off box, fallen elsewhere
+/// (resting low outside both), or none of these (carried, or in flight).
 fn location_flags(bin: &BinGeometry, drop_off: &BinGeometry, p: Vec3, speed: f32) -> u8 {
     if bin.contains_xy(p, -0.005) && p.z > bin.centre.z - 0.01 {
         object_flags::IN_BIN
