@@ -8,6 +8,15 @@ if ! command -v cargo >/dev/null 2>&1; then
   exit 2
 fi
 
+# The Python venv (about 7 GB: PyTorch's wheels bring CUDA) and one debug
+# build of the workspace (about 12 GB) need room; a full disk otherwise shows
+# up late, as pip's or the linker's "No space left on device".
+avail_gb=$(df -Pk . | awk 'NR == 2 { print int($4 / 1048576) }')
+if (( avail_gb < 20 )); then
+  echo "warning: ${avail_gb} GB free under $PWD; the tests need about 20 GB (venv ~7 GB, target/ ~12 GB)." \
+    "Free space (old target/ folders, clones) if a step fails with 'No space left on device'." >&2
+fi
+
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 

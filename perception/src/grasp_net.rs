@@ -25,7 +25,7 @@ use ort::value::TensorRef;
 use crate::error::{PerceptionError, Result};
 use crate::frame::FrameView;
 use crate::grasp::{
-    GraspConfig, HeightMap, Placement, balance_factor, candidate, hand_fits, widest_factor,
+    GraspConfig, HeightMap, Misfit, Placement, balance_factor, candidate, hand_fits, widest_factor,
 };
 use crate::runtime;
 
@@ -260,8 +260,9 @@ pub fn peaks(
 
 /// The hand's placement for the network's grasp at pixel (`u`, `v`): the
 /// deepest fingertip height (as the analytic detector tries them) at which
-/// the hand fits, `None` if it fits at none, the pixel has no depth, or the
-/// angle does not map onto the base frame.
+/// the hand fits; if it fits at none, why not at the shallowest
+/// ([`Misfit::Unseen`] where the pixel has no depth or the angle does not
+/// map onto the base frame).
 fn placement(
     frame: &FrameView<'_>,
     map: &HeightMap,
@@ -270,8 +271,8 @@ fn placement(
     width: f64,
     quality: f64,
     cfg: &GraspConfig,
-) -> Option<Placement> {
-    let p = frame.point(u, v)?;
+) -> std::result::Result<Placement, Misfit> {
+    let p = frame.point(u, v).ok_or(Misfit::Unseen)?;
     let h = frame.header();
     let closing = closing_direction(
         frame.camera(),
@@ -279,7 +280,8 @@ fn placement(
         (u as f64 + 0.5, v as f64 + 0.5),
         p.z,
         angle,
-    )?;
+    )
+    .ok_or(Misfit::Unseen)?;
     let centre = p.truncate();
     // The top near the centre, robust to the pixel being on an edge.
     let (top, known) = map.max_in(centre, closing, 0.004, 0.004);
@@ -289,28 +291,32 @@ fn placement(
         .into_iter()
         .chain(std::iter::once(cfg.min_depth))
         .filter(|d| *d >= cfg.min_depth);
+    let mut why = Misfit::Unseen;
     for depth in depths {
         let tip_z = top - depth;
-        if let Some((floor, seen)) = hand_fits(map, centre, closing, width, tip_z, cfg) {
-            // The deepest fit: shallower ones reach the widest section less.
-            let reach = widest_factor(frame, centre, closing, width, top, tip_z)
-                * balance_factor(frame, centre, closing, top);
-            let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
-            return Some(Placement {
-                centre,
-                closing,
-                tip_z,
-                support: if floor > f64::MIN {
-                    floor
-                } else {
-                    tip_z - 0.05
-                },
-                width,
-                quality: (quality * contact * reach * (0.3 + 0.7 * seen)).clamp(0.0, 1.0),
-            });
+        match hand_fits(map, centre, closing, width, tip_z, cfg) {
+            Err(m) => why = m,
+            Ok((floor, seen)) => {
+                // The deepest fit: shallower ones reach the widest section less.
+                let reach = widest_factor(frame, centre, closing, width, top, tip_z)
+                    * balance_factor(frame, centre, closing, top);
+                let contact = (depth / (0.6 * cfg.max_depth)).min(1.0);
+                return Ok(Placement {
+                    centre,
+                    closing,
+                    tip_z,
+                    support: if floor > f64::MIN {
+                        floor
+                    } else {
+                        tip_z - 0.05
+                    },
+                    width,
+                    quality: (quality * contact * reach * (0.3 + 0.7 * seen)).clamp(0.0, 1.0),
+                });
+            }
         }
     }
-    None
+    Err(why)
 }
 
 /// Grasps from the network's maps for every box: up to `per_object` per
@@ -332,20 +338,49 @@ pub fn grasps_from_maps(
     let mut out = Vec::new();
     for (k, b) in boxes.iter().enumerate() {
         let mut kept = 0;
-        for (u, v, q) in peaks(quality, w, h, b, mcfg.min_quality, mcfg.radius)
-            .into_iter()
-            .take(mcfg.tries)
-        {
+        let found = peaks(quality, w, h, b, mcfg.min_quality, mcfg.radius);
+        let mut misfits = [0usize; Misfit::ALL.len()];
+        for &(u, v, q) in found.iter().take(mcfg.tries) {
             if kept == mcfg.per_object {
                 break;
             }
             let (angle, width) = angle_and_width(maps, n, v * w + u);
-            if let Some(p) = placement(frame, map, (u, v), angle, width, f64::from(q), cfg)
-                && let Some(c) = candidate(frame, &p, k as i32)
-            {
-                out.push(c);
-                kept += 1;
+            match placement(frame, map, (u, v), angle, width, f64::from(q), cfg) {
+                Ok(p) => {
+                    if let Some(c) = candidate(frame, &p, k as i32) {
+                        out.push(c);
+                        kept += 1;
+                    }
+                }
+                Err(m) => misfits[m as usize] += 1,
             }
+        }
+        if kept == 0 {
+            // The record of an object left without a grasp: how many of the
+            // network's peaks were tried and why the hand fitted none.
+            let why: Vec<String> = Misfit::ALL
+                .iter()
+                .zip(misfits)
+                .filter(|(_, c)| *c > 0)
+                .map(|(m, c)| format!("{} {c}", m.name()))
+                .collect();
+            let best = found.first().and_then(|&(u, v, _)| frame.point(u, v));
+            tracing::info!(
+                "object {k}: no grasp; {} peaks of quality >= {} (best {:.2} at {}), tried {}: {}",
+                found.len(),
+                mcfg.min_quality,
+                found.first().map_or(0.0, |p| p.2),
+                best.map_or("no depth".to_owned(), |p| format!(
+                    "({:.3}, {:.3}, {:.3})",
+                    p.x, p.y, p.z
+                )),
+                found.len().min(mcfg.tries),
+                if why.is_empty() {
+                    "none".to_owned()
+                } else {
+                    why.join(", ")
+                }
+            );
         }
     }
     out.sort_by(|a, b| b.quality.total_cmp(&a.quality));

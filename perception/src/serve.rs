@@ -24,7 +24,7 @@ use iceoryx2::port::publisher::Publisher;
 use crate::adjnet::{AdjNet, decode};
 use crate::error::{PerceptionError, Result, ipc};
 use crate::frame::FrameView;
-use crate::grasp::{GraspConfig, HeightMap, grasps};
+use crate::grasp::{GraspConfig, HeightMap, fill_in, grasps};
 use crate::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
 use crate::oracle::Oracle;
 use crate::position::object_position;
@@ -167,7 +167,9 @@ pub fn estimate(
         GraspSource::Network { model, maps } => {
             let m = model.infer(frame)?;
             HeightMap::from_frame(frame, grasp_cfg.cell).map_or_else(Vec::new, |map| {
-                grasps_from_maps(frame, &map, m, &boxes[..n], grasp_cfg, maps)
+                let mut g = grasps_from_maps(frame, &map, m, &boxes[..n], grasp_cfg, maps);
+                fill_in(frame, &map, &boxes[..n], grasp_cfg, &mut g);
+                g
             })
         }
         GraspSource::Analytic => grasps(frame, &boxes[..n], grasp_cfg),

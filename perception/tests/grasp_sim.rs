@@ -464,3 +464,120 @@ position = [0.5, -0.046, 0.025]
     }
     // (The boxes, 10 cm long and 7 mm from the bottle, fit no grasp.)
 }
+
+/// An upright can 2 cm from the near wall, and network maps whose every pixel
+/// closes towards that wall: the hand fits none of the network's peaks there,
+/// and the analytic detector fills in a grasp along the wall; an object the
+/// network already grasps gets nothing added.
+#[test]
+fn where_the_hand_fits_none_of_the_networks_grasps_the_analytic_detector_fills_in() {
+    use duqim_perception::grasp::{HeightMap, fill_in};
+    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
+    use duqim_shared::grasp::WIDTH_SCALE;
+
+    let scene = r#"
+[[objects]]
+name = "can"
+shape = "cylinder"
+half_extents = [0.027, 0.027, 0.038]
+position = [0.3575, 0.0, 0.049]
+[[objects]]
+name = "cube"
+shape = "box"
+half_extents = [0.02, 0.02, 0.02]
+position = [0.5, 0.1, 0.031]
+"#;
+    let pose = look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0));
+    let r = rendered(scene, pose);
+    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let seen = Oracle::new(OracleConfig::default())
+        .unwrap()
+        .estimate(&r.truth, &r.header)
+        .unwrap();
+    let (w, h) = (view.width(), view.height());
+    let n = w * h;
+    // An image angle whose closing direction is the
+    // base frame's x (towards the wall) from this camera; 6 cm opening.
+    let mut maps = vec![0.0f32; 4 * n];
+    let closing_x = {
+        let cam = view.camera();
+        let (pu, pv) = r
+            .header
+            .intrinsics
+            .project(cam.inverse().transform_point3(DVec3::new(0.5, 0.0, 0.05)))
+            .unwrap();
+        let (qu, qv) = r
+            .header
+            .intrinsics
+            .project(cam.inverse().transform_point3(DVec3::new(0.52, 0.0, 0.05)))
+            .unwrap();
+        (qv - pv).atan2(qu - pu) as f32
+    };
+    // Peaks at the objects' tops, falling off by 0.01 a pixel.
+    let tops: Vec<(f64, f64)> = [DVec3::new(0.3575, 0.0, 0.087), DVec3::new(0.5, 0.1, 0.051)]
+        .iter()
+        .map(|&p| {
+            r.header
+                .intrinsics
+                .project(view.camera().inverse().transform_point3(p))
+                .unwrap()
+        })
+        .collect();
+    for i in 0..n {
+        let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+        let d = tops
+            .iter()
+            .map(|&(tu, tv)| (u - tu).hypot(v - tv))
+            .fold(f64::MAX, f64::min);
+        maps[i] = (0.9 - 0.01 * d).max(0.0) as f32;
+        maps[n + i] = (2.0 * closing_x).cos();
+        maps[2 * n + i] = (2.0 * closing_x).sin();
+        maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
+    }
+    let cfg = GraspConfig::default();
+    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+    let mut g = grasps_from_maps(
+        &view,
+        &map,
+        &maps,
+        &seen.boxes,
+        &cfg,
+        &MapGraspConfig::default(),
+    );
+    let can = seen
+        .truth_index
+        .iter()
+        .position(|&t| t == 0)
+        .expect("the can is detected") as i32;
+    assert!(
+        g.iter().all(|c| c.object != can),
+        "the network's grasps on the can close towards the wall and cannot fit"
+    );
+    let before: Vec<_> = g
+        .iter()
+        .filter(|c| c.object != can)
+        .map(|c| c.pose)
+        .collect();
+    assert!(!before.is_empty(), "the cube has the network's grasps");
+    fill_in(&view, &map, &seen.boxes, &cfg, &mut g);
+    let on_can: Vec<_> = g.iter().filter(|c| c.object == can).collect();
+    assert!(!on_can.is_empty(), "the analytic detector grasps the can");
+    for c in &on_can {
+        let closing = c.pose.to_affine().matrix3.y_axis;
+        assert!(closing.y.abs() > 0.9, "along the wall: closing {closing:?}");
+    }
+    let after: Vec<_> = g
+        .iter()
+        .filter(|c| c.object != can)
+        .map(|c| c.pose)
+        .collect();
+    assert_eq!(
+        before.len(),
+        after.len(),
+        "nothing added where the network has grasps"
+    );
+    assert!(
+        g.windows(2).all(|p| p[0].quality >= p[1].quality),
+        "best first"
+    );
+}

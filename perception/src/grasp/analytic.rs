@@ -110,7 +110,7 @@ fn placements(
             let width = (size + cfg.width_margin).min(GRIPPER_MAX_WIDTH);
             let (blo, bhi) = extent(across);
             let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
-            let Some((floor, worst_known)) = hand_fits(map, centre, a, width, tip_z, cfg) else {
+            let Ok((floor, worst_known)) = hand_fits(map, centre, a, width, tip_z, cfg) else {
                 continue;
             };
             // The deepest fit in this direction (shallower ones reach the

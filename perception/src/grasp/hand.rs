@@ -14,6 +14,44 @@ use glam::{DAffine3, DMat3, DVec2, DVec3};
 use super::{GraspConfig, HeightMap};
 use crate::frame::FrameView;
 
+/// Why the hand does not fit a placement, in the order [`hand_fits`] checks:
+/// what a grasp search that found nothing reports for each object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Misfit {
+    /// The grasp pixel has no depth reading, or its angle does not map onto the base frame.
+    Unseen,
+    /// A pad's outer face would cross a wall of the bin.
+    PadOutsideBin,
+    /// Something stands above the fingertips where a pad comes down.
+    PadOnSomething,
+    /// The housing reaches over a wall lower than the rim.
+    HousingBelowRim,
+    /// Something stands higher than the housing's underside under it.
+    HousingOnSomething,
+}
+
+impl Misfit {
+    /// Every reason, in check order.
+    pub const ALL: [Misfit; 5] = [
+        Misfit::Unseen,
+        Misfit::PadOutsideBin,
+        Misfit::PadOnSomething,
+        Misfit::HousingBelowRim,
+        Misfit::HousingOnSomething,
+    ];
+
+    /// A short name for logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Misfit::Unseen => "unseen",
+            Misfit::PadOutsideBin => "pad outside the bin",
+            Misfit::PadOnSomething => "pad on something",
+            Misfit::HousingBelowRim => "housing below the rim",
+            Misfit::HousingOnSomething => "housing on something",
+        }
+    }
+}
+
 /// One feasible finger placement.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Placement {
@@ -36,7 +74,8 @@ pub(crate) struct Placement {
 /// [`GRASP_OPENING_MARGIN`] wider) inside the bin and free of anything above
 /// the tips, and the housing clear of everything under it (the rim where it
 /// reaches over a wall). Returns the highest surface seen under the pads
-/// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions.
+/// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions,
+/// or the first check that failed.
 pub(crate) fn hand_fits(
     map: &HeightMap,
     centre: DVec2,
@@ -44,14 +83,14 @@ pub(crate) fn hand_fits(
     width: f64,
     tip_z: f64,
     cfg: &GraspConfig,
-) -> Option<(f64, f64)> {
+) -> Result<(f64, f64), Misfit> {
     let across = a.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     // The bin is part of the cell, known without seeing it: pads whose
     // outer faces would cross a wall are not tried (a wall hidden
     // behind the object reads as free in the height map).
     if !cfg.bin.pads_inside(centre, a, opening) {
-        return None;
+        return Err(Misfit::PadOutsideBin);
     }
     // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
     let mut worst_known: f64 = 1.0;
@@ -65,7 +104,7 @@ pub(crate) fn hand_fits(
             0.5 * FINGER_PAD_WIDTH + 0.002,
         );
         if known > 0.0 && z > tip_z - cfg.clearance {
-            return None;
+            return Err(Misfit::PadOnSomething);
         }
         floor = floor.max(z);
         worst_known = worst_known.min(known);
@@ -82,15 +121,17 @@ pub(crate) fn hand_fits(
             !cfg.bin.contains_xy(corner.extend(0.0), 0.0)
         });
     if over_wall && housing < cfg.bin.rim_z() + cfg.clearance {
-        return None;
+        return Err(Misfit::HousingBelowRim);
     }
-    map.all_below(
+    if !map.all_below(
         centre,
         a,
         (HAND_BODY_HALF_LENGTH + 0.005, HAND_BODY_HALF_WIDTH + 0.005),
         housing - cfg.clearance,
-    )
-    .then_some((floor, worst_known))
+    ) {
+        return Err(Misfit::HousingOnSomething);
+    }
+    Ok((floor, worst_known))
 }
 
 /// The message form of a placement: TCP pose (z down, y along the closing
@@ -128,4 +169,78 @@ pub(crate) fn candidate(
         standoff: (tcp_z - p.support).max(0.0) as f32,
         _pad: 0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bin's floor (z = 0.01) seen everywhere inside its walls, with a
+    /// 5 × 5 cm block `tall` metres tall centred at `block` if given.
+    fn bin_map(block: Option<DVec2>, tall: f64) -> HeightMap {
+        let bin = GraspConfig::default().bin;
+        let lo = bin.centre.truncate() - DVec2::new(bin.half_inner[0], bin.half_inner[1]);
+        let (nx, ny) = (
+            (2.0 * bin.half_inner[0] / 0.003) as usize,
+            (2.0 * bin.half_inner[1] / 0.003) as usize,
+        );
+        HeightMap::from_fn(lo, 0.003, (nx, ny), |p| {
+            let on_block = block.is_some_and(|b| (p - b).abs().max_element() < 0.025);
+            bin.centre.z + if on_block { tall } else { 0.0 }
+        })
+    }
+
+    #[test]
+    fn each_misfit_names_the_first_check_that_failed() {
+        let cfg = GraspConfig::default();
+        let mid = cfg.bin.centre.truncate();
+        let floor = cfg.bin.centre.z;
+        let (width, tip) = (0.04, floor + 0.02);
+        // An empty bin's middle: the hand fits, the pads over the floor.
+        let (under, seen) =
+            hand_fits(&bin_map(None, 0.0), mid, DVec2::X, width, tip, &cfg).unwrap();
+        assert!(
+            (under - floor).abs() < 1e-6 && seen > 0.99,
+            "{under} {seen}"
+        );
+        // Closing towards the near wall, 2 cm from it: a pad would cross it.
+        let wall = DVec2::new(cfg.bin.centre.x - cfg.bin.half_inner[0] + 0.02, 0.0);
+        assert_eq!(
+            hand_fits(&bin_map(None, 0.0), wall, DVec2::X, width, tip, &cfg),
+            Err(Misfit::PadOutsideBin)
+        );
+        // Along the wall instead, deep: the housing reaches over the rim below it.
+        assert_eq!(
+            hand_fits(
+                &bin_map(None, 0.0),
+                wall,
+                DVec2::Y,
+                width,
+                floor + 0.004,
+                &cfg
+            ),
+            Err(Misfit::HousingBelowRim)
+        );
+        // A block where a pad comes down.
+        let pad = mid + DVec2::X * (0.5 * (width + GRASP_OPENING_MARGIN) + 0.005);
+        assert_eq!(
+            hand_fits(
+                &bin_map(Some(pad + DVec2::X * 0.02), 0.04),
+                mid,
+                DVec2::X,
+                width,
+                tip,
+                &cfg
+            ),
+            Err(Misfit::PadOnSomething)
+        );
+        // A block 10 cm tall beside the grasp: under the housing, clear of the pads.
+        let beside = bin_map(Some(mid + DVec2::Y * 0.045), 0.1);
+        assert_eq!(
+            hand_fits(&beside, mid, DVec2::X, width, tip, &cfg),
+            Err(Misfit::HousingOnSomething)
+        );
+        assert_eq!(Misfit::ALL.len(), 5);
+        assert!(Misfit::ALL.windows(2).all(|w| w[0] < w[1]));
+    }
 }

@@ -58,6 +58,28 @@ impl HeightMap {
         Some(map)
     }
 
+    /// A map of `nx` × `ny` cells from `origin` whose heights `height(x, y)`
+    /// gives at each cell centre (`-inf`: nothing seen there), for tests.
+    #[cfg(test)]
+    pub(crate) fn from_fn(
+        origin: DVec2,
+        cell: f64,
+        (nx, ny): (usize, usize),
+        height: impl Fn(DVec2) -> f64,
+    ) -> Self {
+        let mut map = Self {
+            origin,
+            cell,
+            nx,
+            ny,
+            z: vec![f32::NEG_INFINITY; nx * ny],
+        };
+        for i in 0..nx * ny {
+            map.z[i] = height(map.centre(i)) as f32;
+        }
+        map
+    }
+
     pub(crate) fn index(&self, p: DVec2) -> Option<usize> {
         let c = (p - self.origin) / self.cell;
         if c.x < 0.0 || c.y < 0.0 {

@@ -27,6 +27,7 @@ pub mod height_map;
 
 pub use analytic::candidates_in_box;
 pub(crate) use contact::{balance_factor, widest_factor};
+pub use hand::Misfit;
 pub(crate) use hand::{Placement, candidate, hand_fits};
 pub use height_map::HeightMap;
 
@@ -96,4 +97,36 @@ pub fn grasps(
         .collect();
     out.sort_by(|a, b| b.quality.total_cmp(&a.quality));
     out
+}
+
+/// Adds the analytic detector's grasps for every box that `found` (the
+/// grasp network's) has none for, and sorts all best first.
+///
+/// The network predicts one closing angle per pixel; where the hand fits
+/// none of its peaks at that angle (an upright can by a wall, the network
+/// closing towards the wall), the analytic detector searches the object's
+/// own directions on the same height map, with its own quality.
+pub fn fill_in(
+    frame: &FrameView<'_>,
+    map: &HeightMap,
+    boxes: &[BoundingBox],
+    cfg: &GraspConfig,
+    found: &mut Vec<GraspCandidate>,
+) {
+    for (k, b) in boxes.iter().enumerate() {
+        if found.iter().any(|g| g.object == k as i32) {
+            continue;
+        }
+        let more = candidates_in_box(frame, map, b, k as i32, cfg);
+        tracing::info!(
+            "object {k}: the analytic detector adds {} grasp(s){}",
+            more.len(),
+            more.first().map_or(String::new(), |g| format!(
+                ", best quality {:.2}",
+                g.quality
+            ))
+        );
+        found.extend(more);
+    }
+    found.sort_by(|a, b| b.quality.total_cmp(&a.quality));
 }

@@ -1,0 +1,130 @@
+//! Pushes one lying can away from the bin's near wall as the planner's push
+//! skill does (closed fingertips pressed `PRESS` mm into its top, `BEHIND` mm
+//! on the wall side of its top, dragged 7 cm along +x, lifted), with joint
+//! impedance and no processes, and prints where the can ends.
+//!
+//! `cargo run --release -p duqim-sim --example push_probe -- [R] [HALF_LEN] [PRESS_MM] [BEHIND_MM] [SHAPE]`
+//! (SHAPE `cylinder` or `box`; a box is a package lying against the wall).
+//! `TRACE=1` prints the TCP and the object every 10 mm of the slide;
+//! `RAMP=MM` raises the fingertips by that much over the slide's second half.
+
+use duqim_shared::msg::{GripperAction, GripperCommand};
+use duqim_shared::panda::{self, Joints, PandaModel, READY, limits::FINGERTIP_BELOW_TCP};
+use duqim_shared::workcell::BIN;
+use duqim_sim::probe::{joint_impedance as impedance, top_down};
+use duqim_sim::world::World;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let a: Vec<String> = std::env::args().collect();
+    let r: f64 = a.get(1).map_or(Ok(0.022), |s| s.parse())?;
+    let hl: f64 = a.get(2).map_or(Ok(0.045), |s| s.parse())?;
+    let press: f64 = a.get(3).map_or(Ok(5.0), |s| s.parse())? * 1e-3;
+    let behind: f64 = a.get(4).map_or(Ok(10.0), |s| s.parse())? * 1e-3;
+    let shape = a.get(5).map_or("cylinder", String::as_str).to_string();
+    let floor = BIN.centre.z;
+    let wall_x = BIN.centre.x - BIN.half_inner[0];
+    // Lying along base y, touching the near wall (x min) with 0.5 mm to spare.
+    let (x0, y0) = (wall_x + r + 0.0005, 0.05);
+    let (rpy, he) = if shape == "box" {
+        ([0.0, 0.0, 0.0], [r, hl, r])
+    } else {
+        ([std::f64::consts::FRAC_PI_2, 0.0, 0.0], [r, r, hl])
+    };
+    let text = format!(
+        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [{}, {}, {}]\nposition = [{x0}, {y0}, {}]\nrpy = [{}, {}, {}]\nmass = 0.15\n",
+        he[0],
+        he[1],
+        he[2],
+        floor + r + 0.001,
+        rpy[0],
+        rpy[1],
+        rpy[2],
+    );
+    let model = PandaModel::default();
+    let cfg = panda::IkConfig::default();
+    let mut w = World::from_toml(&text, "probe")?;
+    let p0 = w.object_position(0).ok_or("no object")?.as_dvec3();
+    let top = floor + 2.0 * r;
+    let sx = p0.x - behind;
+    let tcp_z = top - press + FINGERTIP_BELOW_TCP;
+    let high = BIN.rim_z() + 0.08;
+    let ik = |x: f64, z: f64, seed: &Joints| -> Result<Joints, Box<dyn std::error::Error>> {
+        Ok(panda::solve_ik(&top_down(x, y0, z), seed, &cfg)?.q)
+    };
+    let pre = ik(sx, high, &READY)?;
+    w.add_arm(&model, &pre)?;
+    w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0))?;
+    let run = |w: &mut World, qd: &Joints, ms: usize| -> Result<(), Box<dyn std::error::Error>> {
+        for _ in 0..ms {
+            let (q, dq) = w.arm_state().ok_or("no arm")?;
+            w.set_torques(&impedance(&model, &q, &dq, qd))?;
+            w.step()?;
+        }
+        Ok(())
+    };
+    run(&mut w, &pre, 800)?;
+    // Down, then along +x, then up: each a straight line of IK points 1 mm
+    // apart, 20 ms per mm down (5 cm/s), 10 ms per mm along (10 cm/s).
+    let mut q = pre;
+    let steps = ((high - tcp_z) * 1e3) as usize;
+    for k in 1..=steps {
+        q = ik(sx, high - k as f64 * 1e-3, &q)?;
+        run(&mut w, &q, 20)?;
+    }
+    q = ik(sx, tcp_z, &q)?;
+    run(&mut w, &q, 300)?;
+    if std::env::var("TRACE").is_ok() {
+        let (qa, _) = w.arm_state().ok_or("no arm")?;
+        let t = panda::tcp_pose(&qa).translation;
+        let c = w.object_position(0).ok_or("lost")?;
+        eprintln!(
+            "pressed: tcp x {:.4} z {:.4} (tip {:.4}, commanded {:.4}); can x {:.4} z {:.4}",
+            t.x,
+            t.z,
+            t.z - FINGERTIP_BELOW_TCP,
+            tcp_z - FINGERTIP_BELOW_TCP,
+            c.x,
+            c.z
+        );
+    }
+    let trace = std::env::var("TRACE").is_ok();
+    // RAMP: over the last half of the slide the fingertips rise this far (mm).
+    let ramp: f64 = std::env::var("RAMP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0) * 1e-3;
+    for k in 1..=70 {
+        let rise = ramp * ((k as f64 - 35.0) / 35.0).max(0.0);
+        q = ik(sx + k as f64 * 1e-3, tcp_z + rise, &q)?;
+        run(&mut w, &q, 10)?;
+        if trace && k % 10 == 0 {
+            let (qa, _) = w.arm_state().ok_or("no arm")?;
+            let t = panda::tcp_pose(&qa).translation;
+            let c = w.object_position(0).ok_or("lost")?;
+            eprintln!(
+                "drag {k} mm: tcp x {:.4} z {:.4} (tip {:.4}); can x {:.4} z {:.4}",
+                t.x,
+                t.z,
+                t.z - FINGERTIP_BELOW_TCP,
+                c.x,
+                c.z
+            );
+        }
+    }
+    run(&mut w, &q, 300)?;
+    for k in 1..=steps {
+        q = ik(sx + 0.07, tcp_z + ramp + k as f64 * 1e-3, &q)?;
+        run(&mut w, &q, 5)?;
+    }
+    run(&mut w, &q, 1000)?;
+    let p = w.object_position(0).ok_or("lost")?.as_dvec3();
+    println!(
+        "start x {:.3} (wall gap {:.1} mm), fingertip x {:.3} z {:.3}; end x {:.3} y {:.3} z {:.3}: moved {:.1} mm away from the wall",
+        p0.x,
+        (p0.x - r - wall_x) * 1e3,
+        sx,
+        tcp_z - FINGERTIP_BELOW_TCP,
+        p.x,
+        p.y,
+        p.z,
+        (p.x - p0.x) * 1e3
+    );
+    Ok(())
+}
