@@ -89,7 +89,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let trace = std::env::var("TRACE").is_ok();
     // RAMP: over the last half of the slide the fingertips rise this far (mm).
-    let ramp: f64 = std::env::var("RAMP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0) * 1e-3;
+    let ramp: f64 = std::env::var("RAMP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.0)
+        * 1e-3;
     for k in 1..=70 {
         let rise = ramp * ((k as f64 - 35.0) / 35.0).max(0.0);
         q = ik(sx + k as f64 * 1e-3, tcp_z + rise, &q)?;
