@@ -154,6 +154,75 @@ impl Gaps {
     }
 }
 
+/// What the recorder has seen of every service: counts and sequence gaps.
+struct Tally {
+    gaps: [Gaps; 9],
+    counts: Counts,
+    handed: usize,
+}
+
+impl Tally {
+    fn refuse(&mut self, kind: Kind, e: &duqim_shared::Error) {
+        let n = &mut self.counts.refused[kind as usize];
+        if *n == 0 {
+            // Once per service: a corrupt sender must not flood the log.
+            tracing::warn!(
+                "refused an invalid {} message (not recorded): {e}",
+                kind.name()
+            );
+        }
+        *n += 1;
+    }
+
+    /// Counts `m` taken (and the gap before `seq`, for numbered streams)
+    /// and hands it to `out`.
+    fn take(&mut self, seq: Option<u64>, m: Message, out: &mut dyn FnMut(Message)) {
+        let k = m.kind() as usize;
+        if let Some(seq) = seq {
+            self.counts.lost[k] += self.gaps[k].skipped(seq);
+        }
+        self.counts.taken[k] += 1;
+        self.handed += 1;
+        out(m);
+    }
+}
+
+/// What a check makes of one received sample.
+// One lives on the stack for one sample and moves straight into the queue:
+// boxing the message (a joint state, a request) would only add an allocation.
+#[allow(clippy::large_enum_variant)]
+enum Verdict {
+    /// Record it (counting the gap before the sequence number, if one).
+    Take(Option<u64>, Message),
+    /// Not recorded, on purpose (a decimated state, a heartbeat repeat).
+    Skip,
+    /// Invalid: counted and logged once, not recorded.
+    Refuse(duqim_shared::Error),
+}
+
+/// Takes every sample waiting on `sub`, oldest first, and does with each
+/// what `check` says.
+fn drain_one<T>(
+    sub: &Subscriber<Ipc, T, ()>,
+    what: &'static str,
+    kind: Kind,
+    tally: &mut Tally,
+    out: &mut dyn FnMut(Message),
+    mut check: impl FnMut(T) -> Verdict,
+) -> Result<()>
+where
+    T: core::fmt::Debug + Copy + ZeroCopySend,
+{
+    while let Some(s) = sub.receive().map_err(services::ipc(what))? {
+        match check(*s.payload()) {
+            Verdict::Take(seq, m) => tally.take(seq, m, out),
+            Verdict::Skip => {}
+            Verdict::Refuse(e) => tally.refuse(kind, &e),
+        }
+    }
+    Ok(())
+}
+
 /// Every subscription, and what it has seen.
 pub struct Inbox {
     frames: Subscriber<Ipc, [u8], CameraFrameHeader>,
@@ -168,11 +237,9 @@ pub struct Inbox {
     /// Robot time between two joint states kept (ns).
     state_period_ns: u64,
     next_state_ns: u64,
-    gaps: [Gaps; 9],
     last_request: Option<MotionRequest>,
     last_status: Option<(u64, u32, u32)>,
-    /// What was taken, refused and lost so far.
-    pub counts: Counts,
+    tally: Tally,
 }
 
 impl Inbox {
@@ -190,60 +257,47 @@ impl Inbox {
             actions: services::subscriber(node, prefix, &services::PLANNER_ACTION)?,
             state_period_ns,
             next_state_ns: 0,
-            gaps: [Gaps::default(); 9],
             last_request: None,
             last_status: None,
-            counts: Counts::default(),
+            tally: Tally {
+                gaps: [Gaps::default(); 9],
+                counts: Counts::default(),
+                handed: 0,
+            },
         })
     }
 
-    fn refuse(&mut self, kind: Kind, e: &duqim_shared::Error) {
-        let n = &mut self.counts.refused[kind as usize];
-        if *n == 0 {
-            // Once per service: a corrupt sender must not flood the log.
-            tracing::warn!(
-                "refused an invalid {} message (not recorded): {e}",
-                kind.name()
-            );
-        }
-        *n += 1;
-    }
-
-    fn gap(&mut self, kind: Kind, seq: u64) {
-        let k = kind as usize;
-        self.counts.lost[k] += self.gaps[k].skipped(seq);
+    /// What was taken, refused and lost so far.
+    pub fn counts(&self) -> Counts {
+        self.tally.counts
     }
 
     /// Takes every sample waiting, oldest first, and hands each valid one
     /// to `out`; returns how many were handed on.
     pub fn drain(&mut self, out: &mut dyn FnMut(Message)) -> Result<usize> {
-        let mut n = 0;
-        let mut give = |counts: &mut Counts, m: Message| {
-            counts.taken[m.kind() as usize] += 1;
-            out(m);
-            n += 1;
-        };
         let ipc = services::ipc;
+        let before = self.tally.handed;
+        let tally = &mut self.tally;
+        // In the order the services were listed; frames and maps are slices
+        // with a header, the rest one value each.
         while let Some(s) = self.frames.receive().map_err(ipc("frame receive"))? {
             let h = *s.user_header();
             match h.validate(s.payload().len()) {
-                Ok(_) => {
-                    self.gap(Kind::Frame, h.seq);
-                    give(&mut self.counts, Message::Frame(h, s.payload().to_vec()));
-                }
-                Err(e) => self.refuse(Kind::Frame, &e),
+                Ok(_) => tally.take(Some(h.seq), Message::Frame(h, s.payload().to_vec()), out),
+                Err(e) => tally.refuse(Kind::Frame, &e),
             }
         }
-        while let Some(s) = self.scenes.receive().map_err(ipc("scene receive"))? {
-            let scene = *s.payload();
-            match scene.validate() {
-                Ok(()) => {
-                    self.gap(Kind::Scene, scene.seq);
-                    give(&mut self.counts, Message::Scene(Box::new(scene)));
-                }
-                Err(e) => self.refuse(Kind::Scene, &e),
-            }
-        }
+        drain_one(
+            &self.scenes,
+            "scene receive",
+            Kind::Scene,
+            tally,
+            out,
+            |scene| match scene.validate() {
+                Ok(()) => Verdict::Take(Some(scene.seq), Message::Scene(Box::new(scene))),
+                Err(e) => Verdict::Refuse(e),
+            },
+        )?;
         while let Some(s) = self.maps.receive().map_err(ipc("grasp map receive"))? {
             let h = *s.user_header();
             let values = s.payload();
@@ -251,104 +305,108 @@ impl Inbox {
                 .validate(values.len())
                 .and_then(|()| duqim_shared::validate::all_finite_f32("grasp maps", values));
             match valid {
-                Ok(()) => {
-                    self.gap(Kind::Maps, h.seq);
-                    give(&mut self.counts, Message::Maps(h, values.to_vec()));
+                Ok(()) => tally.take(Some(h.seq), Message::Maps(h, values.to_vec()), out),
+                Err(e) => tally.refuse(Kind::Maps, &e),
+            }
+        }
+        let (period, next) = (self.state_period_ns, &mut self.next_state_ns);
+        drain_one(
+            &self.states,
+            "state receive",
+            Kind::State,
+            tally,
+            out,
+            |state| {
+                if let Err(e) = state.validate() {
+                    return Verdict::Refuse(e);
                 }
-                Err(e) => self.refuse(Kind::Maps, &e),
-            }
-        }
-        while let Some(s) = self.states.receive().map_err(ipc("state receive"))? {
-            let state = *s.payload();
-            if let Err(e) = state.validate() {
-                self.refuse(Kind::State, &e);
-                continue;
-            }
-            // Decimated on purpose (a 1 kHz arm drawn at 50 Hz looks the
-            // same); not counted as lost.
-            let due = state.stamp_ns >= self.next_state_ns;
-            // A clock that went back (a new episode on the same prefix).
-            let went_back =
-                state.stamp_ns.saturating_add(2 * self.state_period_ns) < self.next_state_ns;
-            if !(due || went_back) {
-                continue;
-            }
-            self.next_state_ns = state.stamp_ns + self.state_period_ns;
-            give(&mut self.counts, Message::State(state));
-        }
-        while let Some(s) = self
-            .requests
-            .receive()
-            .map_err(ipc("motion request receive"))?
-        {
-            let r = *s.payload();
-            if let Err(e) = r.validate() {
-                self.refuse(Kind::Request, &e);
-                continue;
-            }
-            // The planner re-sends a running motion's request as a heartbeat.
-            if self.last_request.is_some_and(|last| last.id == r.id) {
-                continue;
-            }
-            self.last_request = Some(r);
-            give(&mut self.counts, Message::Request(r));
-        }
-        while let Some(s) = self
-            .status
-            .receive()
-            .map_err(ipc("motion status receive"))?
-        {
-            let st = *s.payload();
-            let key = (st.request_id, st.state, st.error);
-            if self.last_status == Some(key) {
-                continue;
-            }
-            self.last_status = Some(key);
-            if let Err(e) = duqim_shared::msg::MotionState::try_from(st.state)
-                .and_then(|_| duqim_shared::msg::MotionError::try_from(st.error))
-                .and_then(|_| duqim_shared::validate::all_finite("motion status q", &st.q))
-            {
-                self.refuse(Kind::Status, &e);
-                continue;
-            }
-            give(&mut self.counts, Message::Status(st));
-        }
-        while let Some(s) = self
-            .gripper
-            .receive()
-            .map_err(ipc("gripper command receive"))?
-        {
-            let g = *s.payload();
-            match g.validate() {
-                Ok(_) => {
-                    self.gap(Kind::Gripper, g.seq);
-                    give(&mut self.counts, Message::Gripper(g));
+                // Decimated on purpose (a 1 kHz arm drawn at 50 Hz looks the
+                // same); not counted as lost.
+                let due = state.stamp_ns >= *next;
+                // A clock that went back (a new episode on the same prefix).
+                let went_back = state.stamp_ns.saturating_add(2 * period) < *next;
+                if !(due || went_back) {
+                    return Verdict::Skip;
                 }
-                Err(e) => self.refuse(Kind::Gripper, &e),
-            }
-        }
-        while let Some(s) = self.truth.receive().map_err(ipc("ground truth receive"))? {
-            let t = *s.payload();
-            match t.validate() {
-                Ok(()) => give(&mut self.counts, Message::Truth(Box::new(t))),
-                Err(e) => self.refuse(Kind::Truth, &e),
-            }
-        }
-        while let Some(s) = self
-            .actions
-            .receive()
-            .map_err(ipc("planner action receive"))?
-        {
-            let a = *s.payload();
-            match a.validate() {
-                Ok(()) => {
-                    self.gap(Kind::Action, a.seq);
-                    give(&mut self.counts, Message::Action(Box::new(a)));
+                *next = state.stamp_ns + period;
+                Verdict::Take(None, Message::State(state))
+            },
+        )?;
+        let last_request = &mut self.last_request;
+        drain_one(
+            &self.requests,
+            "motion request receive",
+            Kind::Request,
+            tally,
+            out,
+            |r| {
+                if let Err(e) = r.validate() {
+                    return Verdict::Refuse(e);
                 }
-                Err(e) => self.refuse(Kind::Action, &e),
-            }
-        }
-        Ok(n)
+                // The planner re-sends a running motion's request as a heartbeat.
+                if last_request.is_some_and(|last| last.id == r.id) {
+                    return Verdict::Skip;
+                }
+                *last_request = Some(r);
+                Verdict::Take(None, Message::Request(r))
+            },
+        )?;
+        let last_status = &mut self.last_status;
+        drain_one(
+            &self.status,
+            "motion status receive",
+            Kind::Status,
+            tally,
+            out,
+            |st| {
+                let key = (st.request_id, st.state, st.error);
+                if *last_status == Some(key) {
+                    return Verdict::Skip;
+                }
+                *last_status = Some(key);
+                match duqim_shared::msg::MotionState::try_from(st.state)
+                    .and_then(|_| duqim_shared::msg::MotionError::try_from(st.error))
+                    .and_then(|_| duqim_shared::validate::all_finite("motion status q", &st.q))
+                {
+                    Ok(_) => Verdict::Take(None, Message::Status(st)),
+                    Err(e) => Verdict::Refuse(e),
+                }
+            },
+        )?;
+        drain_one(
+            &self.gripper,
+            "gripper command receive",
+            Kind::Gripper,
+            tally,
+            out,
+            |g| match g.validate() {
+                Ok(_) => Verdict::Take(Some(g.seq), Message::Gripper(g)),
+                Err(e) => Verdict::Refuse(e),
+            },
+        )?;
+        drain_one(
+            &self.truth,
+            "ground truth receive",
+            Kind::Truth,
+            tally,
+            out,
+            |t| match t.validate() {
+                Ok(()) => Verdict::Take(None, Message::Truth(Box::new(t))),
+                Err(e) => Verdict::Refuse(e),
+            },
+        )?;
+        drain_one(
+            &self.actions,
+            "planner action receive",
+            Kind::Action,
+            tally,
+            out,
+            |a| match a.validate() {
+                Ok(()) => Verdict::Take(Some(a.seq), Message::Action(Box::new(a))),
+                Err(e) => Verdict::Refuse(e),
+            },
+        )?;
+        Ok(self.tally.handed - before)
     }
 }
 

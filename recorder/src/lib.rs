@@ -148,7 +148,7 @@ pub fn record(o: &Options, ready: impl FnOnce()) -> Result<Summary> {
             detail: "the last messages could not be flushed to disk".into(),
         });
     }
-    let mut counts = inbox.counts;
+    let mut counts = inbox.counts();
     for (lost, d) in counts.lost.iter_mut().zip(dropped) {
         *lost += d;
     }
