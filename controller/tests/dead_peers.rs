@@ -6,132 +6,43 @@
 //! ever. And a realtime controller, which sleeps between states, still
 //! brakes when a frozen simulator starves it of them.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::Receiver;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use duqim_shared::msg::{MotionKind, MotionRequest, MotionState, MotionStatus};
 use duqim_shared::panda::READY;
 use duqim_shared::services;
+use duqim_testkit::{Logged, binary};
 
-fn binary(name: &str) -> std::path::PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let bin = exe.parent().and_then(|d| d.parent()).unwrap().join(name);
-    assert!(
-        bin.exists(),
-        "{} is missing: build the workspace first",
-        bin.display()
-    );
-    bin
+fn start(bin: &std::path::Path, args: &[&str]) -> Logged {
+    Logged::spawn(Command::new(bin).args(args), &bin.display().to_string())
 }
 
-/// A child whose stderr lines arrive on a channel; killed when dropped.
-struct Proc {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
+/// `duqim-sim run` of orderly scene 1 under `prefix` (`extra`: its clock),
+/// once it is ready.
+fn sim(prefix: &str, extra: &[&str]) -> Logged {
+    let mut args = vec![
+        "run",
+        "--family",
+        "orderly",
+        "--seed",
+        "1",
+        "--camera-period",
+        "0",
+        "--prefix",
+        prefix,
+    ];
+    args.extend_from_slice(extra);
+    let mut sim = start(&binary("duqim-sim"), &args);
+    sim.wait_for("ready", Duration::from_secs(60));
+    sim
 }
 
-impl Proc {
-    fn start(bin: &std::path::Path, args: &[&str]) -> Self {
-        let mut child = Command::new(bin)
-            .args(args)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("start {}: {e}", bin.display()));
-        let err = child.stderr.take().unwrap();
-        let (tx, lines) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for l in BufReader::new(err).lines().map_while(|l| l.ok()) {
-                let _ = tx.send(l);
-            }
-        });
-        Self {
-            child,
-            lines,
-            seen: Vec::new(),
-        }
-    }
-
-    /// `duqim-sim run` of orderly scene 1 under `prefix` (`extra`: its clock),
-    /// once it is ready.
-    fn sim(prefix: &str, extra: &[&str]) -> Self {
-        let mut args = vec![
-            "run",
-            "--family",
-            "orderly",
-            "--seed",
-            "1",
-            "--camera-period",
-            "0",
-            "--prefix",
-            prefix,
-        ];
-        args.extend_from_slice(extra);
-        let mut sim = Self::start(&binary("duqim-sim"), &args);
-        sim.wait_for("ready", Duration::from_secs(60));
-        sim
-    }
-
-    fn controller(prefix: &str) -> Self {
-        Self::start(
-            std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
-            &["run", "--robot", "sim", "--lockstep", "--prefix", prefix],
-        )
-    }
-
-    fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on a child this test started.
-        assert_eq!(unsafe { libc::kill(self.child.id() as i32, sig) }, 0);
-    }
-
-    /// Waits for a log line containing `text`; returns it.
-    fn wait_for(&mut self, text: &str, timeout: Duration) -> String {
-        let t = Instant::now();
-        loop {
-            if let Some(l) = self.seen.iter().find(|l| l.contains(text)) {
-                return l.clone();
-            }
-            let left = timeout.saturating_sub(t.elapsed());
-            match self.lines.recv_timeout(left.max(Duration::from_millis(1))) {
-                Ok(l) => self.seen.push(l),
-                Err(_) => panic!("no '{text}' in {timeout:?}: {:#?}", self.seen),
-            }
-        }
-    }
-
-    /// Waits for the process to end on its own; its exit code.
-    fn exit_code(&mut self, timeout: Duration) -> Option<i32> {
-        let t = Instant::now();
-        let status = loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                break s;
-            }
-            if t.elapsed() > timeout {
-                let _ = self.child.kill();
-                panic!("still running {timeout:?} later: {:#?}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        // The reader ends with the pipe: every line is in.
-        std::thread::sleep(Duration::from_millis(50));
-        self.log();
-        status.code()
-    }
-
-    fn log(&mut self) -> &[String] {
-        self.seen.extend(self.lines.try_iter());
-        &self.seen
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+fn controller(prefix: &str) -> Logged {
+    start(
+        std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
+        &["run", "--robot", "sim", "--lockstep", "--prefix", prefix],
+    )
 }
 
 /// A long motion (joint 1 by 1 rad at a tenth of the limits) that this test
@@ -192,21 +103,17 @@ impl Motion {
 #[test]
 fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() {
     let prefix = format!("test-dead-sim-{}/", std::process::id());
-    let mut sim = Proc::sim(&prefix, &[]);
-    let mut ctl = Proc::controller(&prefix);
-    let pid = sim.child.id();
+    let mut sim = sim(&prefix, &[]);
+    let mut ctl = controller(&prefix);
+    let pid = sim.id();
     ctl.wait_for(
         &format!("watching duqim-sim@{prefix} (pid {pid})"),
         Duration::from_secs(30),
     );
     // Let states and commands flow, then kill the simulator hard.
     std::thread::sleep(Duration::from_millis(500));
-    assert!(
-        ctl.child.try_wait().unwrap().is_none(),
-        "the controller ended early"
-    );
-    sim.child.kill().unwrap();
-    let _ = sim.child.wait();
+    assert!(ctl.exited().is_none(), "the controller ended early");
+    sim.kill();
     let code = ctl.exit_code(Duration::from_secs(15));
     let log = ctl.log().join("\n");
     assert_eq!(code, Some(3), "{log}");
@@ -221,12 +128,12 @@ fn the_controller_brakes_and_stops_with_code_3_naming_the_simulator_that_died() 
 #[test]
 fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
     let prefix = format!("test-dead-planner-{}/", std::process::id());
-    let _sim = Proc::sim(&prefix, &[]);
-    let mut ctl = Proc::controller(&prefix);
+    let _sim = sim(&prefix, &[]);
+    let mut ctl = controller(&prefix);
     ctl.wait_for("ready", Duration::from_secs(30));
     // A process named duqim-planner: the latency tool waits for frames that
     // never come (no perception runs), which is all the watch needs.
-    let mut planner = Proc::start(
+    let mut planner = start(
         &binary("duqim-planner"),
         &[
             "latency",
@@ -238,7 +145,7 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
             "60",
         ],
     );
-    let pid = planner.child.id();
+    let pid = planner.id();
     ctl.wait_for(
         &format!("watching duqim-planner@{prefix} (pid {pid})"),
         Duration::from_secs(30),
@@ -266,8 +173,7 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    planner.child.kill().unwrap();
-    let _ = planner.child.wait();
+    planner.kill();
     // No more heartbeats from here: only the planner's death can stop it
     // before its heartbeat timeout, and the log says which did.
     let aborted = motion.until(MotionState::Aborted, Duration::from_secs(10), false);
@@ -319,22 +225,17 @@ fn a_killed_planner_stops_the_motion_under_way_and_the_arm_holds() {
         "held short of the target: q0 {} from READY",
         s.q[0] - READY[0]
     );
-    assert_eq!(
-        ctl.child.try_wait().unwrap(),
-        None,
-        "the controller holds on"
-    );
+    assert_eq!(ctl.exited(), None, "the controller holds on");
 }
 
 #[test]
 fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
     let prefix = format!("test-dead-ctl-{}/", std::process::id());
-    let mut sim = Proc::sim(&prefix, &[]);
-    let mut ctl = Proc::controller(&prefix);
+    let mut sim = sim(&prefix, &[]);
+    let mut ctl = controller(&prefix);
     ctl.wait_for("ready", Duration::from_secs(30));
     std::thread::sleep(Duration::from_secs(1));
-    ctl.child.kill().unwrap();
-    let _ = ctl.child.wait();
+    ctl.kill();
     let code = sim.exit_code(Duration::from_secs(20));
     let log = sim.log().join("\n");
     assert_eq!(code, Some(3), "{log}");
@@ -347,9 +248,9 @@ fn the_lockstep_simulator_reports_a_dead_controller_and_exits_with_code_3() {
 #[test]
 fn a_sleeping_realtime_controller_starved_of_states_by_a_frozen_simulator_brakes() {
     let prefix = format!("test-starved-{}/", std::process::id());
-    let sim = Proc::sim(&prefix, &["--realtime"]);
+    let sim = sim(&prefix, &["--realtime"]);
     // Realtime, and no --spin: it sleeps until each state's event.
-    let mut ctl = Proc::start(
+    let mut ctl = start(
         std::path::Path::new(env!("CARGO_BIN_EXE_duqim-controller")),
         &["run", "--robot", "sim", "--prefix", &prefix],
     );
@@ -371,5 +272,5 @@ fn a_sleeping_realtime_controller_starved_of_states_by_a_frozen_simulator_brakes
         guard.contains("request 9") && !guard.contains("is gone"),
         "a stale state, not a lost peer: {guard}"
     );
-    assert_eq!(ctl.child.try_wait().unwrap(), None, "it holds on");
+    assert_eq!(ctl.exited(), None, "it holds on");
 }

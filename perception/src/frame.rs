@@ -69,6 +69,19 @@ impl<'a> FrameView<'a> {
             .filter(|d| d.is_finite() && *d > 0.0)
     }
 
+    /// Every pixel's depth (m), row-major, each as [`FrameView::depth`]
+    /// reads it: one pass over the depth block, for the readers that take the
+    /// whole image (a network's input).
+    pub fn depths(&self) -> impl ExactSizeIterator<Item = Option<f32>> + 'a {
+        // `new` checked the slice against the layout, so the block is whole.
+        self.data[self.layout.depth.clone()]
+            .chunks_exact(4)
+            .map(|b| {
+                let d = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+                (d.is_finite() && d > 0.0).then_some(d)
+            })
+    }
+
     /// The base-frame point seen at pixel (u, v), if it has depth and lies
     /// beyond [`SELF_RANGE`] (nearer readings are the robot's own fingers).
     pub fn point(&self, u: usize, v: usize) -> Option<DVec3> {
@@ -118,13 +131,74 @@ pub fn fill_rgbd(
             rgb[c * n + k] = f32::from(px[c]);
         }
     }
-    for v in 0..height {
-        for u in 0..width {
-            depth[v * width + u] = frame
-                .depth(u, v)
-                .filter(|&d| f64::from(d) >= SELF_RANGE)
-                .unwrap_or(0.0);
-        }
+    for (out, d) in depth.iter_mut().zip(frame.depths()) {
+        *out = d.filter(|&d| f64::from(d) >= SELF_RANGE).unwrap_or(0.0);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duqim_shared::msg::{Intrinsics, PixelEncoding, Pose};
+
+    /// A 5×3 frame whose depth block holds readings, none, NaN, Inf and
+    /// the hand's own fingers, pixel by pixel.
+    fn frame_bytes() -> (CameraFrameHeader, Vec<u8>) {
+        let (w, h) = (5usize, 3usize);
+        let layout = FrameLayout::rgbd(w, h);
+        let mut bytes = vec![0u8; layout.len()];
+        let values = [0.5, 0.0, f32::NAN, f32::INFINITY, 0.15, -1.0, 0.9];
+        for k in 0..w * h {
+            let d = values[k % values.len()] + if k >= values.len() { 0.01 } else { 0.0 };
+            let at = layout.depth.start + 4 * k;
+            bytes[at..at + 4].copy_from_slice(&d.to_le_bytes());
+            bytes[3 * k] = k as u8;
+        }
+        let header = CameraFrameHeader {
+            width: w as u32,
+            height: h as u32,
+            encoding: PixelEncoding::Rgb8Depth32.code(),
+            intrinsics: Intrinsics::d435_like(w as u32, h as u32),
+            camera_pose: Pose::IDENTITY,
+            ..Default::default()
+        };
+        (header, bytes)
+    }
+
+    #[test]
+    fn the_whole_depth_block_reads_as_each_pixel_does() {
+        let (header, bytes) = frame_bytes();
+        let frame = FrameView::new(header, &bytes).unwrap();
+        let all: Vec<_> = frame.depths().collect();
+        assert_eq!(all.len(), 15);
+        for v in 0..3 {
+            for u in 0..5 {
+                assert_eq!(all[v * 5 + u], frame.depth(u, v), "pixel ({u}, {v})");
+            }
+        }
+        assert!(all.iter().flatten().all(|d| d.is_finite() && *d > 0.0));
+        assert_eq!(all.iter().flatten().count(), 8, "{all:?}");
+    }
+
+    #[test]
+    fn a_network_input_has_no_depth_where_there_is_no_reading_or_only_the_hand() {
+        let (header, bytes) = frame_bytes();
+        let frame = FrameView::new(header, &bytes).unwrap();
+        let mut input = vec![-1.0f32; 4 * 15];
+        fill_rgbd(&mut input, &frame, "test", 5, 3).unwrap();
+        let (rgb, depth) = input.split_at(45);
+        assert_eq!(rgb[..15], (0..15).map(|k| k as f32).collect::<Vec<_>>()[..]);
+        for (k, &d) in depth.iter().enumerate() {
+            let want = frame
+                .depth(k % 5, k / 5)
+                .filter(|&d| f64::from(d) >= SELF_RANGE)
+                .unwrap_or(0.0);
+            assert_eq!(d, want, "pixel {k}");
+        }
+        assert!(depth.contains(&0.5) && depth.contains(&0.0));
+        assert!(!depth.iter().any(|&d| d > 0.0 && f64::from(d) < SELF_RANGE));
+        let short = fill_rgbd(&mut input[..10], &frame, "test", 5, 3).unwrap_err();
+        assert!(short.to_string().contains("expected 60"), "{short}");
+    }
 }

@@ -6,6 +6,8 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use duqim_testkit::Logged;
+
 fn signal(pid: u32, sig: i32) {
     // SAFETY: kill(2) on the child this test started.
     assert_eq!(unsafe { libc::kill(pid as i32, sig) }, 0);
@@ -13,106 +15,42 @@ fn signal(pid: u32, sig: i32) {
 
 /// `duqim-perception run` (oracle, analytic grasps) under `prefix`, started
 /// and waited on until it says it is ready (its ports are open: it waits for
-/// frames from then on); the rest of its log is drained so that it never
-/// blocks on a full pipe.
-struct Perception {
-    child: std::process::Child,
-    log: Option<std::thread::JoinHandle<String>>,
-}
-
-impl Perception {
-    fn ready(prefix: &str) -> Self {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_duqim-perception"))
-            .args([
-                "run",
-                "--backend",
-                "oracle",
-                "--grasps",
-                "analytic",
-                "--prefix",
-                prefix,
-            ])
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("duqim-perception starts");
-        let mut err = BufReader::new(child.stderr.take().unwrap());
-        let mut line = String::new();
-        let t = Instant::now();
-        while !line.contains("ready") {
-            line.clear();
-            assert!(
-                err.read_line(&mut line).unwrap() > 0,
-                "perception ended before it was ready"
-            );
-            assert!(t.elapsed() < Duration::from_secs(30), "not ready in 30 s");
-        }
-        let log = std::thread::spawn(move || {
-            let mut rest = String::new();
-            while err.read_line(&mut rest).unwrap_or(0) > 0 {}
-            rest
-        });
-        Self {
-            child,
-            log: Some(log),
-        }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    /// Its exit code and log once it ended by itself within `within`;
-    /// killed and `failure` panicked with otherwise.
-    fn exit(mut self, within: Duration, failure: &str) -> (Option<i32>, String) {
-        let t = Instant::now();
-        let status = loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                break s;
-            }
-            if t.elapsed() > within {
-                let _ = self.child.kill();
-                panic!("{failure}");
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        let log = self
-            .log
-            .take()
-            .map(|l| l.join().unwrap())
-            .unwrap_or_default();
-        (status.code(), log)
-    }
-}
-
-impl Drop for Perception {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// frames from then on).
+fn ready(prefix: &str) -> Logged {
+    let mut perception = Logged::spawn(
+        Command::new(env!("CARGO_BIN_EXE_duqim-perception")).args([
+            "run",
+            "--backend",
+            "oracle",
+            "--grasps",
+            "analytic",
+            "--prefix",
+            prefix,
+        ]),
+        "duqim-perception",
+    );
+    perception.wait_for("ready", Duration::from_secs(30));
+    perception
 }
 
 #[test]
 fn sigstop_then_sigcont_does_not_end_perception_and_sigterm_does() {
     let prefix = format!("test-signals-{}/", std::process::id());
-    let mut perception = Perception::ready(&prefix);
-    let pid = perception.pid();
+    let mut perception = ready(&prefix);
+    let pid = perception.id();
     for _ in 0..8 {
         signal(pid, libc::SIGSTOP);
         std::thread::sleep(Duration::from_millis(50));
         signal(pid, libc::SIGCONT);
         std::thread::sleep(Duration::from_millis(50));
         assert!(
-            perception.child.try_wait().unwrap().is_none(),
+            perception.exited().is_none(),
             "perception ended after SIGSTOP/SIGCONT"
         );
     }
     signal(pid, libc::SIGTERM);
-    let (code, log) = perception.exit(
-        Duration::from_secs(10),
-        "perception still running 10 s after SIGTERM",
-    );
-    assert_eq!(code, Some(0), "{log}");
+    let code = perception.exit_code(Duration::from_secs(10));
+    assert_eq!(code, Some(0), "{:#?}", perception.log());
 }
 
 #[test]
@@ -177,15 +115,13 @@ fn a_sigterm_pending_beside_a_sigcont_stops_perception() {
     // slot while it works, cannot be timed from here; scripts/faults.py
     // showed it, and checks every process's teardown.)
     let prefix = format!("test-termcont-{}/", std::process::id());
-    let perception = Perception::ready(&prefix);
-    let pid = perception.pid();
+    let mut perception = ready(&prefix);
+    let pid = perception.id();
     signal(pid, libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(50));
     signal(pid, libc::SIGTERM);
     signal(pid, libc::SIGCONT);
-    let (code, log) = perception.exit(
-        Duration::from_secs(5),
-        "the SIGTERM was lost: still running 5 s later",
-    );
-    assert_eq!(code, Some(0), "{log}");
+    // Still running 5 s later: the SIGTERM was lost.
+    let code = perception.exit_code(Duration::from_secs(5));
+    assert_eq!(code, Some(0), "{:#?}", perception.log());
 }

@@ -60,6 +60,20 @@ pub enum Error {
         /// The code received.
         code: u32,
     },
+    /// A field of a message that must follow from another does not (a
+    /// sender that filled them from different data, or a corrupt sample).
+    #[error(
+        "{what} does not follow from {from}: {detail}; fill both from the same data \
+         (the message's constructor does)"
+    )]
+    Inconsistent {
+        /// The derived field.
+        what: &'static str,
+        /// The field it follows from.
+        from: &'static str,
+        /// Where they disagree.
+        detail: String,
+    },
     /// An association between views that is not a partial injection.
     #[error("association: {0}")]
     Association(&'static str),

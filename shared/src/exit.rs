@@ -33,6 +33,7 @@ impl ExitStatus for crate::Error {
             | Self::Dimension { .. }
             | Self::Capacity { .. }
             | Self::UnknownCode { .. }
+            | Self::Inconsistent { .. }
             | Self::Workcell { .. } => USAGE,
             Self::Association(_) | Self::Ipc { .. } | Self::IkNotConverged { .. } => FAILED,
         }

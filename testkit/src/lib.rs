@@ -5,8 +5,10 @@
 //!
 //! A dev-dependency only: no binary links it.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 /// The four processes of a system; the workspace test run builds them all.
@@ -108,6 +110,126 @@ impl Running {
     pub fn stop(mut self) -> ExitStatus {
         self.signal(libc::SIGTERM);
         self.wait_within(STOP_GRACE)
+    }
+
+    /// SIGKILL, and reaped: the child dies as a crashed process does,
+    /// without its teardown (what the peers of a dead process must survive).
+    pub fn kill(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+
+    /// Its exit status if it has left, without waiting.
+    pub fn exited(&mut self) -> Option<ExitStatus> {
+        self.0.try_wait().expect("wait for a child")
+    }
+}
+
+/// A [`Running`] child whose standard error is read line by line as it
+/// comes (on a thread of its own, so the child never blocks on a full
+/// pipe): a test waits for what the child says, and has its whole log to
+/// show when an assertion fails.
+#[derive(Debug)]
+pub struct Logged {
+    child: Running,
+    lines: Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Logged {
+    /// Starts `cmd` with its standard error piped to the test and its
+    /// standard output discarded; `what` names it if it cannot start.
+    pub fn spawn(cmd: &mut Command, what: &str) -> Self {
+        let mut child = Running::spawn(cmd.stdout(Stdio::null()).stderr(Stdio::piped()), what);
+        let err = child.0.stderr.take().expect("standard error is piped");
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(err).lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        Self {
+            child,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// The child's PID.
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Sends `signal` to the child.
+    pub fn signal(&self, signal: i32) {
+        self.child.signal(signal);
+    }
+
+    /// SIGKILL, and reaped ([`Running::kill`]).
+    pub fn kill(&mut self) {
+        self.child.kill();
+    }
+
+    /// Its exit status if it has left, without waiting.
+    pub fn exited(&mut self) -> Option<ExitStatus> {
+        self.child.exited()
+    }
+
+    /// The first line it logged containing `text`, waiting up to `within`
+    /// for it; panics with the log so far if none comes (or the child
+    /// closes its standard error first).
+    pub fn wait_for(&mut self, text: &str, within: Duration) -> String {
+        let t = Instant::now();
+        loop {
+            if let Some(l) = self.seen.iter().find(|l| l.contains(text)) {
+                return l.clone();
+            }
+            let left = within.saturating_sub(t.elapsed());
+            match self.lines.recv_timeout(left.max(Duration::from_millis(1))) {
+                Ok(l) => self.seen.push(l),
+                Err(RecvTimeoutError::Timeout) => {
+                    panic!("no '{text}' in {within:?}: {:#?}", self.seen)
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    panic!("it closed its log before '{text}': {:#?}", self.seen)
+                }
+            }
+        }
+    }
+
+    /// Its exit code once it has left by itself within `within` (panics
+    /// with its log if it still runs then), after every line it wrote is in
+    /// [`Logged::log`]. `None` if a signal ended it.
+    pub fn exit_code(&mut self, within: Duration) -> Option<i32> {
+        let t = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.exited() {
+                break s;
+            }
+            if t.elapsed() > within {
+                panic!("still running {within:?} later: {:#?}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        // The reader ends when the pipe closes; a grandchild holding it open
+        // must not hang the test, hence the bound.
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(2) {
+            match self.lines.recv_timeout(Duration::from_millis(100)) {
+                Ok(l) => self.seen.push(l),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        status.code()
+    }
+
+    /// Every line it logged so far.
+    pub fn log(&mut self) -> &[String] {
+        self.seen.extend(self.lines.try_iter());
+        &self.seen
     }
 }
 

@@ -84,6 +84,10 @@ pub struct PlannerAction {
 }
 assert_layout!(PlannerAction, size = 4424, align = 8);
 
+/// How far a carried `P(¬ε)` may be from eq. 3 of the carried matrix: the
+/// same product taken in another order differs in the last bits only.
+const SAFE_TOLERANCE: f32 = 1e-5;
+
 impl PlannerAction {
     /// Action `seq` of `kind` on the belief `belief`: the matrix, its `P(¬ε)`
     /// and `H_max` filled in, everything else zero (object and view -1).
@@ -142,9 +146,22 @@ impl PlannerAction {
                 got: n,
             });
         }
-        self.belief()?;
+        let belief = self.belief()?;
         for &p in self.safe() {
             validate::probability("action.safe", p)?;
+        }
+        // `safe` is eq. 3 of the matrix, carried so that a reader of the
+        // record needs no algebra; one that disagrees with it is refused.
+        let derived = belief.safe_grasp_probs();
+        if let Some(i) = (0..n).find(|&i| (derived[i] - self.safe[i]).abs() > SAFE_TOLERANCE) {
+            return Err(Error::Inconsistent {
+                what: "action.safe",
+                from: "action.adjacency (eq. 3)",
+                detail: format!(
+                    "P(¬ε_{i}) is {} but the matrix gives {}",
+                    self.safe[i], derived[i]
+                ),
+            });
         }
         validate::probability("action.p_safe", self.p_safe)?;
         validate::in_range(
@@ -217,5 +234,13 @@ mod tests {
         let mut bad = good;
         bad.safe[2] = 1.5;
         assert!(bad.validate().is_err());
+        // A probability, but not the matrix's.
+        let mut bad = good;
+        bad.safe[1] = 0.5;
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("P(¬ε_1) is 0.5") && err.contains("eq. 3"),
+            "{err}"
+        );
     }
 }

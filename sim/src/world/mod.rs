@@ -4,6 +4,7 @@
 //! Any NaN or runaway velocity stops the run with [`SimError::Diverged`].
 
 mod arm;
+mod contact;
 pub(crate) mod environment;
 mod hand;
 mod roll;

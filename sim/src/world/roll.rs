@@ -27,6 +27,7 @@ use glam::Vec3;
 use rapier3d::prelude::*;
 
 use super::SimObject;
+use super::contact;
 use super::environment::{self, Tag};
 use duqim_shared::msg::ShapeKind;
 
@@ -107,26 +108,14 @@ fn pressing(
 ) -> f32 {
     partners.clear();
     let mut total = 0.0;
-    for pair in world.narrow_phase.contact_pairs_with(collider) {
-        if !pair.has_any_active_contact() {
-            continue;
-        }
-        let other = if pair.collider1 == collider {
-            pair.collider2
-        } else {
-            pair.collider1
-        };
-        let Some(oc) = world.colliders.get(other) else {
+    for t in contact::touching(&world.narrow_phase, collider) {
+        let Some(oc) = world.colliders.get(t.other) else {
             continue;
         };
         if matches!(environment::tag(oc.user_data), Tag::Other) {
             continue;
         }
-        let impulse: f32 = pair
-            .manifolds()
-            .iter()
-            .map(|m| m.points.iter().map(|p| p.data.impulse).sum::<f32>())
-            .sum();
+        let impulse = t.impulse();
         if impulse <= 0.0 {
             continue;
         }
@@ -138,25 +127,4 @@ fn pressing(
         }
     }
     total
-}
-
-/// A lying tube or cylinder given `speed` (m/s) across its axis on the
-/// table, and how far it travels in 2 s (m).
-#[cfg(test)]
-pub(crate) fn roll_distance(shape: &str, speed: f32) -> f32 {
-    let text = format!(
-        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n"
-    );
-    let mut w = super::World::from_toml(&text, "roll test").expect("a lying object");
-    let start = w.object_position(0).expect("placed");
-    let body = w.objects[0].body;
-    // Rolling without sliding along y: v = ω × r, ω about the axis (x).
-    let rb = &mut w.physics.bodies[body];
-    rb.set_linvel(Vector::new(0.0, speed, 0.0), true);
-    rb.set_angvel(Vector::new(-speed / 0.015, 0.0, 0.0), true);
-    for _ in 0..2000 {
-        w.step().expect("steps");
-    }
-    let end = w.object_position(0).expect("still there");
-    (end - start).truncate().length()
 }

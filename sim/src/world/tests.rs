@@ -165,8 +165,8 @@ fn a_substep_count_outside_one_to_sixteen_is_refused_and_says_what_it_takes() {
 
 #[test]
 fn a_lying_tube_sent_rolling_stops_within_centimetres_and_a_can_rolls_on() {
-    let tube = roll::roll_distance("tube", 0.3);
-    let can = roll::roll_distance("cylinder", 0.3);
+    let tube = roll_distance("tube", 0.3);
+    let can = roll_distance("cylinder", 0.3);
     assert!(tube < 0.03, "the tube went {tube:.3} m");
     assert!(can > 0.1, "the can went only {can:.3} m");
 }
@@ -285,4 +285,24 @@ fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
     for name in ["tube", "can", "box"] {
         assert!(!breaks_when_dropped(name, carry), "a {name} from {carry} m");
     }
+}
+
+/// A lying tube or cylinder given `speed` (m/s) across its axis on the
+/// table, and how far it travels in 2 s (m).
+fn roll_distance(shape: &str, speed: f32) -> f32 {
+    let text = format!(
+        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n"
+    );
+    let mut w = World::from_toml(&text, "roll test").expect("a lying object");
+    let start = w.object_position(0).expect("placed");
+    let body = w.objects[0].body;
+    // Rolling without sliding along y: v = ω × r, ω about the axis (x).
+    let rb = &mut w.physics.bodies[body];
+    rb.set_linvel(Vector::new(0.0, speed, 0.0), true);
+    rb.set_angvel(Vector::new(-speed / 0.015, 0.0, 0.0), true);
+    for _ in 0..2000 {
+        w.step().expect("steps");
+    }
+    let end = w.object_position(0).expect("still there");
+    (end - start).truncate().length()
 }

@@ -23,6 +23,7 @@
 use glam::Vec3;
 use rapier3d::prelude::*;
 
+use super::contact;
 use super::environment::{self, Tag};
 
 /// Torque a pad's friction resists about its normal per newton pressing it
@@ -126,16 +127,9 @@ fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2], out: &mut Vec<T
         // then point the same way, from finger 0 towards finger 1.
         let side = if k == 0 { 1.0 } else { -1.0 };
         for &pad in fb.colliders() {
-            for pair in world.narrow_phase.contact_pairs_with(pad) {
-                if !pair.has_any_active_contact() {
-                    continue;
-                }
+            for t in contact::touching(&world.narrow_phase, pad) {
                 // Manifold normals point from collider 1 to collider 2.
-                let (other, towards) = if pair.collider1 == pad {
-                    (pair.collider2, side)
-                } else {
-                    (pair.collider1, -side)
-                };
+                let (other, towards) = (t.other, if t.first { side } else { -side });
                 let Some(oc) = world.colliders.get(other) else {
                     continue;
                 };
@@ -146,8 +140,8 @@ fn touching(world: &PhysicsWorld, fingers: [RigidBodyHandle; 2], out: &mut Vec<T
                     continue;
                 };
                 let (mut axis, mut impulse) = (Vec3::ZERO, 0.0);
-                for m in pair.manifolds() {
-                    let i: f32 = m.points.iter().map(|p| p.data.impulse).sum();
+                for m in t.pair.manifolds() {
+                    let i = contact::normal_impulse(m);
                     axis += m.data.normal * (towards * i);
                     impulse += i;
                 }
