@@ -3,7 +3,9 @@
 //! whether anything was held.
 
 use duqim_shared::msg::{GraspCandidate, GripperAction, JointState};
-use duqim_shared::panda::limits::{FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+use duqim_shared::panda::limits::{
+    FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_FORCE, GRIPPER_MAX_WIDTH,
+};
 use glam::{DVec2, DVec3};
 
 use super::{EPS, STRAIGHT_STEP, phase, straight_path};
@@ -65,6 +67,12 @@ pub const DROP_SLOTS: [(f64, f64); 6] = [
     (-0.03, 0.0),
     (0.03, 0.0),
 ];
+
+/// The Franka Hand's grasp force (N), within the 70 N it holds continuously
+/// (`GRIPPER_MAX_FORCE`). 60 N did not hold better: on dev seeds more grasps
+/// slipped in the lift (`results/grasp_changes.md`, "grasp force").
+pub const GRASP_FORCE: f64 = 40.0;
+const _: () = assert!(GRASP_FORCE > 0.0 && GRASP_FORCE <= GRIPPER_MAX_FORCE);
 
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
 /// with the hand open above the bin. `watch` hears each phase reached.
@@ -134,7 +142,7 @@ pub fn execute_grasp(
     robot.hand(
         GripperAction::Grasp,
         target,
-        40.0,
+        GRASP_FORCE,
         (target, (open - target - 0.003).max(0.0)),
     )?;
     // Let the squeeze build up before lifting.
