@@ -64,9 +64,7 @@ impl<'a> FrameView<'a> {
 
     /// Depth (m) at (u, v); `None` outside the image, without a reading, or non-finite.
     pub fn depth(&self, u: usize, v: usize) -> Option<f32> {
-        self.layout
-            .depth_at(self.data, u, v)
-            .filter(|d| d.is_finite() && *d > 0.0)
+        self.layout.depth_at(self.data, u, v).and_then(reading)
     }
 
     /// Every pixel's depth (m), row-major, each as [`FrameView::depth`]
@@ -76,10 +74,7 @@ impl<'a> FrameView<'a> {
         // `new` checked the slice against the layout, so the block is whole.
         self.data[self.layout.depth.clone()]
             .chunks_exact(4)
-            .map(|b| {
-                let d = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-                (d.is_finite() && d > 0.0).then_some(d)
-            })
+            .map(|b| reading(f32::from_le_bytes([b[0], b[1], b[2], b[3]])))
     }
 
     /// The base-frame point seen at pixel (u, v), if it has depth and lies
@@ -95,6 +90,11 @@ impl<'a> FrameView<'a> {
             .unproject(u as f64 + 0.5, v as f64 + 0.5, z);
         Some(self.camera.transform_point3(p))
     }
+}
+
+/// A depth value as a reading: `None` for no return (0), negative or non-finite.
+fn reading(d: f32) -> Option<f32> {
+    (d.is_finite() && d > 0.0).then_some(d)
 }
 
 /// A frame → a network's RGB-D input, planar: R, G, B (0–255) and depth (m),
