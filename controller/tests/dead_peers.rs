@@ -21,17 +21,8 @@ fn start(bin: &std::path::Path, args: &[&str]) -> Logged {
 /// `duqim-sim run` of orderly scene 1 under `prefix` (`extra`: its clock),
 /// once it is ready.
 fn sim(prefix: &str, extra: &[&str]) -> Logged {
-    let mut args = vec![
-        "run",
-        "--family",
-        "orderly",
-        "--seed",
-        "1",
-        "--camera-period",
-        "0",
-        "--prefix",
-        prefix,
-    ];
+    let mut args = duqim_testkit::SIM_TEST_SCENE.to_vec();
+    args.extend(["--prefix", prefix]);
     args.extend_from_slice(extra);
     let mut sim = start(&binary("duqim-sim"), &args);
     sim.wait_for("ready", Duration::from_secs(60));

@@ -16,17 +16,8 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 fn start_sim(prefix: &str, clock: Clock, ticks: u64) -> Running {
     let mut cmd = std::process::Command::new(duqim_testkit::binary("duqim-sim"));
-    cmd.args([
-        "run",
-        "--family",
-        "orderly",
-        "--seed",
-        "1",
-        "--camera-period",
-        "0",
-        "--prefix",
-        prefix,
-    ]);
+    cmd.args(duqim_testkit::SIM_TEST_SCENE)
+        .args(["--prefix", prefix]);
     cmd.args(["--max-ticks", &ticks.to_string()]);
     if clock == Clock::Realtime {
         cmd.arg("--realtime");

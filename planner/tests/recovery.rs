@@ -147,15 +147,7 @@ fn a_killed_controller_is_named_within_seconds_not_at_the_timeout() {
     std::fs::create_dir_all(&dir).unwrap();
     let _sim = start(
         "duqim-sim",
-        &[
-            "run",
-            "--family",
-            "orderly",
-            "--seed",
-            "1",
-            "--camera-period",
-            "0",
-        ],
+        &duqim_testkit::SIM_TEST_SCENE,
         &prefix,
         &dir.join("sim.log"),
     );

@@ -19,6 +19,19 @@ pub const PROCESSES: [&str; 4] = [
     "duqim-planner",
 ];
 
+/// `duqim-sim`'s arguments for the scene the process tests drive: orderly
+/// scene 1, no camera frames (a test that needs them asks for its own). Add
+/// `--prefix` and the clock options.
+pub const SIM_TEST_SCENE: [&str; 7] = [
+    "run",
+    "--family",
+    "orderly",
+    "--seed",
+    "1",
+    "--camera-period",
+    "0",
+];
+
 /// The repository's root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
