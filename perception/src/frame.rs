@@ -140,7 +140,7 @@ pub fn fill_rgbd(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use duqim_shared::msg::{Intrinsics, PixelEncoding, Pose};
+    use duqim_shared::msg::{Intrinsics, Pose};
 
     /// A 5×3 frame whose depth block holds readings, none, NaN, Inf and
     /// the hand's own fingers, pixel by pixel.
@@ -155,14 +155,8 @@ mod tests {
             bytes[at..at + 4].copy_from_slice(&d.to_le_bytes());
             bytes[3 * k] = k as u8;
         }
-        let header = CameraFrameHeader {
-            width: w as u32,
-            height: h as u32,
-            encoding: PixelEncoding::Rgb8Depth32.code(),
-            intrinsics: Intrinsics::d435_like(w as u32, h as u32),
-            camera_pose: Pose::IDENTITY,
-            ..Default::default()
-        };
+        let (w, h) = (w as u32, h as u32);
+        let header = CameraFrameHeader::rgbd(w, h, Intrinsics::d435_like(w, h), Pose::IDENTITY);
         (header, bytes)
     }
 

@@ -222,14 +222,7 @@ mod tests {
     fn header() -> CameraFrameHeader {
         CameraFrameHeader {
             seq: 1,
-            width: 320,
-            height: 240,
-            encoding: 1,
-            intrinsics: Intrinsics::d435_like(320, 240),
-            camera_pose: Pose::IDENTITY,
-            depth_min: 0.1,
-            depth_max: 3.0,
-            ..CameraFrameHeader::default()
+            ..CameraFrameHeader::rgbd(320, 240, Intrinsics::d435_like(320, 240), Pose::IDENTITY)
         }
     }
 

@@ -11,7 +11,7 @@ use duqim_perception::PerceptionError;
 use duqim_perception::eval::dataset::read_frame;
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp_net::{GraspNet, fill_input};
-use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncoding, Pose};
+use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, Pose};
 
 fn grasp_dir() -> PathBuf {
     let dir = std::env::var("DUQIM_PARITY_DIR")
@@ -105,14 +105,8 @@ fn a_model_with_another_contract_or_a_wrong_frame_is_refused() {
     let (w, h) = (160usize, 120usize);
     let layout = FrameLayout::rgbd(w, h);
     let bytes = vec![0u8; layout.len()];
-    let header = CameraFrameHeader {
-        width: w as u32,
-        height: h as u32,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics: Intrinsics::d435_like(w as u32, h as u32),
-        camera_pose: Pose::IDENTITY,
-        ..Default::default()
-    };
+    let (w, h) = (w as u32, h as u32);
+    let header = CameraFrameHeader::rgbd(w, h, Intrinsics::d435_like(w, h), Pose::IDENTITY);
     let frame = FrameView::new(header, &bytes).unwrap();
     let err = model.infer(&frame).unwrap_err();
     assert!(err.to_string().contains("320×240"), "{err}");

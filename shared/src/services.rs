@@ -841,14 +841,7 @@ mod tests {
             seq: 1,
             stamp_ns: 2,
             joint_state_seq: 3,
-            width: w,
-            height: h,
-            encoding: PixelEncoding::Rgb8Depth32.code(),
-            _pad: 0,
-            intrinsics: Intrinsics::d435_like(w, h),
-            camera_pose: Pose::IDENTITY,
-            depth_min: 0.1,
-            depth_max: 3.0,
+            ..CameraFrameHeader::rgbd(w, h, Intrinsics::d435_like(w, h), Pose::IDENTITY)
         };
         let sample = sample.write_from_fn(|i| (i % 251) as u8);
         sample.send().unwrap();

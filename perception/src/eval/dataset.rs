@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, PixelEncoding, Pose};
+use duqim_shared::msg::{CameraFrameHeader, FrameLayout, Intrinsics, Pose};
 use glam::{DAffine3, DQuat, DVec3};
 use serde_json::Value;
 
@@ -181,14 +181,7 @@ pub fn read_frame(root: &Path, id: &str) -> Result<Frame> {
     let camera_pose = Pose::from_affine(&DAffine3::from_rotation_translation(r, t));
     let header = CameraFrameHeader {
         seq: 1,
-        width: w as u32,
-        height: h as u32,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        intrinsics,
-        camera_pose,
-        depth_min: 0.1,
-        depth_max: 3.0,
-        ..Default::default()
+        ..CameraFrameHeader::rgbd(w as u32, h as u32, intrinsics, camera_pose)
     };
     let image = root.join("JPEGImages").join(format!("{id}.png"));
     let (iw, ih, rgb) = read_rgb(&image)?;

@@ -107,6 +107,30 @@ pub struct CameraFrameHeader {
 assert_layout!(CameraFrameHeader, size = 136, align = 8);
 
 impl CameraFrameHeader {
+    /// Depth range of [`CameraFrameHeader::rgbd`] (m): a D435's, which the
+    /// simulated camera imitates.
+    pub const DEPTH_RANGE: (f32, f32) = (0.1, 3.0);
+
+    /// The header of a `width` × `height` RGB-D frame
+    /// ([`PixelEncoding::Rgb8Depth32`]) taken at `camera_pose` with
+    /// `intrinsics`, depth over [`Self::DEPTH_RANGE`], counters and stamp 0
+    /// (the caller sets them).
+    pub fn rgbd(width: u32, height: u32, intrinsics: Intrinsics, camera_pose: Pose) -> Self {
+        Self {
+            seq: 0,
+            stamp_ns: 0,
+            joint_state_seq: 0,
+            width,
+            height,
+            encoding: PixelEncoding::Rgb8Depth32.code(),
+            _pad: 0,
+            intrinsics,
+            camera_pose,
+            depth_min: Self::DEPTH_RANGE.0,
+            depth_max: Self::DEPTH_RANGE.1,
+        }
+    }
+
     /// Checks the header and that a slice of `slice_len` bytes matches it.
     pub fn validate(&self, slice_len: usize) -> Result<FrameLayout> {
         PixelEncoding::try_from(self.encoding)?;
@@ -146,19 +170,7 @@ mod tests {
     use super::*;
 
     fn header(w: u32, h: u32) -> CameraFrameHeader {
-        CameraFrameHeader {
-            seq: 0,
-            stamp_ns: 0,
-            joint_state_seq: 0,
-            width: w,
-            height: h,
-            encoding: PixelEncoding::Rgb8Depth32.code(),
-            _pad: 0,
-            intrinsics: Intrinsics::d435_like(w, h),
-            camera_pose: Pose::IDENTITY,
-            depth_min: 0.1,
-            depth_max: 3.0,
-        }
+        CameraFrameHeader::rgbd(w, h, Intrinsics::d435_like(w, h), Pose::IDENTITY)
     }
 
     #[test]

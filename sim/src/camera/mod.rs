@@ -435,19 +435,19 @@ pub fn frame_header(
     state_seq: u64,
     pose: &DAffine3,
 ) -> duqim_shared::msg::CameraFrameHeader {
-    use duqim_shared::msg::{CameraFrameHeader, PixelEncoding, Pose};
+    use duqim_shared::msg::{CameraFrameHeader, Pose};
     CameraFrameHeader {
         seq,
         stamp_ns: stamp,
         joint_state_seq: state_seq,
-        width: cam.width,
-        height: cam.height,
-        encoding: PixelEncoding::Rgb8Depth32.code(),
-        _pad: 0,
-        intrinsics: cam.intrinsics,
-        camera_pose: Pose::from_affine(pose),
         depth_min: cam.depth_min,
         depth_max: cam.depth_max,
+        ..CameraFrameHeader::rgbd(
+            cam.width,
+            cam.height,
+            cam.intrinsics,
+            Pose::from_affine(pose),
+        )
     }
 }
 
