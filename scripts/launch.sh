@@ -125,6 +125,8 @@ in_range() { # name value min max
 }
 in_range H_TH "$H_TH" 0 0.6931
 in_range SAFE_THRESHOLD "$SAFE_THRESHOLD" 0 1
+PUSH_BELOW="${PUSH_BELOW:-0}"
+in_range PUSH_BELOW "$PUSH_BELOW" 0 1
 in_range READY_TIMEOUT "$READY_TIMEOUT" 1 86400
 in_range REPLY_TIMEOUT "$REPLY_TIMEOUT" 1 86400
 [[ "$MAX_VIEWS" =~ ^[0-9]+$ && "$MAX_ACTIONS" =~ ^[1-9][0-9]*$ ]] || { echo "launch: MAX_VIEWS and MAX_ACTIONS must be whole numbers (MAX_ACTIONS at least 1)" >&2; exit 2; }
@@ -318,7 +320,7 @@ for ((k = 0; k < EPISODES; k++)); do
       --timeout "$REPLY_TIMEOUT" --workcell "$WORKCELL" >"$out/duqim-planner.out" 2>"$out/duqim-planner.log" &
   else
     "$bin/duqim-planner" run --policy "$POLICY" --prefix "$prefix" --h-th "$H_TH" \
-      --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --max-actions "$MAX_ACTIONS" \
+      --safe-threshold "$SAFE_THRESHOLD" --max-views "$MAX_VIEWS" --push-below "$PUSH_BELOW" --max-actions "$MAX_ACTIONS" \
       --timeout "$REPLY_TIMEOUT" --workcell "$WORKCELL" --json "$ep" --label "family=$FAMILY" --label "seed=$seed" \
       --label "perception=$PERCEPTION" \
       --label "grasp_model=$(basename "$GRASP_MODEL")" --label "clock=$clock_name" --label "host=$(hostname)" \

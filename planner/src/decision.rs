@@ -45,7 +45,18 @@ pub struct DecisionConfig {
     pub q_th: f32,
     /// Extra views per decision before grasping the safest object regardless.
     pub max_views: usize,
+    /// A chosen grasp below this quality on an object within reach of a wall
+    /// is preceded by a push away from it (twice at most from one place);
+    /// 0 never pushes before a grasp.
+    pub push_below: f32,
 }
+
+/// [`DecisionConfig::push_below`]'s default: off. On the random dev seeds
+/// 300–319, 0.2 (where grasps by a wall failed more often than not) left grasp
+/// success and deliveries as they were and cleared fewer piles
+/// (`results/grasp_changes.md`, "a push before a weak grasp"); the option
+/// stays to reproduce that row and to try it on other cells.
+pub const PUSH_BELOW: f32 = 0.0;
 
 impl Default for DecisionConfig {
     fn default() -> Self {
@@ -54,6 +65,7 @@ impl Default for DecisionConfig {
             safe_threshold: 0.5,
             q_th: 0.05,
             max_views: 3,
+            push_below: PUSH_BELOW,
         }
     }
 }
@@ -68,7 +80,11 @@ impl DecisionConfig {
                 self.h_th
             )));
         }
-        for (what, v) in [("safe threshold", self.safe_threshold), ("q_th", self.q_th)] {
+        for (what, v) in [
+            ("safe threshold", self.safe_threshold),
+            ("q_th", self.q_th),
+            ("push-below quality", self.push_below),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(crate::error::PlannerError::Config(format!(
                     "{what} {v} must be in [0, 1]"
@@ -357,6 +373,14 @@ mod tests {
         assert!(
             DecisionConfig {
                 q_th: -0.1,
+                ..DecisionConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            DecisionConfig {
+                push_below: f32::NAN,
                 ..DecisionConfig::default()
             }
             .validate()

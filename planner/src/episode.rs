@@ -18,8 +18,8 @@ use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
 use crate::score::{ActionRecord, AttemptEnd, Attribution, EpisodeScore, Scorer};
 use crate::skills::{
-    EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, Push, execute_grasp, execute_push, push_target,
-    recover,
+    EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, Push, before_weak_grasp, execute_grasp,
+    execute_push, push_target, recover,
 };
 use crate::views::{Viewpoint, best_view, candidate_views};
 use crate::workcell::{Poses, Workcell};
@@ -237,8 +237,11 @@ impl<'a> Episode<'a> {
                     p_safe,
                     h_max,
                     forced,
-                } => self.grasp(&mut round, grasp, p_safe, h_max, forced)?,
-                Decision::NoGrasp => self.push(&mut round)?,
+                } => match self.weak(&round, &grasp) {
+                    Some(push) => self.push(&mut round, Some(push))?,
+                    None => self.grasp(&mut round, grasp, p_safe, h_max, forced)?,
+                },
+                Decision::NoGrasp => self.push(&mut round, None)?,
             };
             if let Next::Look = next {
                 break;
@@ -404,7 +407,7 @@ impl<'a> Episode<'a> {
         if let Some((f, _)) = &failure {
             tracing::warn!("(scorer: failed: {})", f.name());
         }
-        let record = ActionRecord::grasp(who, held, note, failure);
+        let record = ActionRecord::grasp(who, held, note, failure).aimed(at, Some(grasp.quality));
         self.scorer.record(if cfg.policy.is_duqim() {
             record.decided(h_max, p_safe, forced)
         } else {
@@ -445,13 +448,34 @@ impl<'a> Episode<'a> {
         Ok(Next::Look)
     }
 
-    /// No grasp: slide an object that lies against a wall away from it and
-    /// look again.
-    fn push(&mut self, round: &mut Round) -> Result<Next> {
+    /// The push to make instead of `grasp`, a weak grasp on an object by a
+    /// wall (see [`before_weak_grasp`]), while pushes are left.
+    fn weak(&self, round: &Round, grasp: &GraspCandidate) -> Option<Push> {
+        let index = usize::try_from(grasp.object).ok()?;
+        (self.pushed.len() < MAX_PUSHES)
+            .then(|| {
+                before_weak_grasp(
+                    index,
+                    grasp.quality,
+                    self.cfg.decision.push_below,
+                    &round.positions,
+                    &self.cfg.cell.bin,
+                    &self.pushed,
+                )
+            })
+            .flatten()
+    }
+
+    /// Slides `chosen` (a weak grasp's object), or with no grasp at all an
+    /// object that lies against a wall away from it, and looks again.
+    fn push(&mut self, round: &mut Round, chosen: Option<Push>) -> Result<Next> {
         let cfg = self.cfg;
-        let target = (self.pushed.len() < MAX_PUSHES)
-            .then(|| push_target(&round.positions, &cfg.cell.bin, &self.pushed))
-            .flatten();
+        let weak = chosen.is_some();
+        let target = chosen.or_else(|| {
+            (self.pushed.len() < MAX_PUSHES)
+                .then(|| push_target(&round.positions, &cfg.cell.bin, &self.pushed))
+                .flatten()
+        });
         let Some(Push {
             index,
             top: p,
@@ -469,7 +493,12 @@ impl<'a> Episode<'a> {
         self.pushed.push(p);
         self.scorer.action_started(p)?;
         tracing::info!(
-            "no grasp: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
+            "{}: push the object at ({:.3}, {:.3}, {:.3}) by {PUSH_DISTANCE} m along ({:.2}, {:.2})",
+            if weak {
+                "a weak grasp by a wall"
+            } else {
+                "no grasp"
+            },
             p.x,
             p.y,
             p.z,
@@ -491,7 +520,9 @@ impl<'a> Episode<'a> {
         };
         self.actions += 1;
         let who = self.scorer.action_ended(false, false)?;
-        self.scorer.record(ActionRecord::push(who, note))?;
+        let cause = if weak { "weak_grasp" } else { "no_grasp" };
+        self.scorer
+            .record(ActionRecord::push(who, note).aimed(p, None).because(cause))?;
         let mut action = self.action(round, ActionKind::Push, &round.posterior.adjacency());
         action.object = index as i32;
         action.target = p.to_array();

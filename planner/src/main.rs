@@ -41,6 +41,10 @@ enum Command {
         /// Extra views per decision before grasping regardless.
         #[arg(long, default_value_t = DecisionConfig::default().max_views)]
         max_views: usize,
+        /// A chosen grasp below this quality on an object within reach of a
+        /// wall is preceded by a push away from it; 0 never pushes first.
+        #[arg(long, default_value_t = DecisionConfig::default().push_below)]
+        push_below: f32,
         /// Actions after which the episode ends.
         #[arg(long, default_value_t = EpisodeConfig::default().max_actions)]
         max_actions: usize,
@@ -183,6 +187,7 @@ fn episode(command: Command) -> Result<()> {
         h_th,
         safe_threshold,
         max_views,
+        push_below,
         max_actions,
         timeout,
         json,
@@ -202,6 +207,7 @@ fn episode(command: Command) -> Result<()> {
             h_th,
             safe_threshold,
             max_views,
+            push_below,
             ..DecisionConfig::default()
         },
         max_actions,

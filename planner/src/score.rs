@@ -70,6 +70,14 @@ pub struct ActionRecord {
     pub spilled: u32,
     /// Truth ids of the objects newly broken or fallen (filled in by [`Scorer::record`]).
     pub damaged: Vec<u32>,
+    /// Where the grasp's TCP or the push's fingertips were aimed (m, base
+    /// frame), as the planner chose it.
+    pub target: Option<[f64; 3]>,
+    /// The chosen grasp candidate's quality (grasps only).
+    pub quality: Option<f32>,
+    /// Why a push was made: `no_grasp` (no usable grasp anywhere) or
+    /// `weak_grasp` (the chosen grasp was weak and its object lies by a wall).
+    pub cause: Option<&'static str>,
 }
 
 impl ActionRecord {
@@ -90,6 +98,26 @@ impl ActionRecord {
             broke: 0,
             spilled: 0,
             damaged: Vec::new(),
+            target: None,
+            quality: None,
+            cause: None,
+        }
+    }
+
+    /// Where the action was aimed and, for a grasp, its candidate's quality.
+    pub fn aimed(self, target: glam::DVec3, quality: Option<f32>) -> Self {
+        Self {
+            target: Some(target.to_array()),
+            quality,
+            ..self
+        }
+    }
+
+    /// Why a push was made (see [`ActionRecord::cause`]).
+    pub fn because(self, cause: &'static str) -> Self {
+        Self {
+            cause: Some(cause),
+            ..self
         }
     }
 

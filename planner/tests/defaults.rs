@@ -40,6 +40,7 @@ fn the_launcher_config_states_the_libraries_defaults() {
     close("H_TH", f64::from(decision.h_th));
     close("SAFE_THRESHOLD", f64::from(decision.safe_threshold));
     close("MAX_VIEWS", decision.max_views as f64);
+    close("PUSH_BELOW", f64::from(decision.push_below));
     close("MAX_ACTIONS", episode.max_actions as f64);
     close("REPLY_TIMEOUT", episode.timeout.as_secs_f64());
     close("OBJECT_THRESHOLD", f64::from(OBJECT_THRESHOLD));

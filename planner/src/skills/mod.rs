@@ -15,7 +15,7 @@ pub mod push;
 pub mod recover;
 
 pub use grasp::{GraspOutcome, GraspPhase, GraspWatch, execute_grasp};
-pub use push::{MAX_PUSHES, PUSH_DISTANCE, Push, execute_push, push_target};
+pub use push::{MAX_PUSHES, PUSH_DISTANCE, Push, before_weak_grasp, execute_push, push_target};
 pub use recover::recover;
 
 /// Finger tolerances of plain moves (unused by the hand for `Move`).

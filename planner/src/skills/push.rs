@@ -59,19 +59,9 @@ pub fn push_target(
     let objects = objects(positions, bin);
     let mut best: Option<(f64, Push)> = None;
     for &(index, p) in &objects {
-        let d = p.truncate() - bin.centre.truncate();
-        let gaps = [
-            (bin.half_inner[0] - d.x, DVec3::NEG_X),
-            (bin.half_inner[0] + d.x, DVec3::X),
-            (bin.half_inner[1] - d.y, DVec3::NEG_Y),
-            (bin.half_inner[1] + d.y, DVec3::Y),
-        ];
-        let near: Vec<_> = gaps.iter().filter(|(g, _)| *g < PUSH_NEAR_WALL).collect();
-        let away = near.iter().fold(DVec3::ZERO, |a, (_, n)| a + *n);
-        let Some(away) = away.try_normalize() else {
+        let Some((gap, away)) = off_the_wall(p, bin) else {
             continue;
         };
-        let gap = near.iter().map(|(g, _)| *g).fold(f64::MAX, f64::min);
         if !pushed_twice(p, pushed) {
             keep_nearer(
                 &mut best,
@@ -86,6 +76,55 @@ pub fn push_target(
     }
     best.map(|(_, push)| push)
         .or_else(|| apart(&objects, bin, pushed))
+}
+
+/// The push that comes before a weak grasp: the object `index` (of
+/// `positions`), slid away from the walls within [`PUSH_NEAR_WALL`] when its
+/// best grasp's `quality` is below `below`, its top no higher than the rim,
+/// and it was not pushed twice from about there already. By a wall the
+/// grasps left are the ones that close along it or catch an edge, and on the
+/// dev seeds those below quality 0.2 failed more often than not
+/// (`results/grasp_changes.md`, "a push before a weak grasp"); a slide into
+/// the open could offer the grasps across it again. A top above the rim is a tall object or a stack:
+/// pressed at its top it topples (a bottle standing on a package fell off
+/// it) instead of sliding.
+pub fn before_weak_grasp(
+    index: usize,
+    quality: f32,
+    below: f32,
+    positions: &[Option<DVec3>],
+    bin: &duqim_shared::workcell::Container,
+    pushed: &[DVec3],
+) -> Option<Push> {
+    if quality >= below {
+        return None;
+    }
+    let &(index, p) = objects(positions, bin).iter().find(|(i, _)| *i == index)?;
+    if p.z > bin.rim_z() {
+        return None;
+    }
+    let (_, away) = off_the_wall(p, bin)?;
+    (!pushed_twice(p, pushed)).then_some(Push {
+        index,
+        top: p,
+        away,
+    })
+}
+
+/// For an object at `p` within [`PUSH_NEAR_WALL`] of a wall: the gap to the
+/// nearest wall and the unit direction away from every near one.
+fn off_the_wall(p: DVec3, bin: &duqim_shared::workcell::Container) -> Option<(f64, DVec3)> {
+    let d = p.truncate() - bin.centre.truncate();
+    let gaps = [
+        (bin.half_inner[0] - d.x, DVec3::NEG_X),
+        (bin.half_inner[0] + d.x, DVec3::X),
+        (bin.half_inner[1] - d.y, DVec3::NEG_Y),
+        (bin.half_inner[1] + d.y, DVec3::Y),
+    ];
+    let near = gaps.iter().filter(|(g, _)| *g < PUSH_NEAR_WALL);
+    let away = near.clone().fold(DVec3::ZERO, |a, (_, n)| a + *n);
+    let gap = near.map(|(g, _)| *g).fold(f64::MAX, f64::min);
+    away.try_normalize().map(|away| (gap, away))
 }
 
 /// Keeps `push` if its gap (to a wall or a neighbour) is the smallest so far.
@@ -281,6 +320,26 @@ mod tests {
         assert!(push_target(&[Some(DVec3::new(0.9, 0.0, 0.03)), None], &BIN, &[]).is_none());
         // Pushed twice from about here already: left alone.
         assert!(push_target(&[Some(near)], &BIN, &[near, near + DVec3::X * 0.005]).is_none());
+    }
+
+    #[test]
+    fn a_weak_grasp_by_a_wall_is_pushed_first_a_good_one_a_tall_one_or_one_in_the_open_is_not() {
+        let near = BIN.centre + DVec3::new(BIN.half_inner[0] - 0.03, 0.01, 0.03);
+        let open = BIN.centre + DVec3::new(0.0, 0.01, 0.03);
+        let at = [Some(open), Some(near)];
+        let Push { index, top, away } = before_weak_grasp(1, 0.1, 0.3, &at, &BIN, &[]).unwrap();
+        assert_eq!((index, top), (1, near));
+        assert!((away - DVec3::NEG_X).length() < 1e-9, "{away}");
+        // Good enough to try, in the open, unseen, or pushed twice already: no push.
+        assert!(before_weak_grasp(1, 0.3, 0.3, &at, &BIN, &[]).is_none());
+        assert!(before_weak_grasp(0, 0.1, 0.3, &at, &BIN, &[]).is_none());
+        assert!(before_weak_grasp(2, 0.1, 0.3, &at, &BIN, &[]).is_none());
+        assert!(before_weak_grasp(1, 0.1, 0.3, &at, &BIN, &[near, near]).is_none());
+        // Its top above the rim (a bottle standing by the wall): it would topple.
+        let tall = near + DVec3::Z * (BIN.rim_z() - near.z + 0.01);
+        assert!(before_weak_grasp(0, 0.1, 0.3, &[Some(tall)], &BIN, &[]).is_none());
+        // A threshold of 0 never pushes.
+        assert!(before_weak_grasp(1, 0.0, 0.0, &at, &BIN, &[]).is_none());
     }
 
     #[test]
