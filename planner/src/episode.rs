@@ -132,6 +132,8 @@ struct Round {
     candidates: Vec<GraspCandidate>,
     /// Robot time of the latest decision (ns).
     decided_ns: u64,
+    /// The last resort (see [`Episode::last_resort`]) was taken this round.
+    last_resort: bool,
 }
 
 /// One episode: the robot, the scorer and the counters that end it.
@@ -219,6 +221,7 @@ impl<'a> Episode<'a> {
             extra: 0,
             candidates: penalised(scene.grasps(), &self.failed),
             decided_ns: 0,
+            last_resort: false,
             scene,
         };
         loop {
@@ -448,6 +451,37 @@ impl<'a> Episode<'a> {
         Ok(Next::Look)
     }
 
+    /// With no usable grasp and no push left, the policy's choice among this
+    /// view's grasps as perception rated them, before earlier failures cut
+    /// their quality ([`penalised`]): a grasp that failed once is better than
+    /// ending the episode with the object in the bin (dev seed 316, run 1,
+    /// ended with three objects whose grasps the penalty had put below
+    /// q_th). Once a round, and no more views.
+    fn last_resort(&mut self, round: &mut Round) -> Result<Option<Next>> {
+        if round.last_resort {
+            return Ok(None);
+        }
+        round.last_resort = true;
+        let cfg = self.cfg;
+        let a = round.posterior.adjacency();
+        let raw = round.scene.grasps().to_vec();
+        let max_views = cfg.decision.max_views;
+        match decide(cfg.policy, &a, &raw, max_views, &cfg.decision) {
+            Decision::Grasp {
+                grasp,
+                p_safe,
+                h_max,
+                forced,
+            } => {
+                tracing::info!(
+                    "no grasp and no push left: the best grasp before earlier failures' penalty"
+                );
+                self.grasp(round, grasp, p_safe, h_max, forced).map(Some)
+            }
+            _ => Ok(None),
+        }
+    }
+
     /// The push to make instead of `grasp`, a weak grasp on an object by a
     /// wall (see [`before_weak_grasp`]), while pushes are left.
     fn weak(&self, round: &Round, grasp: &GraspCandidate) -> Option<Push> {
@@ -482,6 +516,9 @@ impl<'a> Episode<'a> {
             away,
         }) = target
         else {
+            if let Some(next) = self.last_resort(round)? {
+                return Ok(next);
+            }
             tracing::info!(
                 "no grasp for any of the {} objects seen, and no push ({} of {MAX_PUSHES} made; none of the objects left lies within reach of a wall or each was pushed twice)",
                 round.positions.iter().flatten().count(),
