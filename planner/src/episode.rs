@@ -109,6 +109,17 @@ fn penalised(grasps: &[GraspCandidate], failed: &[(DVec3, DVec3)]) -> Vec<GraspC
         .collect()
 }
 
+/// The last resort's decision: `policy` on the grasps as perception rated
+/// them (no failure penalty), with the view budget counted as spent.
+fn unpenalised(
+    policy: Policy,
+    a: &Adjacency,
+    raw: &[GraspCandidate],
+    cfg: &DecisionConfig,
+) -> Decision {
+    decide(policy, a, raw, cfg.max_views, cfg)
+}
+
 /// What a decision leaves to do in this round.
 enum Next {
     /// Decide again on what this round now knows.
@@ -465,8 +476,7 @@ impl<'a> Episode<'a> {
         let cfg = self.cfg;
         let a = round.posterior.adjacency();
         let raw = round.scene.grasps().to_vec();
-        let max_views = cfg.decision.max_views;
-        match decide(cfg.policy, &a, &raw, max_views, &cfg.decision) {
+        match unpenalised(cfg.policy, &a, &raw, &cfg.decision) {
             Decision::Grasp {
                 grasp,
                 p_safe,
@@ -630,5 +640,31 @@ mod tests {
                 "two failures cost a ninth: {q:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_last_resort_finds_the_grasp_the_penalty_put_below_q_th_and_never_views() {
+        let cfg = DecisionConfig::default();
+        // One object, nothing on it; its only grasp failed once nearby.
+        let a = Adjacency::from_slice(1, &[0.0]).unwrap();
+        let weak = GraspCandidate {
+            object: 0,
+            ..grasp(0.5, 0.0, DVec3::X, 0.07)
+        };
+        let spot = (DVec3::new(0.5, 0.0, 0.05), DVec3::X);
+        for policy in [Policy::Baseline, Policy::Duqim] {
+            let cut = penalised(&[weak], &[spot]);
+            assert_eq!(decide(policy, &a, &cut, 0, &cfg), Decision::NoGrasp);
+            assert!(matches!(
+                unpenalised(policy, &a, &[weak], &cfg),
+                Decision::Grasp { grasp, .. } if grasp == weak
+            ));
+        }
+        // An uncertain hierarchy: DUQIM-Net would view, but not here.
+        let unsure = Adjacency::from_slice(2, &[0.0, 0.5, 0.0, 0.0]).unwrap();
+        assert!(!matches!(
+            unpenalised(Policy::Duqim, &unsure, &[weak], &cfg),
+            Decision::View { .. }
+        ));
     }
 }
