@@ -475,8 +475,7 @@ impl<'a> Episode<'a> {
         round.last_resort = true;
         let cfg = self.cfg;
         let a = round.posterior.adjacency();
-        let raw = round.scene.grasps().to_vec();
-        match unpenalised(cfg.policy, &a, &raw, &cfg.decision) {
+        match unpenalised(cfg.policy, &a, round.scene.grasps(), &cfg.decision) {
             Decision::Grasp {
                 grasp,
                 p_safe,
