@@ -581,3 +581,72 @@ position = [0.5, 0.1, 0.031]
         "best first"
     );
 }
+
+/// A bottle fallen against the bin's corner, resting on the rim with its
+/// upper end over it (as piles leave them). The middle of its top lies
+/// within a pad's width of both walls; a few centimetres down its length the
+/// same grasp across it fits.
+#[test]
+fn a_bottle_leaning_into_a_corner_is_grasped_across_it_lower_down() {
+    use duqim_perception::grasp::{HeightMap, candidates_in_box};
+    use duqim_shared::panda::limits::GRASP_OPENING_MARGIN;
+    use glam::DQuat;
+
+    // Tipped 35° towards the corner at (0.33, 0.22) from 15 cm away; it
+    // settles against the rim.
+    let mut world = World::from_toml(
+        r#"
+[[objects]]
+name = "bottle"
+shape = "cylinder"
+half_extents = [0.025, 0.025, 0.069]
+position = [0.3936, 0.1564, 0.0829]
+rpy = [0.0, -0.6109, -0.7854]
+mass = 0.3
+"#,
+        "leaning",
+    )
+    .unwrap();
+    world.settle(3.0).unwrap();
+    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let cam = CameraConfig::d435_like(320, 240);
+    let f = render(&world.snapshot(), &pose, &cam, 3);
+    let bytes = f.rgbd_bytes();
+    let header = frame_header(&cam, 1, 0, 0, &pose);
+    let truth = f.seen(world.ground_truth(), 1);
+    let bottle = truth.objects[0];
+    let axis = DQuat::from_array(bottle.pose.orientation) * DVec3::Z;
+    let tilt = axis.z.abs().acos().to_degrees();
+    assert!((45.0..70.0).contains(&tilt), "the bottle leans {tilt:.0}°");
+    let view = FrameView::new(header, &bytes).unwrap();
+    let seen = Oracle::new(OracleConfig::default())
+        .unwrap()
+        .estimate(&truth, &header)
+        .unwrap();
+    let cfg = GraspConfig::default();
+    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+    let g = candidates_in_box(&view, &map, &seen.boxes[0], 0, &cfg);
+    let best = g.first().expect("a grasp on the leaning bottle");
+    let p = best.pose.to_affine();
+    let closing = p.matrix3.y_axis;
+    let along = axis.truncate().normalize();
+    assert!(
+        closing.truncate().dot(along).abs() < 0.25,
+        "closing {closing:?} across the bottle's axis {along:?}"
+    );
+    let opening = f64::from(best.width) + GRASP_OPENING_MARGIN;
+    assert!(
+        cfg.bin
+            .pads_inside(p.translation.truncate(), closing.truncate(), opening)
+    );
+    // Off the middle of its top towards its foot: the middle is 3–4 cm from
+    // both walls, where the pads do not fit.
+    let centre = DVec3::from_array(bottle.pose.position);
+    let upper = centre + axis * 0.069 * axis.z.signum();
+    assert!(
+        (p.translation - upper).truncate().length() > 0.05,
+        "grasp at {:?}, the upper end at {upper:?}",
+        p.translation
+    );
+    assert!(best.quality > 0.3, "quality {}", best.quality);
+}
