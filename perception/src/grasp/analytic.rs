@@ -1,15 +1,14 @@
 //! The analytic detector: for each box, the object is the connected region of
 //! the height map above the fingertip height that contains the top of the
 //! box; fingers are tried across it every 8° and along each narrowest side,
-//! at a few depths, and kept where the hand fits, at the middle of the top or,
-//! where a wall is in the way there, further along a long object.
+//! at a few depths, and kept where the hand fits.
 
 use duqim_shared::msg::{BoundingBox, GraspCandidate};
 use duqim_shared::panda::limits::{FINGER_PAD_WIDTH, GRIPPER_MAX_WIDTH};
 use glam::{DVec2, DVec3};
 
-use super::contact::{balance_factor, widest_factor};
-use super::hand::{Misfit, Placement, candidate, hand_fits};
+use super::contact::widest_factor;
+use super::hand::{Placement, candidate, hand_fits};
 use super::height_map::Window;
 use super::{GraspConfig, HeightMap};
 use crate::frame::FrameView;
@@ -58,20 +57,6 @@ fn placements(
         return Vec::new();
     };
     let window = seen_through(frame, map, b);
-    // The whole object above the floor, within reach of its top: how far a
-    // grasp may slide along it (see [`fit_along`]).
-    let floor = cfg.bin.centre.z + WHOLE_ABOVE_FLOOR;
-    let whole = convex_hull(
-        map.region(
-            &seeds,
-            &window,
-            (top - MAX_REACH).max(floor)..top + 0.005,
-            MAX_REACH,
-        )
-        .iter()
-        .map(|&i| map.centre(i))
-        .collect(),
-    );
     let mut out = Vec::new();
     // Deepest first (40, 32, 24, 17, 12, 7 mm by default): a support or
     // neighbour close below the top leaves room only for a shallower grasp.
@@ -90,7 +75,12 @@ fn placements(
         }
         // Extents along any direction are those of the convex hull.
         let xy = convex_hull(cells.iter().map(|&i| map.centre(i)).collect());
-        let extent = |axis: DVec2| span(&xy, axis);
+        let extent = |axis: DVec2| {
+            xy.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                let s = p.dot(axis);
+                (lo.min(s), hi.max(s))
+            })
+        };
         // The object's size across every direction in 1° steps; fingers are
         // tried every 8° and at each locally narrowest direction (a long
         // board closed a few degrees off its axis is held by two corners).
@@ -120,15 +110,7 @@ fn placements(
             let width = (size + cfg.width_margin).min(GRIPPER_MAX_WIDTH);
             let (blo, bhi) = extent(across);
             let centre = a * (0.5 * (lo + hi)) + across * (0.5 * (blo + bhi));
-            let Some(Fit {
-                centre,
-                top,
-                tip_z,
-                floor,
-                worst_known,
-                balance,
-            }) = fit_along(frame, map, centre, a, &whole, width, (top, depth), cfg)
-            else {
+            let Ok((floor, worst_known)) = hand_fits(map, centre, a, width, tip_z, cfg) else {
                 continue;
             };
             // The deepest fit in this direction (shallower ones reach the
@@ -161,135 +143,12 @@ fn placements(
                 tip_z,
                 support,
                 width,
-                quality: (fit * contact * reach * seen * align * balance * (0.5 + 0.5 * cover))
+                quality: (fit * contact * reach * seen * align * (0.5 + 0.5 * cover))
                     .clamp(0.0, 1.0),
             });
         }
     }
     out
-}
-
-/// Step (m) between the centres [`fit_along`] tries along the object.
-const SLIDE_STEP: f64 = 0.005;
-/// Farthest (m) [`fit_along`] slides a grasp from the middle of the top.
-const MAX_SLIDE: f64 = 0.06;
-/// Heights this little above the bin floor (m) are the floor, not the object.
-const WHOLE_ABOVE_FLOOR: f64 = 0.006;
-
-/// The length of the line through `c` along the unit `a` inside the convex
-/// polygon `hull` (0 where it misses it).
-fn chord(hull: &[DVec2], c: DVec2, a: DVec2) -> f64 {
-    let n = a.perp();
-    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-    for (i, &p) in hull.iter().enumerate() {
-        let q = hull[(i + 1) % hull.len()];
-        let (dp, dq) = ((p - c).dot(n), (q - c).dot(n));
-        if dp * dq > 0.0 || dp == dq {
-            continue;
-        }
-        let t = (p + (q - p) * (dp / (dp - dq)) - c).dot(a);
-        (lo, hi) = (lo.min(t), hi.max(t));
-    }
-    (hi - lo).max(0.0)
-}
-
-/// The extent of the points `hull` along the unit `axis`.
-fn span(hull: &[DVec2], axis: DVec2) -> (f64, f64) {
-    hull.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-        let s = p.dot(axis);
-        (lo.min(s), hi.max(s))
-    })
-}
-
-/// Where [`fit_along`] found the hand to fit.
-struct Fit {
-    centre: DVec2,
-    /// The object's top under the pads there (m).
-    top: f64,
-    tip_z: f64,
-    /// What [`hand_fits`] returned.
-    floor: f64,
-    worst_known: f64,
-    /// The quality factor for holding the object off its middle (1 at it).
-    balance: f64,
-}
-
-/// The placement closing along `a` at `depth` below the object's top: at
-/// the middle of its top `centre`, or, where a pad or the housing there meets
-/// a wall, on an object longer than it is wide, the nearest centre along it
-/// (across `a`, within the extent of its convex outline `whole` less half a
-/// pad, at most [`MAX_SLIDE`] away, where it is as wide as at the middle)
-/// where the hand fits, its fingertips `depth` below the object's top under
-/// the pads there. A bottle leaning
-/// into a corner rises towards it: its middle is within a pad's width of
-/// both walls, while a few centimetres down its length, on a lower part of
-/// it, the same grasp across it clears them (`examples/lean_probe.rs`: such
-/// a bottle had no grasp).
-#[allow(clippy::too_many_arguments)]
-fn fit_along(
-    frame: &FrameView<'_>,
-    map: &HeightMap,
-    centre: DVec2,
-    a: DVec2,
-    whole: &[DVec2],
-    width: f64,
-    (top, depth): (f64, f64),
-    cfg: &GraspConfig,
-) -> Option<Fit> {
-    let at_middle = hand_fits(map, centre, a, width, top - depth, cfg);
-    match at_middle {
-        Ok((floor, worst_known)) => {
-            return Some(Fit {
-                centre,
-                top,
-                tip_z: top - depth,
-                floor,
-                worst_known,
-                balance: 1.0,
-            });
-        }
-        Err(Misfit::PadOutsideBin | Misfit::HousingBelowRim) => {}
-        Err(_) => return None,
-    }
-    let across = a.perp();
-    let span = span(whole, across);
-    // Only along an object longer than it is wide by a pad: across a round
-    // top (an upright can), a slid grasp closes on a chord.
-    let size = width - cfg.width_margin;
-    if span.1 - span.0 < size + FINGER_PAD_WIDTH {
-        return None;
-    }
-    let here = centre.dot(across);
-    let inside = |s: f64| {
-        (span.0 + 0.5 * FINGER_PAD_WIDTH..=span.1 - 0.5 * FINGER_PAD_WIDTH).contains(&(here + s))
-    };
-    let steps = (MAX_SLIDE / SLIDE_STEP).round() as usize;
-    let half_size = 0.5 * size.max(0.0);
-    (1..=steps)
-        .flat_map(|i| [1.0, -1.0].map(|sign| sign * i as f64 * SLIDE_STEP))
-        .filter(|&s| inside(s))
-        .find_map(|s| {
-            let c = centre + across * s;
-            // The object as wide there as at the middle (3 mm either side).
-            if chord(whole, c, a) < size - 0.006 {
-                return None;
-            }
-            let (local, known) = map.max_in(c, a, half_size, 0.5 * FINGER_PAD_WIDTH);
-            if known == 0.0 || local < top - MAX_REACH {
-                return None;
-            }
-            let local = local.min(top);
-            let tip_z = local - depth;
-            let (floor, worst_known) = hand_fits(map, c, a, width, tip_z, cfg).ok()?;
-            Some(Fit {
-                centre: c,
-                top: local,
-                tip_z,
-                floor,
-                worst_known,
-                balance: balance_factor(frame, c, a, local),
-            })
-        })
 }
 
 /// The object's top (98th percentile of the heights seen in the inset box) and
@@ -408,22 +267,5 @@ mod tests {
             assert_eq!(ext(&hull), ext(&pts));
         }
         assert_eq!(convex_hull(vec![DVec2::ZERO]).len(), 1);
-    }
-
-    #[test]
-    fn a_chord_is_the_part_of_the_line_inside_the_hull() {
-        // A 10 × 4 square-cornered outline.
-        let hull = [
-            DVec2::new(0.0, 0.0),
-            DVec2::new(10.0, 0.0),
-            DVec2::new(10.0, 4.0),
-            DVec2::new(0.0, 4.0),
-        ];
-        assert!((chord(&hull, DVec2::new(3.0, 1.0), DVec2::Y) - 4.0).abs() < 1e-12);
-        assert!((chord(&hull, DVec2::new(3.0, 1.0), DVec2::X) - 10.0).abs() < 1e-12);
-        let diagonal = DVec2::new(1.0, 1.0).normalize();
-        assert!((chord(&hull, DVec2::new(2.0, 2.0), diagonal) - 4.0 * 2f64.sqrt()).abs() < 1e-9);
-        assert_eq!(chord(&hull, DVec2::new(3.0, 7.0), DVec2::X), 0.0);
-        assert_eq!(span(&hull, DVec2::X), (0.0, 10.0));
     }
 }
