@@ -465,10 +465,12 @@ position = [0.5, -0.046, 0.025]
     // (The boxes, 10 cm long and 7 mm from the bottle, fit no grasp.)
 }
 
-/// An upright can 2 cm from the near wall, and network maps whose every pixel
-/// closes towards that wall: the hand fits none of the network's peaks there,
-/// and the analytic detector fills in a grasp along the wall; an object the
-/// network already grasps gets nothing added.
+/// An upright can against the near wall, its top below the rim, and network
+/// maps whose every pixel closes towards that wall: the hand fits none of the
+/// network's peaks there (a pad would come down on the wall; a taller can's
+/// top, above the rim, could be closed on over it), and the analytic detector
+/// fills in a grasp along the wall; an object the network already grasps gets
+/// nothing added.
 #[test]
 fn where_the_hand_fits_none_of_the_networks_grasps_the_analytic_detector_fills_in() {
     use duqim_perception::grasp::{HeightMap, fill_in};
@@ -479,8 +481,8 @@ fn where_the_hand_fits_none_of_the_networks_grasps_the_analytic_detector_fills_i
 [[objects]]
 name = "can"
 shape = "cylinder"
-half_extents = [0.027, 0.027, 0.038]
-position = [0.3575, 0.0, 0.049]
+half_extents = [0.027, 0.027, 0.028]
+position = [0.3575, 0.0, 0.039]
 [[objects]]
 name = "cube"
 shape = "box"
@@ -514,7 +516,7 @@ position = [0.5, 0.1, 0.031]
         (qv - pv).atan2(qu - pu) as f32
     };
     // Peaks at the objects' tops, falling off by 0.01 a pixel.
-    let tops: Vec<(f64, f64)> = [DVec3::new(0.3575, 0.0, 0.087), DVec3::new(0.5, 0.1, 0.051)]
+    let tops: Vec<(f64, f64)> = [DVec3::new(0.3575, 0.0, 0.067), DVec3::new(0.5, 0.1, 0.051)]
         .iter()
         .map(|&p| {
             r.header

@@ -59,6 +59,16 @@ impl Container {
                 .all(|corner| self.contains_xy(corner.extend(0.0), PAD_WALL_CLEARANCE))
         })
     }
+
+    /// Whether the pads of that grasp clear the walls with the fingertips at
+    /// `tip_z`: inside them ([`Self::pads_inside`]), or anywhere with the
+    /// fingertips [`PAD_WALL_CLEARANCE`] above the rim, where the pads pass
+    /// over a wall (the upper end of a bottle that fell against the bin's side
+    /// and rests on its rim). Perception proposes only such grasps and the
+    /// planner checks again before it moves.
+    pub fn pads_clear(&self, centre: DVec2, closing: DVec2, opening: f64, tip_z: f64) -> bool {
+        tip_z >= self.rim_z() + PAD_WALL_CLEARANCE || self.pads_inside(centre, closing, opening)
+    }
 }
 
 /// Least gap (m) between a finger pad's outer face and a bin wall for a
@@ -298,5 +308,10 @@ mod tests {
         let by_wall = c + DVec2::new(0.0, BIN.half_inner[1] - 0.02);
         assert!(!BIN.pads_inside(by_wall, diagonal, 0.02));
         assert!(BIN.pads_inside(by_wall, DVec2::X, 0.02));
+        // Over the wall, the fingertips above the rim: clear; at it: not.
+        let rim = BIN.rim_z();
+        assert!(BIN.pads_clear(by_wall, diagonal, 0.02, rim + PAD_WALL_CLEARANCE));
+        assert!(!BIN.pads_clear(by_wall, diagonal, 0.02, rim));
+        assert!(BIN.pads_clear(by_wall, DVec2::X, 0.02, BIN.centre.z));
     }
 }

@@ -1,6 +1,6 @@
 //! The Franka Hand against the height map: whether a top-down placement fits
-//! (pads inside the bin and free down to their tips, housing clear of what is
-//! under it) and its message form. The analytic detector and the grasp
+//! (pads inside the bin or above its rim and free down to their tips, housing
+//! clear of what is under it) and its message form. The analytic detector and the grasp
 //! network's decoder both go through here, so both propose only grasps the
 //! hand can make.
 
@@ -20,7 +20,7 @@ use crate::frame::FrameView;
 pub enum Misfit {
     /// The grasp pixel has no depth reading, or its angle does not map onto the base frame.
     Unseen,
-    /// A pad's outer face would cross a wall of the bin.
+    /// A pad's outer face would cross a wall of the bin below its rim.
     PadOutsideBin,
     /// Something stands above the fingertips where a pad comes down.
     PadOnSomething,
@@ -71,7 +71,7 @@ pub(crate) struct Placement {
 
 /// Whether the Franka Hand fits a top-down grasp at `centre` (base xy)
 /// closing along `a` with `width`, fingertips at `tip_z`: both pads (opened
-/// [`GRASP_OPENING_MARGIN`] wider) inside the bin and free of anything above
+/// [`GRASP_OPENING_MARGIN`] wider) inside the bin or above its rim, free of anything above
 /// the tips, and the housing clear of everything under it (the rim where it
 /// reaches over a wall). Returns the highest surface seen under the pads
 /// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions,
@@ -87,9 +87,9 @@ pub(crate) fn hand_fits(
     let across = a.perp();
     let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     // The bin is part of the cell, known without seeing it: pads whose
-    // outer faces would cross a wall are not tried (a wall hidden
-    // behind the object reads as free in the height map).
-    if !cfg.bin.pads_inside(centre, a, opening) {
+    // outer faces would cross a wall below the rim are not tried (a wall
+    // hidden behind the object reads as free in the height map).
+    if !cfg.bin.pads_clear(centre, a, opening, tip_z) {
         return Err(Misfit::PadOutsideBin);
     }
     // Each pad: its thickness beyond the opening, its width across, 2 mm slack.
@@ -209,6 +209,9 @@ mod tests {
             hand_fits(&bin_map(None, 0.0), wall, DVec2::X, width, tip, &cfg),
             Err(Misfit::PadOutsideBin)
         );
+        // The same with the fingertips above the rim: the pads pass over it.
+        let over = cfg.bin.rim_z() + 0.005;
+        assert!(hand_fits(&bin_map(None, 0.0), wall, DVec2::X, width, over, &cfg).is_ok());
         // Along the wall instead, deep: the housing reaches over the rim below it.
         assert_eq!(
             hand_fits(

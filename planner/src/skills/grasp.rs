@@ -90,11 +90,16 @@ pub fn execute_grasp(
     let at = pose.translation;
     let open = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
     let closing_xy = DVec2::new(closing.x, closing.y);
-    if !cell.bin.pads_inside(at.truncate(), closing_xy, open) {
-        return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
-    }
     // Fingertips at least 2 mm above the bin floor.
     let grasp_z = at.z.max(cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.002);
+    if !cell.bin.pads_clear(
+        at.truncate(),
+        closing_xy,
+        open,
+        grasp_z - FINGERTIP_BELOW_TCP,
+    ) {
+        return Ok(GraspOutcome::Skipped("fingers would hit a bin wall".into()));
+    }
     let pre_z = (grasp_z + 0.12).max(cell.bin.rim_z() + 0.06);
     let lift_z = cell.bin.rim_z() + 0.15;
     let seed = robot.state()?.q;
