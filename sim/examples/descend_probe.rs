@@ -4,8 +4,8 @@
 //! `cargo run --release -p duqim-sim --example descend_probe -- X Y ANGLE Z WIDTH`.
 
 use duqim_shared::msg::{GripperAction, GripperCommand};
-use duqim_shared::panda::{self, Joints, PandaModel, READY};
-use duqim_sim::probe::joint_impedance as impedance;
+use duqim_shared::panda::{self, PandaModel, READY};
+use duqim_sim::probe::hold;
 use duqim_sim::world::World;
 use glam::{DMat3, DVec3};
 
@@ -37,22 +37,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         0.1,
         0.0,
     ))?;
-    let run = |w: &mut World, qd: &Joints, ms: usize| -> Result<(), Box<dyn std::error::Error>> {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().ok_or("no arm")?;
-            w.set_torques(&impedance(&model, &q, &dq, qd))?;
-            w.step()?;
-        }
-        Ok(())
-    };
-    run(&mut w, &pre, 800)?;
+    hold(&mut w, &model, &pre, 800)?;
     // Straight down, as the planner's approach (IK every millimetre).
     let mut seed = pre;
     for k in 1..=1500 {
         let s = k as f64 / 1500.0;
         let qd = panda::solve_ik(&pose(z + 0.12 * (1.0 - s)), &seed, &cfg)?.q;
         seed = qd;
-        run(&mut w, &qd, 1)?;
+        hold(&mut w, &model, &qd, 1)?;
         if (k % 150 == 0 || (900..1100).contains(&k) && k % 20 == 0)
             && std::env::var_os("PROBE_VERBOSE").is_some()
         {
@@ -70,7 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let _ = low;
-    run(&mut w, &seed, 600)?;
+    hold(&mut w, &model, &seed, 600)?;
     if std::env::var_os("PROBE_VERBOSE").is_some() {
         let (q, _) = w.arm_state().ok_or("no arm")?;
         for (p, what) in w.robot_contacts() {

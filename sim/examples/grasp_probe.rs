@@ -8,7 +8,7 @@
 
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY};
-use duqim_sim::probe::{joint_impedance as impedance, top_down};
+use duqim_sim::probe::{hold, top_down};
 use duqim_sim::world::World;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -54,36 +54,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut open = GripperCommand::new(1, GripperAction::Move, 2.0 * r + 0.02, 0.1, 0.0);
         open.epsilon_inner = 0.005;
         w.gripper_command(&open)?;
-        let run =
-            |w: &mut World, qd: &Joints, ms: usize| -> Result<(), Box<dyn std::error::Error>> {
-                for _ in 0..ms {
-                    let (q, dq) = w.arm_state().ok_or("no arm")?;
-                    w.set_torques(&impedance(&model, &q, &dq, qd))?;
-                    w.step()?;
-                }
-                Ok(())
-            };
-        run(&mut w, &pre, 500)?;
+        hold(&mut w, &model, &pre, 500)?;
         for k in 1..=1000 {
             let s = k as f64 / 1000.0;
             let qd: Joints = core::array::from_fn(|i| pre[i] + s * (grasp[i] - pre[i]));
-            run(&mut w, &qd, 1)?;
+            hold(&mut w, &model, &qd, 1)?;
         }
-        run(&mut w, &grasp, 300)?;
+        hold(&mut w, &model, &grasp, 300)?;
         let target = (2.0 * r + 0.012 - 0.012).max(0.0);
         let mut cmd = GripperCommand::new(2, GripperAction::Grasp, target, 0.05, force);
         cmd.epsilon_inner = target;
         cmd.epsilon_outer = 0.02;
         w.gripper_command(&cmd)?;
-        run(&mut w, &grasp, 1000)?;
+        hold(&mut w, &model, &grasp, 1000)?;
         let (width, grasped, _) = w.gripper_state().ok_or("no hand")?;
         let z_closed = w.object_position(0).ok_or("lost")?.z as f64;
         for k in 1..=1000 {
             let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / 1000.0).cos();
             let qd: Joints = core::array::from_fn(|i| grasp[i] + s * (lifted[i] - grasp[i]));
-            run(&mut w, &qd, 1)?;
+            hold(&mut w, &model, &qd, 1)?;
         }
-        run(&mut w, &lifted, 200)?;
+        hold(&mut w, &model, &lifted, 200)?;
         let z_lift = w.object_position(0).ok_or("lost")?.z as f64;
         // Joint 1 by 1 rad in 1.2 s, smooth (about the carry's 0.4 speed).
         let swing_ms: usize = std::env::var("SWING_MS")
@@ -94,11 +85,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / swing_ms as f64).cos();
             let mut qd = lifted;
             qd[0] += s;
-            run(&mut w, &qd, 1)?;
+            hold(&mut w, &model, &qd, 1)?;
         }
         let mut qd = lifted;
         qd[0] += 1.0;
-        run(&mut w, &qd, 500)?;
+        hold(&mut w, &model, &qd, 500)?;
         let (q, _) = w.arm_state().ok_or("no arm")?;
         let tcp = panda::tcp_pose(&q).translation;
         let p = w.object_position(0).ok_or("lost")?.as_dvec3();

@@ -11,7 +11,7 @@
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY, limits::FINGERTIP_BELOW_TCP};
 use duqim_shared::workcell::BIN;
-use duqim_sim::probe::joint_impedance as impedance;
+use duqim_sim::probe::hold;
 use duqim_sim::world::World;
 use glam::{DAffine3, DMat3, DQuat, DVec2, DVec3};
 
@@ -81,36 +81,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pre = ik(start, high, &READY)?;
     w.add_arm(&model, &pre)?;
     w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0))?;
-    let run = |w: &mut World, qd: &Joints, ms: usize| -> Result<(), Box<dyn std::error::Error>> {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().ok_or("no arm")?;
-            w.set_torques(&impedance(&model, &q, &dq, qd))?;
-            w.step()?;
-        }
-        Ok(())
-    };
-    run(&mut w, &pre, 800)?;
+    hold(&mut w, &model, &pre, 800)?;
     let mut q = pre;
     let steps = ((high - tcp_z) * 1e3) as usize;
     for k in 1..=steps {
         q = ik(start, high - k as f64 * 1e-3, &q)?;
-        run(&mut w, &q, 20)?;
+        hold(&mut w, &model, &q, 20)?;
     }
     q = ik(start, tcp_z, &q)?;
-    run(&mut w, &q, 300)?;
+    hold(&mut w, &model, &q, 300)?;
     let mut z = tcp_z;
     for k in 1..=70 {
         z = (z - descent * 1e-3).max(floor_tcp);
         q = ik(start + away * (k as f64 * 1e-3), z, &q)?;
-        run(&mut w, &q, 10)?;
+        hold(&mut w, &model, &q, 10)?;
     }
-    run(&mut w, &q, 300)?;
+    hold(&mut w, &model, &q, 300)?;
     let end = start + away * 0.07;
     for k in 1..=((high - z) * 1e3) as usize {
         q = ik(end, z + k as f64 * 1e-3, &q)?;
-        run(&mut w, &q, 5)?;
+        hold(&mut w, &model, &q, 5)?;
     }
-    run(&mut w, &q, 1500)?;
+    hold(&mut w, &model, &q, 1500)?;
     let (p1, top1, t1) = lie(&mut w);
     let gap = |p: DVec3| {
         let d = p.truncate() - BIN.centre.truncate();

@@ -11,7 +11,7 @@
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY, limits::FINGERTIP_BELOW_TCP};
 use duqim_shared::workcell::BIN;
-use duqim_sim::probe::{joint_impedance as impedance, top_down};
+use duqim_sim::probe::{hold, top_down};
 use duqim_sim::world::World;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -54,25 +54,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pre = ik(sx, high, &READY)?;
     w.add_arm(&model, &pre)?;
     w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0))?;
-    let run = |w: &mut World, qd: &Joints, ms: usize| -> Result<(), Box<dyn std::error::Error>> {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().ok_or("no arm")?;
-            w.set_torques(&impedance(&model, &q, &dq, qd))?;
-            w.step()?;
-        }
-        Ok(())
-    };
-    run(&mut w, &pre, 800)?;
+    hold(&mut w, &model, &pre, 800)?;
     // Down, then along +x, then up: each a straight line of IK points 1 mm
     // apart, 20 ms per mm down (5 cm/s), 10 ms per mm along (10 cm/s).
     let mut q = pre;
     let steps = ((high - tcp_z) * 1e3) as usize;
     for k in 1..=steps {
         q = ik(sx, high - k as f64 * 1e-3, &q)?;
-        run(&mut w, &q, 20)?;
+        hold(&mut w, &model, &q, 20)?;
     }
     q = ik(sx, tcp_z, &q)?;
-    run(&mut w, &q, 300)?;
+    hold(&mut w, &model, &q, 300)?;
     if std::env::var("TRACE").is_ok() {
         let (qa, _) = w.arm_state().ok_or("no arm")?;
         let t = panda::tcp_pose(&qa).translation;
@@ -97,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for k in 1..=70 {
         let rise = ramp * ((k as f64 - 35.0) / 35.0).max(0.0);
         q = ik(sx + k as f64 * 1e-3, tcp_z + rise, &q)?;
-        run(&mut w, &q, 10)?;
+        hold(&mut w, &model, &q, 10)?;
         if trace && k % 10 == 0 {
             let (qa, _) = w.arm_state().ok_or("no arm")?;
             let t = panda::tcp_pose(&qa).translation;
@@ -112,12 +104,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
     }
-    run(&mut w, &q, 300)?;
+    hold(&mut w, &model, &q, 300)?;
     for k in 1..=steps {
         q = ik(sx + 0.07, tcp_z + ramp + k as f64 * 1e-3, &q)?;
-        run(&mut w, &q, 5)?;
+        hold(&mut w, &model, &q, 5)?;
     }
-    run(&mut w, &q, 1000)?;
+    hold(&mut w, &model, &q, 1000)?;
     let p = w.object_position(0).ok_or("lost")?.as_dvec3();
     println!(
         "start x {:.3} (wall gap {:.1} mm), fingertip x {:.3} z {:.3}; end x {:.3} y {:.3} z {:.3}: moved {:.1} mm away from the wall",

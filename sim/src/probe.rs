@@ -1,8 +1,11 @@
 //! Driving the simulated arm without the controller process, for the
-//! simulator's tests and the probes in `examples/`: a joint impedance law
-//! and the top-down TCP pose they aim at.
+//! simulator's tests and the probes in `examples/`: a joint impedance law,
+//! stepping the world under it, and the top-down TCP pose they aim at.
 
 use duqim_shared::panda::{Joints, PandaModel};
+
+use crate::error::{Result, SimError};
+use crate::world::World;
 
 /// Joint impedance with gravity compensation at Franka's default gains:
 /// the torques that pull the arm at `q`, moving at `dq`, towards `qd`.
@@ -11,6 +14,19 @@ pub fn joint_impedance(model: &PandaModel, q: &Joints, dq: &Joints, qd: &Joints)
     const D: Joints = [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0];
     let g = model.gravity(q);
     core::array::from_fn(|i| g[i] + K[i] * (qd[i] - q[i]) - D[i] * dq[i])
+}
+
+/// Steps `world` `ms` times (1 ms each) with the arm pulled towards `qd` by
+/// [`joint_impedance`]; a world without an arm is a set-up error.
+pub fn hold(world: &mut World, model: &PandaModel, qd: &Joints, ms: usize) -> Result<()> {
+    for _ in 0..ms {
+        let (q, dq) = world.arm_state().ok_or_else(|| {
+            SimError::Config("the probe's world has no arm: call add_arm first".into())
+        })?;
+        world.set_torques(&joint_impedance(model, &q, &dq, qd))?;
+        world.step()?;
+    }
+    Ok(())
 }
 
 /// The TCP at `(x, y, z)` pointing down, fingers closing along base y.
