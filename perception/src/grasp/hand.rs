@@ -1,8 +1,8 @@
 //! The Franka Hand against the height map: whether a top-down placement fits
 //! (pads inside the bin or above its rim and free down to their tips, housing
-//! clear of what is under it) and its message form. The analytic detector and the grasp
-//! network's decoder both go through here, so both propose only grasps the
-//! hand can make.
+//! clear of what is under it) and its message form. The analytic detector and
+//! the grasp network's decoder both go through here, so both propose only
+//! grasps the hand can make.
 
 use duqim_shared::msg::{GraspCandidate, Pose};
 use duqim_shared::panda::limits::{
@@ -71,9 +71,9 @@ pub(crate) struct Placement {
 
 /// Whether the Franka Hand fits a top-down grasp at `centre` (base xy)
 /// closing along `a` with `width`, fingertips at `tip_z`: both pads (opened
-/// [`GRASP_OPENING_MARGIN`] wider) inside the bin or above its rim, free of anything above
-/// the tips, and the housing clear of everything under it (the rim where it
-/// reaches over a wall). Returns the highest surface seen under the pads
+/// [`GRASP_OPENING_MARGIN`] wider) inside the bin or above its rim, free of
+/// anything above the tips, and the housing clear of everything under it (the
+/// rim where it reaches over a wall). Returns the highest surface seen under the pads
 /// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions,
 /// or the first check that failed.
 pub(crate) fn hand_fits(
