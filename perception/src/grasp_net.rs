@@ -286,6 +286,15 @@ fn placement(
     // The top near the centre, robust to the pixel being on an edge.
     let (top, known) = map.max_in(centre, closing, 0.004, 0.004);
     let top = if known > 0.0 { top.max(p.z) } else { p.z };
+    // A peak whose own pixel sees a surface below the deepest fingertips,
+    // with the top taken from a taller neighbour's edge within the window,
+    // is beside that object: the closing line misses its top, and the pads
+    // would meet its side off the axis and squeeze it out (hierarchy scene
+    // 100: a standing bottle and a cup grasped 2-3 cm off their axes on the
+    // support beside them, slipped or missed in every run).
+    if top - p.z > cfg.max_depth {
+        return Err(Misfit::BesideTop);
+    }
     let depths = [1.0, 0.8, 0.6, 0.43, 0.3]
         .map(|f| cfg.max_depth * f)
         .into_iter()

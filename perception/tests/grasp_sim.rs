@@ -583,3 +583,86 @@ position = [0.5, 0.1, 0.031]
         "best first"
     );
 }
+
+/// A grasp-map peak on the support beside a standing bottle, where the
+/// height window's top is the bottle's edge, is not offered: the pads would
+/// close on the bottle's side off its axis (hierarchy scene 100). The same
+/// closing direction at the bottle's own top is.
+#[test]
+fn a_peak_beside_a_taller_object_is_not_grasped_there() {
+    use duqim_perception::grasp::HeightMap;
+    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
+    use duqim_shared::grasp::WIDTH_SCALE;
+
+    let scene = r#"
+[[objects]]
+name = "package"
+shape = "box"
+half_extents = [0.06, 0.03, 0.027]
+position = [0.5, 0.1, 0.037]
+[[objects]]
+name = "bottle"
+shape = "cylinder"
+half_extents = [0.023, 0.023, 0.055]
+position = [0.5, 0.11, 0.1195]
+"#;
+    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let r = rendered(scene, pose);
+    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let seen = Oracle::new(OracleConfig::default())
+        .unwrap()
+        .estimate(&r.truth, &r.header)
+        .unwrap();
+    let (w, h) = (view.width(), view.height());
+    let n = w * h;
+    let cam = *view.camera();
+    let project = |p: DVec3| {
+        r.header
+            .intrinsics
+            .project(cam.inverse().transform_point3(p))
+            .unwrap()
+    };
+    // The image angle of the base frame's x at the bottle.
+    let closing_x = {
+        let (pu, pv) = project(DVec3::new(0.5, 0.11, 0.17));
+        let (qu, qv) = project(DVec3::new(0.52, 0.11, 0.17));
+        (qv - pv).atan2(qu - pu) as f32
+    };
+    let cfg = GraspConfig::default();
+    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+    // One peak at `at`, falling off by 0.01 a pixel; 6 cm opening along x.
+    let grasps_peaked_at = |at: DVec3| {
+        let (tu, tv) = project(at);
+        let mut maps = vec![0.0f32; 4 * n];
+        for i in 0..n {
+            let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+            maps[i] = (0.9 - 0.01 * (u - tu).hypot(v - tv)).max(0.0) as f32;
+            maps[n + i] = (2.0 * closing_x).cos();
+            maps[2 * n + i] = (2.0 * closing_x).sin();
+            maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
+        }
+        grasps_from_maps(
+            &view,
+            &map,
+            &maps,
+            &seen.boxes,
+            &cfg,
+            &MapGraspConfig::default(),
+        )
+    };
+    let near = |g: &duqim_shared::msg::GraspCandidate, x: f64, y: f64| {
+        let t = g.pose.to_affine().translation;
+        (t.x - x).hypot(t.y - y) < 0.006
+    };
+    let on_top = grasps_peaked_at(DVec3::new(0.5, 0.11, 0.175));
+    assert!(
+        on_top.iter().any(|g| near(g, 0.5, 0.11)),
+        "the bottle's own top is grasped: {on_top:?}"
+    );
+    // On the package's top, 2.6 cm from the bottle's axis (3 mm from its side).
+    let beside = grasps_peaked_at(DVec3::new(0.5, 0.084, 0.064));
+    assert!(
+        !beside.iter().any(|g| near(g, 0.5, 0.084)),
+        "no grasp centred beside the bottle: {beside:?}"
+    );
+}

@@ -1,4 +1,4 @@
-//! Lists the settled objects of generated scenes (family, size, tilt, height,
+//! Lists the settled objects of generated scenes (family, size, tilt, position,
 //! how far settling moved it from where it spawned, what it supports):
 //! `cargo run --release -p duqim-sim --example scene_inventory -- random 100 109 [RUN]`.
 
@@ -11,7 +11,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let first: u64 = args.get(2).map_or(Ok(100), |s| s.parse())?;
     let last: u64 = args.get(3).map_or(Ok(first), |s| s.parse())?;
     let run: u64 = args.get(4).map_or(Ok(0), |s| s.parse())?;
-    println!("seed\tid\tfamily\tshape\thalf_extents\ttilt_deg\tz\tmoved_mm\tfragile\tsupports");
+    println!(
+        "seed\tid\tfamily\tshape\thalf_extents\ttilt_deg\tx\ty\tz\tmoved_mm\tfragile\tsupports"
+    );
     for seed in first..=last {
         let scene = generate(family, seed, &default_catalogue(), family.default_counts())?;
         let scene = scene.rebuilt(run);
@@ -27,13 +29,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let spawn = scene.objects[i].position.as_dvec3();
             let moved = 1000.0 * spawn.distance(glam::DVec3::from_array(o.pose.position));
             println!(
-                "{seed}\t{}\t{}\t{:?}\t{:.3},{:.3},{:.3}\t{tilt:.0}\t{:.3}\t{moved:.0}\t{}\t{supports}",
+                "{seed}\t{}\t{}\t{:?}\t{:.3},{:.3},{:.3}\t{tilt:.0}\t{:.3}\t{:.3}\t{:.3}\t{moved:.0}\t{}\t{supports}",
                 o.id,
                 spec.family,
                 spec.shape,
                 o.half_extents[0],
                 o.half_extents[1],
                 o.half_extents[2],
+                o.pose.position[0],
+                o.pose.position[1],
                 o.pose.position[2],
                 spec.fragile
             );

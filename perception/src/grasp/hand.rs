@@ -20,6 +20,10 @@ use crate::frame::FrameView;
 pub enum Misfit {
     /// The grasp pixel has no depth reading, or its angle does not map onto the base frame.
     Unseen,
+    /// The grasp pixel sees a surface lower than the fingertips could reach
+    /// on the top beside it: the pixel lies off the object, and the pads
+    /// would close on its edge.
+    BesideTop,
     /// A pad's outer face would cross a wall of the bin below its rim.
     PadOutsideBin,
     /// Something stands above the fingertips where a pad comes down.
@@ -32,8 +36,9 @@ pub enum Misfit {
 
 impl Misfit {
     /// Every reason, in check order.
-    pub const ALL: [Misfit; 5] = [
+    pub const ALL: [Misfit; 6] = [
         Misfit::Unseen,
+        Misfit::BesideTop,
         Misfit::PadOutsideBin,
         Misfit::PadOnSomething,
         Misfit::HousingBelowRim,
@@ -44,6 +49,7 @@ impl Misfit {
     pub fn name(self) -> &'static str {
         match self {
             Misfit::Unseen => "unseen",
+            Misfit::BesideTop => "pixel beside the top",
             Misfit::PadOutsideBin => "pad outside the bin",
             Misfit::PadOnSomething => "pad on something",
             Misfit::HousingBelowRim => "housing below the rim",
@@ -243,7 +249,7 @@ mod tests {
             hand_fits(&beside, mid, DVec2::X, width, tip, &cfg),
             Err(Misfit::HousingOnSomething)
         );
-        assert_eq!(Misfit::ALL.len(), 5);
+        assert_eq!(Misfit::ALL.len(), 6);
         assert!(Misfit::ALL.windows(2).all(|w| w[0] < w[1]));
     }
 }
