@@ -582,6 +582,27 @@ position = [0.5, 0.1, 0.031]
         g.windows(2).all(|p| p[0].quality >= p[1].quality),
         "best first"
     );
+    // Where the network's grasps on the cube all rate below what the planner
+    // acts on, the detector's are added beside them.
+    let mut weak: Vec<_> = g.iter().filter(|c| c.object != can).copied().collect();
+    let cube = weak[0].object;
+    for c in &mut weak {
+        c.quality = 0.5 * duqim_shared::grasp::Q_TH;
+    }
+    let n_weak = weak.len();
+    fill_in(&view, &map, &seen.boxes, &cfg, &mut weak);
+    let strong = weak
+        .iter()
+        .filter(|c| c.object == cube && c.quality >= duqim_shared::grasp::Q_TH)
+        .count();
+    assert!(strong > 0, "the detector fills in the weakly rated cube");
+    assert!(
+        weak.iter()
+            .filter(|c| c.quality == 0.5 * duqim_shared::grasp::Q_TH)
+            .count()
+            == n_weak,
+        "the network's weak grasps stay"
+    );
 }
 
 /// A grasp-map peak on the support beside a standing bottle, where the

@@ -63,7 +63,7 @@ impl Default for DecisionConfig {
         Self {
             h_th: 0.45,
             safe_threshold: 0.5,
-            q_th: 0.05,
+            q_th: duqim_shared::grasp::Q_TH,
             max_views: 3,
             push_below: PUSH_BELOW,
         }

@@ -14,6 +14,12 @@ use crate::msg::Intrinsics;
 /// Unit of the width map: a value of 1 is this opening (m).
 pub const WIDTH_SCALE: f64 = 0.1;
 
+/// Grasps rated below this quality are not acted on (the planner's default
+/// q_th). Perception's analytic fill-in serves every object whose network
+/// grasps all fall below it, so that an object the network rates poorly
+/// still gets the detector's grasps beside them.
+pub const Q_TH: f32 = 0.05;
+
 /// Planes of a grasp map, in order.
 pub const MAP_PLANES: usize = 4;
 

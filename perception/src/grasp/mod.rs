@@ -15,6 +15,7 @@
 //!   stroke, with a shallow contact, pads only partly on the object and unseen
 //!   space under them.
 
+use duqim_shared::grasp::Q_TH;
 use duqim_shared::msg::{BoundingBox, GraspCandidate};
 use duqim_shared::workcell::{self, Container};
 
@@ -100,12 +101,15 @@ pub fn grasps(
 }
 
 /// Adds the analytic detector's grasps for every box that `found` (the
-/// grasp network's) has none for, and sorts all best first.
+/// grasp network's) has none for of quality [`Q_TH`] or more, and sorts all
+/// best first.
 ///
 /// The network predicts one closing angle per pixel; where the hand fits
 /// none of its peaks at that angle (an upright can by a wall, the network
-/// closing towards the wall), the analytic detector searches the object's
-/// own directions on the same height map, with its own quality.
+/// closing towards the wall), or fits them only where they rate below what
+/// the planner acts on, the analytic detector searches the object's own
+/// directions on the same height map, with its own quality. The network's
+/// weak grasps stay beside them.
 pub fn fill_in(
     frame: &FrameView<'_>,
     map: &HeightMap,
@@ -114,7 +118,10 @@ pub fn fill_in(
     found: &mut Vec<GraspCandidate>,
 ) {
     for (k, b) in boxes.iter().enumerate() {
-        if found.iter().any(|g| g.object == k as i32) {
+        if found
+            .iter()
+            .any(|g| g.object == k as i32 && g.quality >= Q_TH)
+        {
             continue;
         }
         let more = candidates_in_box(frame, map, b, k as i32, cfg);
