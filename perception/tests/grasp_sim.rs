@@ -687,3 +687,92 @@ position = [0.5, 0.11, 0.1195]
         "no grasp centred beside the bottle: {beside:?}"
     );
 }
+
+/// A tall box by a wall whose network grasps fit only over the wall (the
+/// fingertips above the rim, a shallow hold) also gets the analytic
+/// detector's grasps inside the walls, deeper.
+#[test]
+fn where_the_networks_grasps_fit_only_over_a_wall_the_analytic_detector_fills_in() {
+    use duqim_perception::grasp::{HeightMap, fill_in};
+    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
+    use duqim_shared::grasp::WIDTH_SCALE;
+    use duqim_shared::panda::limits::{GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+    use duqim_shared::workcell::BIN;
+
+    let scene = r#"
+[[objects]]
+name = "box"
+shape = "box"
+half_extents = [0.02, 0.02, 0.04]
+position = [0.625, 0.0, 0.051]
+"#;
+    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let r = rendered(scene, pose);
+    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let seen = Oracle::new(OracleConfig::default())
+        .unwrap()
+        .estimate(&r.truth, &r.header)
+        .unwrap();
+    let (w, h) = (view.width(), view.height());
+    let n = w * h;
+    let cam = *view.camera();
+    let project = |p: DVec3| {
+        r.header
+            .intrinsics
+            .project(cam.inverse().transform_point3(p))
+            .unwrap()
+    };
+    // Closing along the base frame's x (towards the wall), 6 cm opening, one
+    // peak at the box's top.
+    let (pu, pv) = project(DVec3::new(0.625, 0.0, 0.09));
+    let (qu, qv) = project(DVec3::new(0.645, 0.0, 0.09));
+    let closing_x = (qv - pv).atan2(qu - pu) as f32;
+    let mut maps = vec![0.0f32; 4 * n];
+    for i in 0..n {
+        let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+        maps[i] = (0.9 - 0.01 * (u - pu).hypot(v - pv)).max(0.0) as f32;
+        maps[n + i] = (2.0 * closing_x).cos();
+        maps[2 * n + i] = (2.0 * closing_x).sin();
+        maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
+    }
+    let cfg = GraspConfig::default();
+    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+    let mut g = grasps_from_maps(
+        &view,
+        &map,
+        &maps,
+        &seen.boxes,
+        &cfg,
+        &MapGraspConfig::default(),
+    );
+    let inside = |c: &duqim_shared::msg::GraspCandidate| {
+        let t = c.pose.to_affine();
+        let opening = (f64::from(c.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+        BIN.pads_inside(
+            t.translation.truncate(),
+            t.matrix3.y_axis.truncate().normalize(),
+            opening,
+        )
+    };
+    assert!(!g.is_empty(), "the network's grasp fits over the wall");
+    assert!(
+        g.iter()
+            .all(|c| !inside(c) && c.quality >= duqim_shared::grasp::Q_TH),
+        "every network grasp passes over the wall: {g:?}"
+    );
+    let shallowest = g
+        .iter()
+        .map(|c| c.pose.position[2])
+        .fold(f64::MAX, f64::min);
+    let n_net = g.len();
+    fill_in(&view, &map, &seen.boxes, &cfg, &mut g);
+    assert!(g.len() > n_net, "the analytic detector adds grasps");
+    let added: Vec<_> = g.iter().filter(|c| inside(c)).collect();
+    assert!(!added.is_empty(), "some inside the walls: {g:?}");
+    for c in &added {
+        assert!(
+            c.pose.position[2] < shallowest,
+            "deeper than the network's grasp over the wall"
+        );
+    }
+}

@@ -17,6 +17,7 @@
 
 use duqim_shared::grasp::Q_TH;
 use duqim_shared::msg::{BoundingBox, GraspCandidate};
+use duqim_shared::panda::limits::{GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
 use duqim_shared::workcell::{self, Container};
 
 use crate::frame::FrameView;
@@ -100,16 +101,28 @@ pub fn grasps(
     out
 }
 
+/// Whether both pads of `g`, opened as the hand opens them, lie inside the
+/// walls of `bin` (rather than passing over one above its rim).
+fn pads_inside(g: &GraspCandidate, bin: &Container) -> bool {
+    let t = g.pose.to_affine();
+    let closing = t.matrix3.y_axis.truncate();
+    let opening = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    closing
+        .try_normalize()
+        .is_some_and(|c| bin.pads_inside(t.translation.truncate(), c, opening))
+}
+
 /// Adds the analytic detector's grasps for every box that `found` (the
-/// grasp network's) has none for of quality [`Q_TH`] or more, and sorts all
-/// best first.
+/// grasp network's) has none for of quality [`Q_TH`] or more with both pads
+/// inside the bin's walls, and sorts all best first.
 ///
 /// The network predicts one closing angle per pixel; where the hand fits
 /// none of its peaks at that angle (an upright can by a wall, the network
-/// closing towards the wall), or fits them only where they rate below what
-/// the planner acts on, the analytic detector searches the object's own
-/// directions on the same height map, with its own quality. The network's
-/// weak grasps stay beside them.
+/// closing towards the wall), fits them only over a wall (the fingertips
+/// held above the rim, so only as deep as the object rises above it), or
+/// only where they rate below what the planner acts on, the analytic
+/// detector searches the object's own directions on the same height map,
+/// with its own quality. The network's grasps stay beside them.
 pub fn fill_in(
     frame: &FrameView<'_>,
     map: &HeightMap,
@@ -120,7 +133,7 @@ pub fn fill_in(
     for (k, b) in boxes.iter().enumerate() {
         if found
             .iter()
-            .any(|g| g.object == k as i32 && g.quality >= Q_TH)
+            .any(|g| g.object == k as i32 && g.quality >= Q_TH && pads_inside(g, &cfg.bin))
         {
             continue;
         }
