@@ -5,14 +5,10 @@
 use duqim_perception::frame::FrameView;
 use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
 use duqim_shared::msg::CameraFrameHeader;
-use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
+use duqim_sim::camera::{CameraConfig, frame_header, render};
 use duqim_sim::world::World;
-use glam::{DAffine3, DVec3};
 
-/// The observation pose of the episodes: above the bin, looking down.
-pub fn observation_pose() -> DAffine3 {
-    look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01))
-}
+pub use duqim_sim::camera::observation_pose;
 
 /// One RGB-D frame (sequence 1) and the oracle's estimate of what it shows.
 pub struct Observed {

@@ -4,12 +4,11 @@
 //! `cargo run --release -p duqim-perception --example lean_probe -- [D] [corner|far|wall] [HALF_LEN] [R] [TILT_DEG]`
 //! with D (m) the distance of the bottle's foot from the corner or wall.
 
-use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, HeightMap, candidates_in_box};
-use duqim_perception::oracle::{Oracle, OracleConfig};
-use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
 use duqim_sim::world::World;
 use glam::{DQuat, DVec3};
+
+mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();
@@ -66,14 +65,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         top.y,
         top.z
     );
-    let cfg = CameraConfig::d435_like(320, 240);
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
-    let f = render(&world.snapshot(), &pose, &cfg, 3);
-    let bytes = f.rgbd_bytes();
-    let header = frame_header(&cfg, 1, 0, 0, &pose);
-    let truth = f.seen(gt, 1);
-    let view = FrameView::new(header, &bytes)?;
-    let seen = Oracle::new(OracleConfig::default())?.estimate(&truth, &header)?;
+    let observed = common::Observed::new(&mut world)?;
+    let view = observed.view()?;
+    let seen = &observed.seen;
     let gcfg = GraspConfig::default();
     let map = HeightMap::from_frame(&view, gcfg.cell).ok_or("no height map")?;
     for (k, b) in seen.boxes.iter().enumerate() {

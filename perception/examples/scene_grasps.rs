@@ -2,18 +2,18 @@
 //! view sees it, and prints the grasps perception offers on each object
 //! (the grasp network's, then the analytic fill-in), with the ground-truth
 //! object under each grasp centre for reading them:
-//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx]`.
+//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE]`,
+//! GONE a comma-separated list of ground-truth objects taken out first (the
+//! rest then settle for up to 2 s), to look at a later view of an episode.
 
 use std::path::Path;
 
-use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, HeightMap, fill_in};
 use duqim_perception::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
-use duqim_perception::oracle::{Oracle, OracleConfig};
-use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
 use duqim_sim::scene::{Family, default_catalogue, generate};
 use duqim_sim::world::World;
-use glam::DVec3;
+
+mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();
@@ -23,15 +23,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = a.get(4).map_or("models/grasp_object.onnx", String::as_str);
     let scene = generate(family, seed, &default_catalogue(), family.default_counts())?.rebuilt(run);
     let mut world = World::new(&scene)?;
+    if let Some(gone) = a.get(5) {
+        for i in gone.split(',') {
+            world.remove_object(i.trim().parse()?);
+        }
+        world.settle(2.0)?;
+    }
     let gt = world.ground_truth();
-    let cfg = CameraConfig::d435_like(320, 240);
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
-    let f = render(&world.snapshot(), &pose, &cfg, 3);
-    let bytes = f.rgbd_bytes();
-    let header = frame_header(&cfg, 1, 0, 0, &pose);
-    let truth = f.seen(gt, 1);
-    let view = FrameView::new(header, &bytes)?;
-    let seen = Oracle::new(OracleConfig::default())?.estimate(&truth, &header)?;
+    let observed = common::Observed::new(&mut world)?;
+    let view = observed.view()?;
+    let seen = &observed.seen;
     let gcfg = GraspConfig::default();
     let map = HeightMap::from_frame(&view, gcfg.cell).ok_or("no height map")?;
     let mut net = GraspNet::load(Path::new(model), 1)?;

@@ -4,7 +4,7 @@ use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, grasp_in_box};
 use duqim_perception::oracle::{Oracle, OracleConfig};
 use duqim_shared::msg::{CameraFrameHeader, GroundTruth};
-use duqim_sim::camera::{CameraConfig, frame_header, look_at, render};
+use duqim_sim::camera::{CameraConfig, frame_header, look_at, observation_pose, render};
 use duqim_sim::world::World;
 use glam::{DAffine3, DVec3};
 
@@ -50,6 +50,46 @@ fn rendered(scene: &str, pose: DAffine3) -> Rendered {
         bytes,
         truth,
     }
+}
+
+impl Rendered {
+    /// The pixel where base-frame point `p` appears.
+    fn project(&self, p: DVec3) -> (f64, f64) {
+        let cam = self.header.camera_pose.to_affine();
+        self.header
+            .intrinsics
+            .project(cam.inverse().transform_point3(p))
+            .expect("the point is in front of the camera")
+    }
+
+    /// The image angle along which the base frame's x runs at `at`.
+    fn image_angle_of_x(&self, at: DVec3) -> f32 {
+        let (pu, pv) = self.project(at);
+        let (qu, qv) = self.project(at + DVec3::new(0.02, 0.0, 0.0));
+        (qv - pv).atan2(qu - pu) as f32
+    }
+}
+
+/// Grasp-network output maps (quality, cos 2θ, sin 2θ, width) for a
+/// `w` × `h` frame: quality peaks at 0.9 on each pixel of `peaks` and falls
+/// off by 0.01 a pixel; every pixel closes at image angle `closing` with a
+/// grasp width of `width` (m).
+fn peaked_maps(w: usize, h: usize, peaks: &[(f64, f64)], closing: f32, width: f64) -> Vec<f32> {
+    use duqim_shared::grasp::WIDTH_SCALE;
+    let n = w * h;
+    let mut maps = vec![0.0f32; 4 * n];
+    for i in 0..n {
+        let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+        let d = peaks
+            .iter()
+            .map(|&(tu, tv)| (u - tu).hypot(v - tv))
+            .fold(f64::MAX, f64::min);
+        maps[i] = (0.9 - 0.01 * d).max(0.0) as f32;
+        maps[n + i] = (2.0 * closing).cos();
+        maps[2 * n + i] = (2.0 * closing).sin();
+        maps[3 * n + i] = (width / WIDTH_SCALE) as f32;
+    }
+    maps
 }
 
 #[test]
@@ -475,7 +515,6 @@ position = [0.5, -0.046, 0.025]
 fn where_the_hand_fits_none_of_the_networks_grasps_the_analytic_detector_fills_in() {
     use duqim_perception::grasp::{HeightMap, fill_in};
     use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
-    use duqim_shared::grasp::WIDTH_SCALE;
 
     let scene = r#"
 [[objects]]
@@ -496,46 +535,11 @@ position = [0.5, 0.1, 0.031]
         .unwrap()
         .estimate(&r.truth, &r.header)
         .unwrap();
-    let (w, h) = (view.width(), view.height());
-    let n = w * h;
-    // An image angle whose closing direction is the
-    // base frame's x (towards the wall) from this camera; 6 cm opening.
-    let mut maps = vec![0.0f32; 4 * n];
-    let closing_x = {
-        let cam = view.camera();
-        let (pu, pv) = r
-            .header
-            .intrinsics
-            .project(cam.inverse().transform_point3(DVec3::new(0.5, 0.0, 0.05)))
-            .unwrap();
-        let (qu, qv) = r
-            .header
-            .intrinsics
-            .project(cam.inverse().transform_point3(DVec3::new(0.52, 0.0, 0.05)))
-            .unwrap();
-        (qv - pv).atan2(qu - pu) as f32
-    };
-    // Peaks at the objects' tops, falling off by 0.01 a pixel.
-    let tops: Vec<(f64, f64)> = [DVec3::new(0.3575, 0.0, 0.067), DVec3::new(0.5, 0.1, 0.051)]
-        .iter()
-        .map(|&p| {
-            r.header
-                .intrinsics
-                .project(view.camera().inverse().transform_point3(p))
-                .unwrap()
-        })
-        .collect();
-    for i in 0..n {
-        let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-        let d = tops
-            .iter()
-            .map(|&(tu, tv)| (u - tu).hypot(v - tv))
-            .fold(f64::MAX, f64::min);
-        maps[i] = (0.9 - 0.01 * d).max(0.0) as f32;
-        maps[n + i] = (2.0 * closing_x).cos();
-        maps[2 * n + i] = (2.0 * closing_x).sin();
-        maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
-    }
+    // Peaks at the objects' tops, closing along the base frame's x (towards
+    // the wall) with a 6 cm opening.
+    let tops = [DVec3::new(0.3575, 0.0, 0.067), DVec3::new(0.5, 0.1, 0.051)].map(|p| r.project(p));
+    let closing_x = r.image_angle_of_x(DVec3::new(0.5, 0.0, 0.05));
+    let maps = peaked_maps(view.width(), view.height(), &tops, closing_x, 0.06);
     let cfg = GraspConfig::default();
     let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
     let mut g = grasps_from_maps(
@@ -613,7 +617,6 @@ position = [0.5, 0.1, 0.031]
 fn a_peak_beside_a_taller_object_is_not_grasped_there() {
     use duqim_perception::grasp::HeightMap;
     use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
-    use duqim_shared::grasp::WIDTH_SCALE;
 
     let scene = r#"
 [[objects]]
@@ -627,41 +630,26 @@ shape = "cylinder"
 half_extents = [0.023, 0.023, 0.055]
 position = [0.5, 0.11, 0.1195]
 "#;
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let pose = observation_pose();
     let r = rendered(scene, pose);
     let view = FrameView::new(r.header, &r.bytes).unwrap();
     let seen = Oracle::new(OracleConfig::default())
         .unwrap()
         .estimate(&r.truth, &r.header)
         .unwrap();
-    let (w, h) = (view.width(), view.height());
-    let n = w * h;
-    let cam = *view.camera();
-    let project = |p: DVec3| {
-        r.header
-            .intrinsics
-            .project(cam.inverse().transform_point3(p))
-            .unwrap()
-    };
     // The image angle of the base frame's x at the bottle.
-    let closing_x = {
-        let (pu, pv) = project(DVec3::new(0.5, 0.11, 0.17));
-        let (qu, qv) = project(DVec3::new(0.52, 0.11, 0.17));
-        (qv - pv).atan2(qu - pu) as f32
-    };
+    let closing_x = r.image_angle_of_x(DVec3::new(0.5, 0.11, 0.17));
     let cfg = GraspConfig::default();
     let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
-    // One peak at `at`, falling off by 0.01 a pixel; 6 cm opening along x.
+    // One peak at `at`; 6 cm opening along x.
     let grasps_peaked_at = |at: DVec3| {
-        let (tu, tv) = project(at);
-        let mut maps = vec![0.0f32; 4 * n];
-        for i in 0..n {
-            let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-            maps[i] = (0.9 - 0.01 * (u - tu).hypot(v - tv)).max(0.0) as f32;
-            maps[n + i] = (2.0 * closing_x).cos();
-            maps[2 * n + i] = (2.0 * closing_x).sin();
-            maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
-        }
+        let maps = peaked_maps(
+            view.width(),
+            view.height(),
+            &[r.project(at)],
+            closing_x,
+            0.06,
+        );
         grasps_from_maps(
             &view,
             &map,
@@ -695,8 +683,7 @@ position = [0.5, 0.11, 0.1195]
 fn where_the_networks_grasps_fit_only_over_a_wall_the_analytic_detector_fills_in() {
     use duqim_perception::grasp::{HeightMap, fill_in};
     use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
-    use duqim_shared::grasp::WIDTH_SCALE;
-    use duqim_shared::panda::limits::{GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+    use duqim_shared::panda::limits::opening;
     use duqim_shared::workcell::BIN;
 
     let scene = r#"
@@ -706,35 +693,24 @@ shape = "box"
 half_extents = [0.02, 0.02, 0.04]
 position = [0.625, 0.0, 0.051]
 "#;
-    let pose = look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01));
+    let pose = observation_pose();
     let r = rendered(scene, pose);
     let view = FrameView::new(r.header, &r.bytes).unwrap();
     let seen = Oracle::new(OracleConfig::default())
         .unwrap()
         .estimate(&r.truth, &r.header)
         .unwrap();
-    let (w, h) = (view.width(), view.height());
-    let n = w * h;
-    let cam = *view.camera();
-    let project = |p: DVec3| {
-        r.header
-            .intrinsics
-            .project(cam.inverse().transform_point3(p))
-            .unwrap()
-    };
     // Closing along the base frame's x (towards the wall), 6 cm opening, one
     // peak at the box's top.
-    let (pu, pv) = project(DVec3::new(0.625, 0.0, 0.09));
-    let (qu, qv) = project(DVec3::new(0.645, 0.0, 0.09));
-    let closing_x = (qv - pv).atan2(qu - pu) as f32;
-    let mut maps = vec![0.0f32; 4 * n];
-    for i in 0..n {
-        let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-        maps[i] = (0.9 - 0.01 * (u - pu).hypot(v - pv)).max(0.0) as f32;
-        maps[n + i] = (2.0 * closing_x).cos();
-        maps[2 * n + i] = (2.0 * closing_x).sin();
-        maps[3 * n + i] = 0.06 / WIDTH_SCALE as f32;
-    }
+    let top = DVec3::new(0.625, 0.0, 0.09);
+    let closing_x = r.image_angle_of_x(top);
+    let maps = peaked_maps(
+        view.width(),
+        view.height(),
+        &[r.project(top)],
+        closing_x,
+        0.06,
+    );
     let cfg = GraspConfig::default();
     let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
     let mut g = grasps_from_maps(
@@ -747,7 +723,7 @@ position = [0.625, 0.0, 0.051]
     );
     let inside = |c: &duqim_shared::msg::GraspCandidate| {
         let t = c.pose.to_affine();
-        let opening = (f64::from(c.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+        let opening = opening(f64::from(c.width));
         BIN.pads_inside(
             t.translation.truncate(),
             t.matrix3.y_axis.truncate().normalize(),

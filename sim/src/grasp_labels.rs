@@ -23,8 +23,8 @@
 
 use duqim_shared::grasp::{ImageGrasp, closing_direction, image_angle, image_rectangle};
 use duqim_shared::panda::limits::{
-    FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
-    GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
+    self, FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRIPPER_MAX_WIDTH,
+    HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
 use duqim_shared::workcell::Container;
 use glam::{DAffine3, DVec2, DVec3, Vec3A};
@@ -296,7 +296,7 @@ fn commanded(size: f64) -> f64 {
 /// the bin's walls are not there.
 fn fits(rays: Rays, c: DVec2, d: DVec2, width: f64, top: f64) -> bool {
     let e = d.perp();
-    let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let opening = limits::opening(width);
     let walls = rays.only.is_none();
     if walls && !rays.bin.pads_inside(c, d, opening) {
         return false;

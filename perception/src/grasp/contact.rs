@@ -14,7 +14,7 @@
 //! edge is curved, and a round section's widest point lies as far below its
 //! top as its edge lies from its middle.
 
-use duqim_shared::panda::limits::{GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+use duqim_shared::panda::limits;
 use glam::{DVec2, DVec3};
 
 use crate::frame::FrameView;
@@ -54,7 +54,7 @@ pub(crate) fn widest_factor(
     top: f64,
     tip_z: f64,
 ) -> f64 {
-    let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let opening = limits::opening(width);
     widest_height(frame, centre, a, top, 0.5 * opening).map_or(1.0, |w| {
         let above = (tip_z - w - WIDEST_TOLERANCE).max(0.0);
         (1.0 - (1.0 - SHOULDER_QUALITY) * above / SHOULDER_SPAN).max(SHOULDER_QUALITY)

@@ -6,8 +6,8 @@
 
 use duqim_shared::msg::{GraspCandidate, Pose};
 use duqim_shared::panda::limits::{
-    FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN,
-    GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
+    self, FINGER_PAD_THICKNESS, FINGER_PAD_WIDTH, FINGERTIP_BELOW_TCP, HAND_BODY_ABOVE_TCP,
+    HAND_BODY_HALF_LENGTH, HAND_BODY_HALF_WIDTH,
 };
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
@@ -77,7 +77,7 @@ pub(crate) struct Placement {
 
 /// Whether the Franka Hand fits a top-down grasp at `centre` (base xy)
 /// closing along `a` with `width`, fingertips at `tip_z`: both pads (opened
-/// [`GRASP_OPENING_MARGIN`] wider) inside the bin or above its rim, free of
+/// [`limits::GRASP_OPENING_MARGIN`] wider) inside the bin or above its rim, free of
 /// anything above the tips, and the housing clear of everything under it (the
 /// rim where it reaches over a wall). Returns the highest surface seen under the pads
 /// (`f64::MIN` if none was seen) and the smaller of the pads' seen fractions,
@@ -91,7 +91,7 @@ pub(crate) fn hand_fits(
     cfg: &GraspConfig,
 ) -> Result<(f64, f64), Misfit> {
     let across = a.perp();
-    let opening = (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let opening = limits::opening(width);
     // The bin is part of the cell, known without seeing it: pads whose
     // outer faces would cross a wall below the rim are not tried (a wall
     // hidden behind the object reads as free in the height map).
@@ -231,7 +231,7 @@ mod tests {
             Err(Misfit::HousingBelowRim)
         );
         // A block where a pad comes down.
-        let pad = mid + DVec2::X * (0.5 * (width + GRASP_OPENING_MARGIN) + 0.005);
+        let pad = mid + DVec2::X * (0.5 * (width + limits::GRASP_OPENING_MARGIN) + 0.005);
         assert_eq!(
             hand_fits(
                 &bin_map(Some(pad + DVec2::X * 0.02), 0.04),

@@ -17,7 +17,7 @@
 
 use duqim_shared::grasp::Q_TH;
 use duqim_shared::msg::{BoundingBox, GraspCandidate};
-use duqim_shared::panda::limits::{GRASP_OPENING_MARGIN, GRIPPER_MAX_WIDTH};
+use duqim_shared::panda::limits;
 use duqim_shared::workcell::{self, Container};
 
 use crate::frame::FrameView;
@@ -106,7 +106,7 @@ pub fn grasps(
 fn pads_inside(g: &GraspCandidate, bin: &Container) -> bool {
     let t = g.pose.to_affine();
     let closing = t.matrix3.y_axis.truncate();
-    let opening = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let opening = limits::opening(f64::from(g.width));
     closing
         .try_normalize()
         .is_some_and(|c| bin.pads_inside(t.translation.truncate(), c, opening))

@@ -4,7 +4,7 @@
 
 use duqim_shared::msg::{GraspCandidate, GripperAction, JointState};
 use duqim_shared::panda::limits::{
-    FINGERTIP_BELOW_TCP, GRASP_OPENING_MARGIN, GRIPPER_MAX_FORCE, GRIPPER_MAX_WIDTH,
+    FINGERTIP_BELOW_TCP, GRIPPER_MAX_FORCE, GRIPPER_MAX_WIDTH, opening,
 };
 use glam::{DVec2, DVec3};
 
@@ -88,7 +88,7 @@ pub fn execute_grasp(
     let pose = g.pose.to_affine();
     let closing = pose.matrix3.y_axis;
     let at = pose.translation;
-    let open = (f64::from(g.width) + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH);
+    let open = opening(f64::from(g.width));
     let closing_xy = DVec2::new(closing.x, closing.y);
     // Fingertips at least 2 mm above the bin floor.
     let grasp_z = at.z.max(cell.bin.centre.z + FINGERTIP_BELOW_TCP + 0.002);

@@ -55,6 +55,15 @@ pub const HAND_BODY_ABOVE_TCP: f64 = 0.0384;
 /// much wider than the width they close to.
 pub const GRASP_OPENING_MARGIN: f64 = 0.010;
 
+/// The opening the fingers go down with for a grasp of `width` (m): the
+/// width and [`GRASP_OPENING_MARGIN`], no wider than the hand opens. Every
+/// check of where the pads go (perception's hand fit, the planner's check
+/// before it moves, the labels) uses this one, so they agree on the pads.
+#[must_use]
+pub fn opening(width: f64) -> f64 {
+    (width + GRASP_OPENING_MARGIN).min(GRIPPER_MAX_WIDTH)
+}
+
 const JOINT_NAMES: [&str; JOINTS] = [
     "joint 1 position",
     "joint 2 position",

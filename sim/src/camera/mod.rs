@@ -8,7 +8,7 @@
 //! the same seed gives the same bytes whatever the thread count.
 
 use duqim_shared::msg::{GroundTruth, Intrinsics};
-use glam::{Affine3A, DAffine3, Vec3, Vec3A};
+use glam::{Affine3A, DAffine3, DVec3, Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::scene::Texture;
@@ -139,6 +139,14 @@ fn linear_to_srgb(c: f32) -> u8 {
 }
 
 pub use duqim_shared::msg::look_at;
+
+/// The view the benches, probes and tests render from: above the bin,
+/// looking down at its middle, as the hand camera does from the planner's
+/// observation pose.
+#[must_use]
+pub fn observation_pose() -> DAffine3 {
+    look_at(DVec3::new(0.45, 0.0, 0.53), DVec3::new(0.5, 0.0, 0.01))
+}
 
 impl Frame {
     /// `truth` as of this frame: stamped with `frame_seq` and each object's
