@@ -337,10 +337,14 @@ pub struct EpisodeScore {
     pub remaining: usize,
     /// Their ids (the simulator's object order), to look up what was left.
     pub left_in_bin: Vec<u32>,
-    /// Objects that fell outside both containers.
+    /// Objects that fell outside both containers during the episode.
     pub spilled: u32,
-    /// Fragile objects broken.
+    /// Fragile objects broken during the episode.
     pub broken: u32,
+    /// Truth ids of the objects already outside the bin (or broken) when the
+    /// episode began: a pile that lost them while it settled. No action
+    /// caused them, so `spilled` and `broken` leave them out.
+    pub outside_at_start: Vec<u32>,
     /// Every object left the bin.
     pub completed: bool,
     /// Why the episode ended.
@@ -353,6 +357,65 @@ pub struct EpisodeScore {
     pub guards: crate::robot::GuardCounts,
     /// Every action, in order.
     pub actions: Vec<ActionRecord>,
+}
+
+impl EpisodeScore {
+    /// The end-of-episode figures from ground truth: `first` as the episode
+    /// began, `previous` and `counted` (broken, fell events) as the last
+    /// record left them, `last` now. Breaks and spills that came after the
+    /// last record (an object rolling out of the drop-off box once released)
+    /// go to the last action, so the actions' figures add up to the
+    /// episode's; those from before the first action are nobody's.
+    fn close(
+        &mut self,
+        first: &GroundTruth,
+        previous: Option<&GroundTruth>,
+        last: &GroundTruth,
+        counted: (u32, u32),
+    ) {
+        let objs = last.objects();
+        self.cleared = objs
+            .iter()
+            .filter(|o| o.flags & object_flags::CLEARED != 0)
+            .count();
+        self.left_in_bin = objs
+            .iter()
+            .filter(|o| o.flags & object_flags::IN_BIN != 0)
+            .map(|o| o.id)
+            .collect();
+        self.remaining = self.left_in_bin.len();
+        self.completed = self.remaining == 0;
+        self.outside_at_start = newly_damaged(first, None);
+        self.broken = last.broken_events.saturating_sub(first.broken_events);
+        self.spilled = last.fell_events.saturating_sub(first.fell_events);
+        let late = (
+            last.broken_events.saturating_sub(counted.0),
+            last.fell_events.saturating_sub(counted.1),
+        );
+        if late != (0, 0)
+            && let Some(a) = self.actions.last_mut()
+        {
+            a.broke += late.0;
+            a.spilled += late.1;
+            a.damaged
+                .extend(newly_damaged(last, previous.or(Some(first))));
+        }
+    }
+}
+
+/// Truth ids of the objects broken or fallen outside both containers in
+/// `now` and not yet in `was` (every such object with `was` `None`).
+fn newly_damaged(now: &GroundTruth, was: Option<&GroundTruth>) -> Vec<u32> {
+    let bad = object_flags::BROKEN | object_flags::FELL;
+    now.objects()
+        .iter()
+        .enumerate()
+        .filter(|(i, o)| {
+            let before = was.and_then(|w| w.objects().get(*i)).map_or(0, |w| w.flags);
+            o.flags & bad & !before != 0
+        })
+        .map(|(_, o)| o.id)
+        .collect()
 }
 
 fn pct(a: usize, b: usize) -> f64 {
@@ -626,15 +689,8 @@ impl Scorer {
             a.broke = t.broken_events.saturating_sub(self.events.0);
             a.spilled = t.fell_events.saturating_sub(self.events.1);
             self.events = (t.broken_events, t.fell_events);
-            let bad = object_flags::BROKEN | object_flags::FELL;
             if let Some(before) = &self.previous {
-                a.damaged = t
-                    .objects()
-                    .iter()
-                    .zip(before.objects())
-                    .filter(|(now, was)| now.flags & bad & !was.flags != 0)
-                    .map(|(now, _)| now.id)
-                    .collect();
+                a.damaged = newly_damaged(&t, Some(before));
             }
             self.previous = Some(t);
         }
@@ -669,21 +725,8 @@ impl Scorer {
     ) -> Result<EpisodeScore> {
         self.refresh()?;
         let mut s = self.score;
-        if let Some(t) = self.latest {
-            let objs = t.objects();
-            s.cleared = objs
-                .iter()
-                .filter(|o| o.flags & object_flags::CLEARED != 0)
-                .count();
-            s.left_in_bin = objs
-                .iter()
-                .filter(|o| o.flags & object_flags::IN_BIN != 0)
-                .map(|o| o.id)
-                .collect();
-            s.remaining = s.left_in_bin.len();
-            s.spilled = t.fell_events;
-            s.broken = t.broken_events;
-            s.completed = s.remaining == 0;
+        if let (Some(first), Some(last)) = (self.first, self.latest) {
+            s.close(&first, self.previous.as_ref(), &last, self.events);
         }
         s.grasp_success_pct = pct(s.grasp_successes, s.grasp_attempts);
         s.action_efficiency_pct = pct(
@@ -722,6 +765,42 @@ mod tests {
         }
         t.support[1][0] = 1;
         t
+    }
+
+    /// A pile that lost an object while it settled is not charged for it,
+    /// and an object that rolls out of the drop-off box after the last
+    /// record is the last action's: the actions add up to the episode.
+    #[test]
+    fn spills_count_from_the_episodes_start_and_late_ones_go_to_the_last_action() {
+        let mut first = board_and_cup();
+        first.n_objects = 3;
+        first.objects[2].id = 2;
+        first.objects[2].flags = object_flags::FELL;
+        first.fell_events = 1;
+        // The grasp delivered the cup; its record saw nothing new.
+        let mut previous = first;
+        previous.objects[1].flags = object_flags::CLEARED;
+        let mut s = EpisodeScore {
+            actions: vec![ActionRecord::new(ActionKind::Grasp)],
+            ..EpisodeScore::default()
+        };
+        let counted = (previous.broken_events, previous.fell_events);
+        // Then the cup rolled out of the box.
+        let mut last = previous;
+        last.objects[1].flags = object_flags::FELL;
+        last.fell_events = 2;
+        s.close(&first, Some(&previous), &last, counted);
+        assert_eq!(s.outside_at_start, vec![2]);
+        assert_eq!(
+            s.spilled, 1,
+            "only the cup, not the object lost before the start"
+        );
+        assert_eq!(s.broken, 0);
+        assert_eq!(s.actions[0].spilled, 1);
+        assert_eq!(s.actions[0].damaged, vec![1]);
+        assert_eq!(s.actions.iter().map(|a| a.spilled).sum::<u32>(), s.spilled);
+        assert_eq!(s.left_in_bin, vec![0]);
+        assert!(!s.completed);
     }
 
     #[test]
