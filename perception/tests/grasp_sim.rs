@@ -2,7 +2,7 @@
 
 use duqim_perception::frame::FrameView;
 use duqim_perception::grasp::{GraspConfig, grasp_in_box};
-use duqim_perception::oracle::{Oracle, OracleConfig};
+use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
 use duqim_shared::msg::{CameraFrameHeader, GroundTruth};
 use duqim_sim::camera::{CameraConfig, frame_header, look_at, observation_pose, render};
 use duqim_sim::world::World;
@@ -53,6 +53,19 @@ fn rendered(scene: &str, pose: DAffine3) -> Rendered {
 }
 
 impl Rendered {
+    /// The frame as perception reads it.
+    fn view(&self) -> FrameView<'_> {
+        FrameView::new(self.header, &self.bytes).unwrap()
+    }
+
+    /// The oracle's boxes and relations of what the frame shows.
+    fn seen(&self) -> OracleView {
+        Oracle::new(OracleConfig::default())
+            .unwrap()
+            .estimate(&self.truth, &self.header)
+            .unwrap()
+    }
+
     /// The pixel where base-frame point `p` appears.
     fn project(&self, p: DVec3) -> (f64, f64) {
         let cam = self.header.camera_pose.to_affine();
@@ -96,11 +109,8 @@ fn peaked_maps(w: usize, h: usize, peaks: &[(f64, f64)], closing: f32, width: f6
 fn top_down_grasps_centre_on_the_object_and_close_across_its_narrow_side() {
     for eye in [DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.3, -0.15, 0.5)] {
         let r = rendered(SCENE, look_at(eye, DVec3::new(0.5, 0.0, 0.0)));
-        let view = FrameView::new(r.header, &r.bytes).unwrap();
-        let seen = Oracle::new(OracleConfig::default())
-            .unwrap()
-            .estimate(&r.truth, &r.header)
-            .unwrap();
+        let view = r.view();
+        let seen = r.seen();
         assert_eq!(
             seen.truth_index,
             vec![0, 1],
@@ -149,11 +159,8 @@ fn nothing_fits_an_object_wider_than_the_hand() {
         WIDE,
         look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0)),
     );
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
-    let seen = Oracle::new(OracleConfig::default())
-        .unwrap()
-        .estimate(&r.truth, &r.header)
-        .unwrap();
+    let view = r.view();
+    let seen = r.seen();
     assert_eq!(seen.boxes.len(), 1);
     // 12 × 10 cm: no side fits the 8 cm stroke.
     let g = grasp_in_box(&view, &seen.boxes[0], 0, &GraspConfig::default());
@@ -185,11 +192,8 @@ fn top_grasps(
         scene,
         look_at(DVec3::new(0.48, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0)),
     );
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
-    let seen = Oracle::new(OracleConfig::default())
-        .unwrap()
-        .estimate(&r.truth, &r.header)
-        .unwrap();
+    let view = r.view();
+    let seen = r.seen();
     let g = seen
         .boxes
         .iter()
@@ -378,7 +382,7 @@ fn detections_of_the_bin_itself_have_no_object_position() {
 
     let pose = look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0));
     let r = rendered(SCENE, pose);
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
+    let view = r.view();
     let k = r.header.intrinsics;
     let inv = pose.inverse();
     // The image box of a base-frame block.
@@ -530,11 +534,8 @@ position = [0.5, 0.1, 0.031]
 "#;
     let pose = look_at(DVec3::new(0.5, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0));
     let r = rendered(scene, pose);
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
-    let seen = Oracle::new(OracleConfig::default())
-        .unwrap()
-        .estimate(&r.truth, &r.header)
-        .unwrap();
+    let view = r.view();
+    let seen = r.seen();
     // Peaks at the objects' tops, closing along the base frame's x (towards
     // the wall) with a 6 cm opening.
     let tops = [DVec3::new(0.3575, 0.0, 0.067), DVec3::new(0.5, 0.1, 0.051)].map(|p| r.project(p));
@@ -632,11 +633,8 @@ position = [0.5, 0.11, 0.1195]
 "#;
     let pose = observation_pose();
     let r = rendered(scene, pose);
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
-    let seen = Oracle::new(OracleConfig::default())
-        .unwrap()
-        .estimate(&r.truth, &r.header)
-        .unwrap();
+    let view = r.view();
+    let seen = r.seen();
     // The image angle of the base frame's x at the bottle.
     let closing_x = r.image_angle_of_x(DVec3::new(0.5, 0.11, 0.17));
     let cfg = GraspConfig::default();
@@ -695,11 +693,8 @@ position = [0.625, 0.0, 0.051]
 "#;
     let pose = observation_pose();
     let r = rendered(scene, pose);
-    let view = FrameView::new(r.header, &r.bytes).unwrap();
-    let seen = Oracle::new(OracleConfig::default())
-        .unwrap()
-        .estimate(&r.truth, &r.header)
-        .unwrap();
+    let view = r.view();
+    let seen = r.seen();
     // Closing along the base frame's x (towards the wall), 6 cm opening, one
     // peak at the box's top.
     let top = DVec3::new(0.625, 0.0, 0.09);
