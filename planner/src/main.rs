@@ -93,9 +93,10 @@ enum Command {
     },
     /// Aggregate episode JSON files into the Table III layout.
     Table {
-        /// Folder searched (recursively) for episode-*.json.
-        #[arg(long)]
-        runs: PathBuf,
+        /// Folder searched (recursively) for episode-*.json; give it again
+        /// for more folders (one table over all of them).
+        #[arg(long, required = true)]
+        runs: Vec<PathBuf>,
         /// Write the Markdown table here (printed too).
         #[arg(long)]
         markdown: Option<PathBuf>,
@@ -123,7 +124,7 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn table(runs: &Path, markdown: Option<&Path>, json: Option<&Path>) -> Result<()> {
+fn table(runs: &[PathBuf], markdown: Option<&Path>, json: Option<&Path>) -> Result<()> {
     use duqim_planner::table;
     let cells = table::collect(runs)?;
     if let Some(path) = json {
@@ -146,7 +147,10 @@ fn table(runs: &Path, markdown: Option<&Path>, json: Option<&Path>) -> Result<()
     if let Some(path) = markdown {
         let doc = format!(
             "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}\n## Why grasps failed\n\nOne reason per failed attempt, the first that applies in this order: aborted (a guard stopped the motion), blocked (the fingers met something above the grasp height), missed (closed on nothing), neighbour lifted (two or more objects rose in the lift), slipped in lift, dropped in carry, outside box (held to the drop-off pose, nothing entered the box). The scorer labels them from the gripper and ground truth; no decision reads them.\n\n{failures}",
-            runs.display()
+            runs.iter()
+                .map(|r| r.display().to_string())
+                .collect::<Vec<_>>()
+                .join("`, `")
         );
         std::fs::write(path, doc).map_err(|source| PlannerError::Io {
             path: path.to_owned(),

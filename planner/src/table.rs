@@ -205,15 +205,32 @@ fn episode_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// Reads every episode JSON under `dir` into cells keyed by [`Key`].
-pub fn collect(dir: &Path) -> Result<BTreeMap<Key, Cell>> {
+/// Reads every episode JSON under each of `dirs` into cells keyed by
+/// [`Key`]. An episode file name found twice (the same episode under two
+/// folders) is refused rather than counted twice.
+pub fn collect(dirs: &[PathBuf]) -> Result<BTreeMap<Key, Cell>> {
     let mut files = Vec::new();
-    episode_files(dir, &mut files);
-    if files.is_empty() {
-        return Err(PlannerError::Config(format!(
-            "no episode-*.json under {}; run scripts/experiment.sh first",
-            dir.display()
-        )));
+    for dir in dirs {
+        let before = files.len();
+        episode_files(dir, &mut files);
+        if files.len() == before {
+            return Err(PlannerError::Config(format!(
+                "no episode-*.json under {}; run scripts/experiment.sh first",
+                dir.display()
+            )));
+        }
+    }
+    let mut seen: BTreeMap<&std::ffi::OsStr, &Path> = BTreeMap::new();
+    for f in &files {
+        if let Some(name) = f.file_name()
+            && let Some(other) = seen.insert(name, f)
+        {
+            return Err(PlannerError::Config(format!(
+                "{} and {} hold the same episode; give folders that do not overlap",
+                other.display(),
+                f.display()
+            )));
+        }
     }
     let mut cells: BTreeMap<Key, Cell> = BTreeMap::new();
     for f in files {
@@ -478,7 +495,7 @@ mod tests {
         std::fs::write(dir.join("a/episode-1.json"), ep(4, 4, 2, 0, true)).unwrap();
         std::fs::write(dir.join("episode-2.json"), ep(6, 3, 0, 3, false)).unwrap();
         std::fs::write(dir.join("other.json"), "not an episode").unwrap();
-        let cells = collect(&dir).unwrap();
+        let cells = collect(std::slice::from_ref(&dir)).unwrap();
         let c = &cells[&(
             "oracle".into(),
             "orderly".into(),
@@ -539,7 +556,19 @@ mod tests {
             Some(2)
         );
         assert_eq!(j["paper"].as_array().map(Vec::len), Some(4));
+        // Two folders: the same episode under both is refused, not counted twice.
+        let twice = dir.with_extension("twice");
+        std::fs::create_dir_all(&twice).unwrap();
+        std::fs::copy(dir.join("episode-2.json"), twice.join("episode-2.json")).unwrap();
+        let e = collect(&[dir.clone(), twice.clone()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hold the same episode"), "{e}");
+        std::fs::rename(twice.join("episode-2.json"), twice.join("episode-3.json")).unwrap();
+        let both = collect(&[dir.clone(), twice.clone()]).unwrap();
+        assert_eq!(both.values().map(|c| c.episodes.len()).sum::<usize>(), 3);
+        let _ = std::fs::remove_dir_all(&twice);
         let _ = std::fs::remove_dir_all(&dir);
-        assert!(collect(&dir).is_err());
+        assert!(collect(std::slice::from_ref(&dir)).is_err());
     }
 }
