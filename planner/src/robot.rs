@@ -382,21 +382,10 @@ impl Robot {
     /// within [`READY_WAIT_NS`] of robot time ends the motion with an error
     /// that says so.
     pub fn move_to(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
-        self.move_scaled(q, speed, speed)
-    }
-
-    /// [`Robot::move_to`] with the velocity and the acceleration scaled
-    /// apart (each a fraction of the Panda's limits, in (0, 1]).
-    pub fn move_scaled(
-        &mut self,
-        q: &Joints,
-        velocity: f64,
-        acceleration: f64,
-    ) -> Result<JointState> {
         let mut refused = 0;
         loop {
             self.last_motion_error = MotionError::None;
-            match self.move_once(q, velocity, acceleration) {
+            match self.move_once(q, speed) {
                 Err(e @ PlannerError::Motion { .. })
                     if self.last_motion_error == MotionError::RobotNotReady =>
                 {
@@ -430,7 +419,7 @@ impl Robot {
         }
     }
 
-    fn move_once(&mut self, q: &Joints, velocity: f64, acceleration: f64) -> Result<JointState> {
+    fn move_once(&mut self, q: &Joints, speed: f64) -> Result<JointState> {
         self.check_signal()?;
         let id = self.next_id;
         self.next_id += 1;
@@ -439,8 +428,8 @@ impl Robot {
             kind: MotionKind::JointTarget.code(),
             _pad: 0,
             q_target: *q,
-            velocity_scale: velocity,
-            acceleration_scale: acceleration,
+            velocity_scale: speed,
+            acceleration_scale: speed,
         };
         req.validate()?;
         let send = |p: &Publisher<Ipc, MotionRequest, ()>| -> Result<()> {

@@ -74,13 +74,6 @@ pub const DROP_SLOTS: [(f64, f64); 6] = [
 pub const GRASP_FORCE: f64 = 40.0;
 const _: () = assert!(GRASP_FORCE > 0.0 && GRASP_FORCE <= GRIPPER_MAX_FORCE);
 
-/// The carry's velocity, as a fraction of the Panda's joint limits: a swing
-/// turns a long object in the fingers.
-pub const CARRY_VELOCITY: f64 = 0.4;
-/// The carry's acceleration, as a fraction of the limits: what the fingers'
-/// friction must hold against as the arm swings to the drop-off box.
-pub const CARRY_ACCELERATION: f64 = 0.15;
-
 /// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
 /// with the hand open above the bin. `watch` hears each phase reached.
 pub fn execute_grasp(
@@ -178,12 +171,9 @@ pub fn execute_grasp(
         after.gripper_grasped
     );
     if held {
+        // Gently: a swing turns a long object in the fingers.
         let carried = robot
-            .move_scaled(
-                &poses.drop,
-                speed.min(CARRY_VELOCITY),
-                speed.min(CARRY_ACCELERATION),
-            )
+            .move_to(&poses.drop, speed.min(0.4))
             .map_err(phase("carry"))?;
         watch.reached(GraspPhase::AtDropOff, &carried)?;
         // Set it down: the object reaches at most `standoff` below the TCP, so
