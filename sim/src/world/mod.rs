@@ -369,7 +369,10 @@ impl World {
             {
                 return Err(SimError::Diverged {
                     tick: self.tick,
-                    what: format!("object {} at {p}, velocity {v}", o.spec.family),
+                    what: format!(
+                        "object {} at {p}, velocity {v} m/s, angular velocity {w} rad/s",
+                        o.spec.family
+                    ),
                 });
             }
             let dv = (v - o.last_velocity).length();
