@@ -361,18 +361,12 @@ pub struct EpisodeScore {
 
 impl EpisodeScore {
     /// The end-of-episode figures from ground truth: `first` as the episode
-    /// began, `previous` and `counted` (broken, fell events) as the last
-    /// record left them, `last` now. Breaks and spills that came after the
+    /// began, `previous` as the last record saw it (`first` before any),
+    /// `last` now. Breaks and spills that came after the
     /// last record (an object rolling out of the drop-off box once released)
     /// go to the last action, so the actions' figures add up to the
     /// episode's; those from before the first action are nobody's.
-    fn close(
-        &mut self,
-        first: &GroundTruth,
-        previous: Option<&GroundTruth>,
-        last: &GroundTruth,
-        counted: (u32, u32),
-    ) {
+    fn close(&mut self, first: &GroundTruth, previous: &GroundTruth, last: &GroundTruth) {
         let objs = last.objects();
         self.cleared = objs
             .iter()
@@ -389,16 +383,15 @@ impl EpisodeScore {
         self.broken = last.broken_events.saturating_sub(first.broken_events);
         self.spilled = last.fell_events.saturating_sub(first.fell_events);
         let late = (
-            last.broken_events.saturating_sub(counted.0),
-            last.fell_events.saturating_sub(counted.1),
+            last.broken_events.saturating_sub(previous.broken_events),
+            last.fell_events.saturating_sub(previous.fell_events),
         );
         if late != (0, 0)
             && let Some(a) = self.actions.last_mut()
         {
             a.broke += late.0;
             a.spilled += late.1;
-            a.damaged
-                .extend(newly_damaged(last, previous.or(Some(first))));
+            a.damaged.extend(newly_damaged(last, Some(previous)));
         }
     }
 }
@@ -434,8 +427,6 @@ pub struct Scorer {
     latest: Option<GroundTruth>,
     first: Option<GroundTruth>,
     score: EpisodeScore,
-    /// Broken and fell events counted by the last record.
-    events: (u32, u32),
     /// The truth at the last record.
     previous: Option<GroundTruth>,
     /// The truth and the aimed point when the current grasp or push began.
@@ -586,9 +577,6 @@ impl Scorer {
             std::thread::sleep(Duration::from_millis(1));
         }
         s.first = s.latest;
-        s.events = s
-            .latest
-            .map_or((0, 0), |t| (t.broken_events, t.fell_events));
         s.previous = s.latest;
         s.score.objects = s.latest.map_or(0, |t| t.n_objects as usize);
         Ok(s)
@@ -608,7 +596,6 @@ impl Scorer {
             latest: None,
             first: None,
             score: EpisodeScore::default(),
-            events: (0, 0),
             previous: None,
             began: None,
             phases: Vec::new(),
@@ -686,9 +673,13 @@ impl Scorer {
     /// Records an action, with the breakages and spills since the previous one.
     pub fn record(&mut self, mut a: ActionRecord) -> Result<()> {
         if let Some(t) = self.refresh()?.copied() {
-            a.broke = t.broken_events.saturating_sub(self.events.0);
-            a.spilled = t.fell_events.saturating_sub(self.events.1);
-            self.events = (t.broken_events, t.fell_events);
+            // The events and flags the last record saw (the episode's start
+            // before any).
+            let (broke, fell) = self
+                .previous
+                .map_or((0, 0), |p| (p.broken_events, p.fell_events));
+            a.broke = t.broken_events.saturating_sub(broke);
+            a.spilled = t.fell_events.saturating_sub(fell);
             if let Some(before) = &self.previous {
                 a.damaged = newly_damaged(&t, Some(before));
             }
@@ -726,7 +717,7 @@ impl Scorer {
         self.refresh()?;
         let mut s = self.score;
         if let (Some(first), Some(last)) = (self.first, self.latest) {
-            s.close(&first, self.previous.as_ref(), &last, self.events);
+            s.close(&first, self.previous.as_ref().unwrap_or(&first), &last);
         }
         s.grasp_success_pct = pct(s.grasp_successes, s.grasp_attempts);
         s.action_efficiency_pct = pct(
@@ -784,12 +775,11 @@ mod tests {
             actions: vec![ActionRecord::new(ActionKind::Grasp)],
             ..EpisodeScore::default()
         };
-        let counted = (previous.broken_events, previous.fell_events);
         // Then the cup rolled out of the box.
         let mut last = previous;
         last.objects[1].flags = object_flags::FELL;
         last.fell_events = 2;
-        s.close(&first, Some(&previous), &last, counted);
+        s.close(&first, &previous, &last);
         assert_eq!(s.outside_at_start, vec![2]);
         assert_eq!(
             s.spilled, 1,
