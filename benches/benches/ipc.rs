@@ -16,6 +16,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use duqim_shared::msg::{CameraFrameHeader, JointState, MAX_FRAME_BYTES};
 use duqim_shared::services;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 /// How the producer gets its sample.
 #[derive(Clone, Copy, PartialEq)]
@@ -27,6 +28,28 @@ enum Loan {
     Zeroed,
 }
 
+/// The ping service: the payload, a byte slice with a frame's header.
+type Ping = PortFactory<services::Ipc, [u8], CameraFrameHeader>;
+/// The pong service: the sequence number back.
+type Pong = PortFactory<services::Ipc, u64, ()>;
+
+/// The two services of one ping-pong.
+fn ping_pong(node: &Node<services::Ipc>, prefix: &str) -> (Ping, Pong) {
+    let name = |s: &str| ServiceName::new(&format!("{prefix}{s}")).unwrap();
+    let ping = node
+        .service_builder(&name("ping"))
+        .publish_subscribe::<[u8]>()
+        .user_header::<CameraFrameHeader>()
+        .open_or_create()
+        .unwrap();
+    let pong = node
+        .service_builder(&name("pong"))
+        .publish_subscribe::<u64>()
+        .open_or_create()
+        .unwrap();
+    (ping, pong)
+}
+
 /// Ping-pong over iceoryx2: `payload` bytes one way (a slice service), 8 back.
 fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize, loan: Loan) {
     let prefix = format!("bench-ipc-{}-{payload}/", std::process::id());
@@ -36,17 +59,7 @@ fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize, loan: Loan) {
         let (prefix, stop, ready) = (prefix.clone(), stop.clone(), ready.clone());
         std::thread::spawn(move || {
             let node = services::node("bench-echo").unwrap();
-            let ping = node
-                .service_builder(&format!("{prefix}ping").as_str().try_into().unwrap())
-                .publish_subscribe::<[u8]>()
-                .user_header::<CameraFrameHeader>()
-                .open_or_create()
-                .unwrap();
-            let pong = node
-                .service_builder(&format!("{prefix}pong").as_str().try_into().unwrap())
-                .publish_subscribe::<u64>()
-                .open_or_create()
-                .unwrap();
+            let (ping, pong) = ping_pong(&node, &prefix);
             let sub = ping.subscriber_builder().create().unwrap();
             let publ = pong.publisher_builder().create().unwrap();
             ready.wait();
@@ -58,17 +71,7 @@ fn iceoryx_one_way(c: &mut Criterion, name: &str, payload: usize, loan: Loan) {
         })
     };
     let node = services::node("bench-ping").unwrap();
-    let ping = node
-        .service_builder(&format!("{prefix}ping").as_str().try_into().unwrap())
-        .publish_subscribe::<[u8]>()
-        .user_header::<CameraFrameHeader>()
-        .open_or_create()
-        .unwrap();
-    let pong = node
-        .service_builder(&format!("{prefix}pong").as_str().try_into().unwrap())
-        .publish_subscribe::<u64>()
-        .open_or_create()
-        .unwrap();
+    let (ping, pong) = ping_pong(&node, &prefix);
     let publ = ping
         .publisher_builder()
         .initial_max_slice_len(payload)

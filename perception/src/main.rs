@@ -40,6 +40,39 @@ enum GraspKind {
     Analytic,
 }
 
+/// Adj-Net's model and decoding, the same for serving and for scoring.
+#[derive(clap::Args)]
+struct AdjNetArgs {
+    /// The ONNX model (the Adj-Net backend's).
+    #[arg(long, default_value = "models/adjnet.onnx")]
+    model: PathBuf,
+    /// Keep detections with P(object) at least this (chosen on the
+    /// validation split for models/adjnet.onnx; see its card).
+    #[arg(long, default_value_t = adjnet::OBJECT_THRESHOLD)]
+    threshold: f32,
+    /// Drop detections overlapping a better one by more than this IoU (1: off).
+    #[arg(long, default_value_t = adjnet::NMS_IOU)]
+    nms: f32,
+    /// ONNX Runtime intra-op threads (the grasp network's too, with `run`).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+}
+
+impl AdjNetArgs {
+    /// Refuses thresholds and counts that make no sense (NaN among them).
+    fn check(&self) -> Result<()> {
+        check_options(self.threads, Some(self.nms))?;
+        duqim_shared::validate::in_range(
+            "--threshold (a probability)",
+            f64::from(self.threshold),
+            0.0,
+            1.0,
+        )
+        .map_err(|e| PerceptionError::Config(e.to_string()))?;
+        Ok(())
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Serve scene estimates for camera frames over iceoryx2.
@@ -47,19 +80,8 @@ enum Command {
         /// Backend.
         #[arg(long, value_enum, default_value = "adjnet")]
         backend: BackendKind,
-        /// The ONNX model (Adj-Net backend).
-        #[arg(long, default_value = "models/adjnet.onnx")]
-        model: PathBuf,
-        /// Keep detections with P(object) at least this (chosen on the
-        /// validation split for models/adjnet.onnx; see its card).
-        #[arg(long, default_value_t = adjnet::OBJECT_THRESHOLD)]
-        threshold: f32,
-        /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = adjnet::NMS_IOU)]
-        nms: f32,
-        /// ONNX Runtime intra-op threads.
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        #[command(flatten)]
+        adjnet: AdjNetArgs,
         /// Where grasps come from.
         #[arg(long, value_enum, default_value = "network")]
         grasps: GraspKind,
@@ -103,18 +125,8 @@ enum Command {
         /// Split (ImageSets/Main/<split>.txt).
         #[arg(long, default_value = "test")]
         split: String,
-        /// The ONNX model.
-        #[arg(long, default_value = "models/adjnet.onnx")]
-        model: PathBuf,
-        /// P(object) threshold (the card's, chosen on the validation split).
-        #[arg(long, default_value_t = adjnet::OBJECT_THRESHOLD)]
-        threshold: f32,
-        /// Drop detections overlapping a better one by more than this IoU (1: off).
-        #[arg(long, default_value_t = adjnet::NMS_IOU)]
-        nms: f32,
-        /// ONNX Runtime intra-op threads.
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        #[command(flatten)]
+        adjnet: AdjNetArgs,
         /// Also write the figures as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -170,10 +182,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
             backend,
-            model,
-            threshold,
-            nms,
-            threads,
+            adjnet,
             grasps,
             grasp_model,
             prefix,
@@ -186,25 +195,24 @@ fn run(cli: Cli) -> Result<()> {
             oracle_blur,
             oracle_seed,
         } => {
-            check_options(threads, Some(nms))?;
+            adjnet.check()?;
+            let AdjNetArgs {
+                model,
+                threshold,
+                nms,
+                threads,
+            } = adjnet;
             let cell = duqim_shared::workcell::Workcell::from_arg(workcell.as_deref())?;
             let idle_timeout = idle_timeout
                 .map(|s| duqim_shared::validate::seconds("--idle-timeout", s))
                 .transpose()
                 .map_err(|e| PerceptionError::Config(e.to_string()))?;
             let backend = match backend {
-                BackendKind::Adjnet => {
-                    if !(0.0..=1.0).contains(&threshold) {
-                        return Err(PerceptionError::Config(format!(
-                            "--threshold {threshold} must be in [0, 1]"
-                        )));
-                    }
-                    Backend::AdjNet {
-                        model: Box::new(AdjNet::load(&model, threads)?),
-                        threshold,
-                        nms_iou: nms,
-                    }
-                }
+                BackendKind::Adjnet => Backend::AdjNet {
+                    model: Box::new(AdjNet::load(&model, threads)?),
+                    threshold,
+                    nms_iou: nms,
+                },
                 BackendKind::Oracle => {
                     tracing::warn!("ORACLE backend (ground truth + noise), simulation only");
                     Backend::Oracle(Box::new(Oracle::new(OracleConfig {
@@ -252,14 +260,17 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval {
             data,
             split,
-            model,
-            threshold,
-            nms,
-            threads,
+            adjnet,
             json,
             h_th,
         } => {
-            check_options(threads, Some(nms))?;
+            adjnet.check()?;
+            let AdjNetArgs {
+                model,
+                threshold,
+                nms,
+                threads,
+            } = adjnet;
             if !(h_th.is_finite() && h_th >= 0.0) {
                 return Err(PerceptionError::Config(format!(
                     "--h-th {h_th} must be a finite entropy ≥ 0 (nats)"

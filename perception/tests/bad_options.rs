@@ -11,9 +11,24 @@ fn absurd_options_are_refused_with_exit_code_2() {
         &["run", "--nms=-0.5"],
         &["run", "--nms", "NaN"],
         &["run", "--nms", "5"],
+        &["run", "--threshold", "NaN"],
     ];
     for args in cases {
         duqim_testkit::assert_usage_error(env!("CARGO_BIN_EXE_duqim-perception"), args, None);
+    }
+    // `eval` checks Adj-Net's options as `run` does, before it reads any data.
+    for (args, names) in [
+        (
+            &["eval", "--data", ".", "--threshold", "1.5"],
+            "--threshold",
+        ),
+        (&["eval", "--data", ".", "--nms", "inf"], "--nms"),
+    ] {
+        duqim_testkit::assert_usage_error(
+            env!("CARGO_BIN_EXE_duqim-perception"),
+            args,
+            Some(names),
+        );
     }
 }
 

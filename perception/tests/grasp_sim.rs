@@ -1,9 +1,10 @@
 //! Depth-based grasps and the oracle on frames rendered by the simulator.
 
 use duqim_perception::frame::FrameView;
-use duqim_perception::grasp::{GraspConfig, grasp_in_box};
+use duqim_perception::grasp::{GraspConfig, HeightMap, fill_in, grasp_in_box};
+use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
 use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
-use duqim_shared::msg::{CameraFrameHeader, GroundTruth};
+use duqim_shared::msg::{CameraFrameHeader, GraspCandidate, GroundTruth};
 use duqim_sim::camera::{CameraConfig, frame_header, look_at, observation_pose, render};
 use duqim_sim::world::World;
 use glam::{DAffine3, DVec3};
@@ -73,6 +74,30 @@ impl Rendered {
             .intrinsics
             .project(cam.inverse().transform_point3(p))
             .expect("the point is in front of the camera")
+    }
+
+    /// The network path's grasps from output `maps` (default configurations):
+    /// poses read off the maps, vetted against the height map and the boxes.
+    fn network_grasps(&self, maps: &[f32]) -> Vec<GraspCandidate> {
+        let view = self.view();
+        let cfg = GraspConfig::default();
+        let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+        grasps_from_maps(
+            &view,
+            &map,
+            maps,
+            &self.seen().boxes,
+            &cfg,
+            &MapGraspConfig::default(),
+        )
+    }
+
+    /// `grasps` with the analytic detector's fill-in (default configuration).
+    fn fill_in(&self, grasps: &mut Vec<GraspCandidate>) {
+        let view = self.view();
+        let cfg = GraspConfig::default();
+        let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
+        fill_in(&view, &map, &self.seen().boxes, &cfg, grasps);
     }
 
     /// The image angle along which the base frame's x runs at `at`.
@@ -181,13 +206,7 @@ fn a_frame_whose_slice_does_not_match_its_header_is_refused() {
 
 /// The best grasp on each object of `scene` that has one, seen top-down from
 /// above the bin.
-fn top_grasps(
-    scene: &str,
-) -> (
-    Vec<duqim_shared::msg::GraspCandidate>,
-    GroundTruth,
-    Vec<usize>,
-) {
+fn top_grasps(scene: &str) -> (Vec<GraspCandidate>, GroundTruth, Vec<usize>) {
     let r = rendered(
         scene,
         look_at(DVec3::new(0.48, 0.0, 0.55), DVec3::new(0.5, 0.0, 0.0)),
@@ -293,8 +312,6 @@ colour = [40, 150, 70]
 /// centre line across its narrow side once turned into poses and vetted.
 #[test]
 fn grasps_read_off_true_label_maps_close_across_each_objects_narrow_side() {
-    use duqim_perception::grasp::HeightMap;
-    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
     use duqim_shared::grasp::WIDTH_SCALE;
     use duqim_sim::grasp_labels::{LabelScope, grasp_labels};
 
@@ -517,9 +534,6 @@ position = [0.5, -0.046, 0.025]
 /// nothing added.
 #[test]
 fn where_the_hand_fits_none_of_the_networks_grasps_the_analytic_detector_fills_in() {
-    use duqim_perception::grasp::{HeightMap, fill_in};
-    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
-
     let scene = r#"
 [[objects]]
 name = "can"
@@ -541,16 +555,7 @@ position = [0.5, 0.1, 0.031]
     let tops = [DVec3::new(0.3575, 0.0, 0.067), DVec3::new(0.5, 0.1, 0.051)].map(|p| r.project(p));
     let closing_x = r.image_angle_of_x(DVec3::new(0.5, 0.0, 0.05));
     let maps = peaked_maps(view.width(), view.height(), &tops, closing_x, 0.06);
-    let cfg = GraspConfig::default();
-    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
-    let mut g = grasps_from_maps(
-        &view,
-        &map,
-        &maps,
-        &seen.boxes,
-        &cfg,
-        &MapGraspConfig::default(),
-    );
+    let mut g = r.network_grasps(&maps);
     let can = seen
         .truth_index
         .iter()
@@ -566,7 +571,7 @@ position = [0.5, 0.1, 0.031]
         .map(|c| c.pose)
         .collect();
     assert!(!before.is_empty(), "the cube has the network's grasps");
-    fill_in(&view, &map, &seen.boxes, &cfg, &mut g);
+    r.fill_in(&mut g);
     let on_can: Vec<_> = g.iter().filter(|c| c.object == can).collect();
     assert!(!on_can.is_empty(), "the analytic detector grasps the can");
     for c in &on_can {
@@ -595,7 +600,7 @@ position = [0.5, 0.1, 0.031]
         c.quality = 0.5 * duqim_shared::grasp::Q_TH;
     }
     let n_weak = weak.len();
-    fill_in(&view, &map, &seen.boxes, &cfg, &mut weak);
+    r.fill_in(&mut weak);
     let strong = weak
         .iter()
         .filter(|c| c.object == cube && c.quality >= duqim_shared::grasp::Q_TH)
@@ -616,9 +621,6 @@ position = [0.5, 0.1, 0.031]
 /// closing direction at the bottle's own top is.
 #[test]
 fn a_peak_beside_a_taller_object_is_not_grasped_there() {
-    use duqim_perception::grasp::HeightMap;
-    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
-
     let scene = r#"
 [[objects]]
 name = "package"
@@ -634,11 +636,8 @@ position = [0.5, 0.11, 0.1195]
     let pose = observation_pose();
     let r = rendered(scene, pose);
     let view = r.view();
-    let seen = r.seen();
     // The image angle of the base frame's x at the bottle.
     let closing_x = r.image_angle_of_x(DVec3::new(0.5, 0.11, 0.17));
-    let cfg = GraspConfig::default();
-    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
     // One peak at `at`; 6 cm opening along x.
     let grasps_peaked_at = |at: DVec3| {
         let maps = peaked_maps(
@@ -648,16 +647,9 @@ position = [0.5, 0.11, 0.1195]
             closing_x,
             0.06,
         );
-        grasps_from_maps(
-            &view,
-            &map,
-            &maps,
-            &seen.boxes,
-            &cfg,
-            &MapGraspConfig::default(),
-        )
+        r.network_grasps(&maps)
     };
-    let near = |g: &duqim_shared::msg::GraspCandidate, x: f64, y: f64| {
+    let near = |g: &GraspCandidate, x: f64, y: f64| {
         let t = g.pose.to_affine().translation;
         (t.x - x).hypot(t.y - y) < 0.006
     };
@@ -679,8 +671,6 @@ position = [0.5, 0.11, 0.1195]
 /// detector's grasps inside the walls, deeper.
 #[test]
 fn where_the_networks_grasps_fit_only_over_a_wall_the_analytic_detector_fills_in() {
-    use duqim_perception::grasp::{HeightMap, fill_in};
-    use duqim_perception::grasp_net::{MapGraspConfig, grasps_from_maps};
     use duqim_shared::panda::limits::opening;
     use duqim_shared::workcell::BIN;
 
@@ -694,7 +684,6 @@ position = [0.625, 0.0, 0.051]
     let pose = observation_pose();
     let r = rendered(scene, pose);
     let view = r.view();
-    let seen = r.seen();
     // Closing along the base frame's x (towards the wall), 6 cm opening, one
     // peak at the box's top.
     let top = DVec3::new(0.625, 0.0, 0.09);
@@ -706,17 +695,8 @@ position = [0.625, 0.0, 0.051]
         closing_x,
         0.06,
     );
-    let cfg = GraspConfig::default();
-    let map = HeightMap::from_frame(&view, cfg.cell).unwrap();
-    let mut g = grasps_from_maps(
-        &view,
-        &map,
-        &maps,
-        &seen.boxes,
-        &cfg,
-        &MapGraspConfig::default(),
-    );
-    let inside = |c: &duqim_shared::msg::GraspCandidate| {
+    let mut g = r.network_grasps(&maps);
+    let inside = |c: &GraspCandidate| {
         let t = c.pose.to_affine();
         let opening = opening(f64::from(c.width));
         BIN.pads_inside(
@@ -736,7 +716,7 @@ position = [0.625, 0.0, 0.051]
         .map(|c| c.pose.position[2])
         .fold(f64::MAX, f64::min);
     let n_net = g.len();
-    fill_in(&view, &map, &seen.boxes, &cfg, &mut g);
+    r.fill_in(&mut g);
     assert!(g.len() > n_net, "the analytic detector adds grasps");
     let added: Vec<_> = g.iter().filter(|c| inside(c)).collect();
     assert!(!added.is_empty(), "some inside the walls: {g:?}");

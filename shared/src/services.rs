@@ -125,16 +125,31 @@ const fn fixed<T>(
     })
 }
 
+/// A slice service (a frame, a map): one publisher, the newest sample kept
+/// for a late subscriber and two buffered, since a reader that falls behind
+/// wants the latest image, not a queue of old ones.
+const fn sliced<T, H>(
+    name: &'static str,
+    payload: &'static str,
+    max_slice_len: usize,
+) -> ServiceSpec<[T], H> {
+    ServiceSpec::new(ServiceInfo {
+        name,
+        payload,
+        history: 1,
+        subscriber_buffer: 2,
+        max_subscribers: 4,
+        max_publishers: 1,
+        max_slice_len,
+    })
+}
+
 /// Perception → planner: the grasp network's quality, angle and width maps of each frame.
-pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = ServiceSpec::new(ServiceInfo {
-    name: "duqim/v1/perception/grasp_maps",
-    payload: "[f32] + duqim::v1::GraspMapHeader",
-    history: 1,
-    subscriber_buffer: 2,
-    max_subscribers: 4,
-    max_publishers: 1,
-    max_slice_len: MAX_GRASP_MAP_VALUES,
-});
+pub const GRASP_MAPS: ServiceSpec<[f32], GraspMapHeader> = sliced(
+    "duqim/v1/perception/grasp_maps",
+    "[f32] + duqim::v1::GraspMapHeader",
+    MAX_GRASP_MAP_VALUES,
+);
 
 /// Joint and gripper state, every tick (1 kHz). Publisher: sim or robot link.
 pub const PANDA_STATE: ServiceSpec<JointState> =
@@ -154,15 +169,11 @@ pub const GRIPPER_COMMAND: ServiceSpec<GripperCommand> = fixed(
     4,
 );
 /// RGB-D frames: [`CameraFrameHeader`] + `[u8]` slice. Publisher: sim or camera driver.
-pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = ServiceSpec::new(ServiceInfo {
-    name: "duqim/v1/camera/frame",
-    payload: "[u8] + duqim::v1::CameraFrameHeader",
-    history: 1,
-    subscriber_buffer: 2,
-    max_subscribers: 4,
-    max_publishers: 1,
-    max_slice_len: MAX_FRAME_BYTES,
-});
+pub const CAMERA_FRAME: ServiceSpec<[u8], CameraFrameHeader> = sliced(
+    "duqim/v1/camera/frame",
+    "[u8] + duqim::v1::CameraFrameHeader",
+    MAX_FRAME_BYTES,
+);
 /// "Take a picture now". Publisher: planner.
 pub const CAMERA_REQUEST: ServiceSpec<CameraRequest> =
     fixed("duqim/v1/camera/request", "duqim::v1::CameraRequest", 0, 4);
