@@ -196,12 +196,6 @@ fn run(cli: Cli) -> Result<()> {
             oracle_seed,
         } => {
             adjnet.check()?;
-            let AdjNetArgs {
-                model,
-                threshold,
-                nms,
-                threads,
-            } = adjnet;
             let cell = duqim_shared::workcell::Workcell::from_arg(workcell.as_deref())?;
             let idle_timeout = idle_timeout
                 .map(|s| duqim_shared::validate::seconds("--idle-timeout", s))
@@ -209,9 +203,9 @@ fn run(cli: Cli) -> Result<()> {
                 .map_err(|e| PerceptionError::Config(e.to_string()))?;
             let backend = match backend {
                 BackendKind::Adjnet => Backend::AdjNet {
-                    model: Box::new(AdjNet::load(&model, threads)?),
-                    threshold,
-                    nms_iou: nms,
+                    model: Box::new(AdjNet::load(&adjnet.model, adjnet.threads)?),
+                    threshold: adjnet.threshold,
+                    nms_iou: adjnet.nms,
                 },
                 BackendKind::Oracle => {
                     tracing::warn!("ORACLE backend (ground truth + noise), simulation only");
@@ -227,7 +221,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let grasps = match grasps {
                 GraspKind::Network => GraspSource::Network {
-                    model: Box::new(GraspNet::load(&grasp_model, threads)?),
+                    model: Box::new(GraspNet::load(&grasp_model, adjnet.threads)?),
                     maps: MapGraspConfig::default(),
                 },
                 GraspKind::Analytic => GraspSource::Analytic,
@@ -265,12 +259,6 @@ fn run(cli: Cli) -> Result<()> {
             h_th,
         } => {
             adjnet.check()?;
-            let AdjNetArgs {
-                model,
-                threshold,
-                nms,
-                threads,
-            } = adjnet;
             if !(h_th.is_finite() && h_th >= 0.0) {
                 return Err(PerceptionError::Config(format!(
                     "--h-th {h_th} must be a finite entropy ≥ 0 (nats)"
@@ -279,10 +267,10 @@ fn run(cli: Cli) -> Result<()> {
             let cfg = EvalConfig {
                 data,
                 split,
-                model,
-                threshold,
-                nms_iou: nms,
-                threads,
+                model: adjnet.model,
+                threshold: adjnet.threshold,
+                nms_iou: adjnet.nms,
+                threads: adjnet.threads,
                 h_th,
             };
             let r = eval::evaluate(&cfg)?;
