@@ -81,7 +81,7 @@ pub struct Cell {
     pub forced: f64,
     /// Failed grasp attempts per reason (the scorer's `failure`; `unrecorded`
     /// for files written before it was).
-    pub failures: BTreeMap<String, f64>,
+    pub failures: BTreeMap<String, u32>,
 }
 
 impl Cell {
@@ -280,7 +280,7 @@ pub fn collect(dirs: &[PathBuf]) -> Result<BTreeMap<Key, Cell>> {
             };
             if a["kind"] == "grasp" && a["success"] == false {
                 let why = a["failure"].as_str().unwrap_or(UNRECORDED).to_owned();
-                *c.failures.entry(why).or_default() += 1.0;
+                *c.failures.entry(why).or_default() += 1;
             }
             c.forced += f64::from(u8::from(a["forced"].as_bool().unwrap_or(false)));
         }
@@ -333,14 +333,15 @@ pub fn failures_markdown(cells: &BTreeMap<Key, Cell>) -> String {
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|{}", "---|".repeat(names.len()));
     for ((perception, family, policy, grasps), c) in cells {
-        let failed: f64 = c.failures.values().sum();
+        // Whole counts: an f64 sum of none is -0.0, and printed "-0".
+        let failed: u32 = c.failures.values().sum();
         let counts: Vec<String> = names
             .iter()
-            .map(|n| format!("{:.0}", c.failures.get(*n).copied().unwrap_or(0.0)))
+            .map(|n| c.failures.get(*n).copied().unwrap_or(0).to_string())
             .collect();
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {policy} | {grasps} | {:.0} | {failed:.0} | {} |",
+            "| {perception} | {family} | {policy} | {grasps} | {:.0} | {failed} | {} |",
             c.attempts(),
             counts.join(" | ")
         );
@@ -467,6 +468,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_cell_without_a_failed_grasp_counts_zero_failures_not_minus_zero() {
+        let dir = std::env::temp_dir().join(format!("duqim-table-none-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let ep = serde_json::json!({
+            "policy": "baseline", "labels": ["family=hierarchy", "seed=1", "perception=oracle"],
+            "actions": [{"kind": "grasp", "h_max": null, "forced": false, "success": true, "failure": null}],
+            "grasp_attempts": 1, "grasp_successes": 1, "views_added": 0, "pushes": 0,
+            "order_errors": 0, "completed": true, "spilled": 0, "broken": 0, "push_order_errors": 0,
+        });
+        std::fs::write(dir.join("episode-1.json"), ep.to_string()).unwrap();
+        let f = failures_markdown(&collect(std::slice::from_ref(&dir)).unwrap());
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(
+            f.contains("| oracle | hierarchy | baseline | – | 1 | 0 | 0 | 0 |"),
+            "{f}"
+        );
+        assert!(!f.contains("-0"), "{f}");
+    }
+
+    #[test]
     fn cells_aggregate_over_episodes_not_over_rates() {
         let dir = std::env::temp_dir().join(format!("duqim-table-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -535,8 +557,8 @@ mod tests {
             "{d}"
         );
         // One failure per failed grasp: a recorded reason, and one from a file without the field.
-        assert_eq!(c.failures.get("slipped_in_lift"), Some(&1.0));
-        assert_eq!(c.failures.get(UNRECORDED), Some(&1.0));
+        assert_eq!(c.failures.get("slipped_in_lift"), Some(&1));
+        assert_eq!(c.failures.get(UNRECORDED), Some(&1));
         let f = failures_markdown(&cells);
         assert!(
             f.contains("| oracle | orderly | duqim | – | 10 | 2 | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 1 |"),

@@ -17,8 +17,19 @@
 //! friction does, `twist.rs`), and clamped to [`ROLLING_RESISTANCE`] times its
 //! radius times the contacts' normal force of the last step. It is applied
 //! to the tube and, opposite, to the dynamic objects it rests on, in
-//! proportion to their share of the normal force: momentum is kept. Spin
-//! about the other axes, and sliding, are left to the contact solver: a
+//! proportion to their share of the normal force: momentum is kept.
+//!
+//! The spin it stops is the tube's spin *relative* to what it touches (its
+//! own less the force-weighted spin of its dynamic partners about its axis),
+//! through the pair's joint inertia. Resisting the absolute spin, as this
+//! did before, made a tube lying on a turning object brake itself and push
+//! the object on, and the contacts then carried the tube along again: each
+//! step moved angular momentum from one body to the other and added energy,
+//! and in the drop-off box's heap a tube spun up to 700 rad/s until the
+//! simulator stopped (random scenes 100 and 105, `results/bin_clearing.md`).
+//! Two tubes lying on each other both act, each about its own axis.
+//!
+//! Spin about the other axes, and sliding, are left to the contact solver: a
 //! pushed tube slides (friction 0.8 is less than the 1.0 that rolling needs)
 //! and one that tips far enough still turns over. Bottles and cans are rigid
 //! and round all along: they keep rolling as rapier rolls them.
@@ -69,11 +80,24 @@ impl Roll {
             if !(inv.is_finite() && inv > 0.0) {
                 continue;
             }
-            let spin = rb.angvel().dot(axis);
             let impulse = pressing(world, o.collider, &mut self.partners);
             if impulse <= 0.0 {
                 continue;
             }
+            // The spin relative to the partners, and the inverse inertia
+            // that torque meets: the tube's, and each partner's through the
+            // share of the reaction it takes.
+            let (mut theirs, mut inv) = (0.0, inv);
+            for &(partner, part) in &self.partners {
+                if let Some(p) = world.bodies.get(partner) {
+                    let share = part / impulse;
+                    theirs += share * p.angvel().dot(axis);
+                    inv += share
+                        * share
+                        * axis.dot(p.mass_properties().effective_world_inv_inertia * axis);
+                }
+            }
+            let spin = rb.angvel().dot(axis) - theirs;
             let before = self
                 .last
                 .iter()

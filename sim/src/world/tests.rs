@@ -171,6 +171,60 @@ fn a_lying_tube_sent_rolling_stops_within_centimetres_and_a_can_rolls_on() {
     assert!(can > 0.1, "the can went only {can:.3} m");
 }
 
+/// A paste tube lying along x on a flat box on the table, settled; the
+/// world, the two bodies, and the tube's axis.
+fn tube_on_a_box() -> (World, RigidBodyHandle, RigidBodyHandle) {
+    let text = "[[objects]]\nshape = \"box\"\nhalf_extents = [0.05, 0.05, 0.02]\nposition = [0.5, 0.0, 0.032]\nmass = 0.2\n\n[[objects]]\nshape = \"tube\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.068]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n";
+    let mut w = World::from_toml(text, "tube on a box").expect("a tube on a box");
+    w.settle(1.0).expect("settles");
+    // Awake, with this step's contacts in the narrow phase.
+    let (b, t) = (w.objects[0].body, w.objects[1].body);
+    w.physics.bodies[b].wake_up(true);
+    w.physics.bodies[t].wake_up(true);
+    w.step().expect("steps");
+    (w, b, t)
+}
+
+/// One step of rolling resistance alone, with the tube and the box given
+/// spins `tube` and `under` (rad/s) about the tube's axis; their spins after.
+fn resisted(tube: f32, under: f32) -> (f32, f32) {
+    let (mut w, b, t) = tube_on_a_box();
+    let axis = w.physics.bodies[t].rotation() * Vec3::Z;
+    assert!(axis.x.abs() > 0.99, "the tube lies along x: {axis}");
+    w.physics.bodies[b].set_angvel(axis * under, true);
+    w.physics.bodies[t].set_angvel(axis * tube, true);
+    w.roll.apply(&mut w.physics, &w.objects, DT);
+    let spin = |h: RigidBodyHandle| w.physics.bodies[h].angvel().dot(axis);
+    (spin(t), spin(b))
+}
+
+/// Rolling resistance stops the spin between a tube and what it lies on,
+/// not the tube's own. Before it did, a tube lying on a turning object
+/// braked itself and pushed the object on every step, the contacts carried
+/// it along again, and in the drop-off box's heap a tube spun up to
+/// 700 rad/s until the simulator stopped (random scenes 100 and 105).
+#[test]
+fn a_tube_turning_with_what_it_lies_on_is_not_braked_and_does_not_push_it() {
+    let (tube, under) = resisted(3.0, 3.0);
+    assert!(
+        (tube - 3.0).abs() < 1e-3,
+        "the tube was braked to {tube} rad/s"
+    );
+    assert!(
+        (under - 3.0).abs() < 1e-3,
+        "the box was pushed to {under} rad/s"
+    );
+    // Spinning on a box at rest, the tube is braked and the box takes the
+    // reaction: the spin between them falls, and does not change sign.
+    let (tube, under) = resisted(3.0, 0.0);
+    assert!(tube < 3.0 - 0.1, "the tube kept {tube} rad/s");
+    assert!(under > 0.0, "the box took no reaction: {under} rad/s");
+    assert!(
+        tube - under > 0.0,
+        "the spin between them reversed: {tube} against {under}"
+    );
+}
+
 #[test]
 fn the_largest_flat_object_usually_supports_another() {
     // What a grasp-quality-only policy is drawn to (the widest flat top) should
