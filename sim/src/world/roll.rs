@@ -48,11 +48,20 @@ use duqim_shared::msg::ShapeKind;
 /// radius.
 pub(crate) const ROLLING_RESISTANCE: f32 = 1.0;
 
+/// The share of the last step's torque a tube starts the next step from.
+/// All of it made the torque an integrator of the spin left over, and that
+/// loop (torque, then the contact solver's reply a step later) has its
+/// poles on the unit circle: it neither grew nor died by itself, and a heap's
+/// contacts could feed it until a tube spun at 700 rad/s. With 0.9 it dies
+/// away (poles at radius √0.9), and a tube on a slope creeps at a tenth of
+/// the spin one step's gravity gives it.
+pub(crate) const RETAINED: f32 = 0.9;
+
 /// The rolling torques of the last step, per tube, to start the next step
 /// from (the static torque a tube resting on a slope needs).
 #[derive(Debug, Default)]
 pub(crate) struct Roll {
-    last: Vec<(RigidBodyHandle, f32)>,
+    pub(super) last: Vec<(RigidBodyHandle, f32)>,
     /// This step's torques, swapped into `last` at its end (kept to reuse
     /// the allocation: this runs every simulated millisecond).
     applied: Vec<(RigidBodyHandle, f32)>,
@@ -104,7 +113,7 @@ impl Roll {
                 .find(|(b, _)| *b == o.body)
                 .map_or(0.0, |&(_, tau)| tau);
             let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * impulse / dt;
-            let torque = (before - spin / (inv * dt)).clamp(-limit, limit);
+            let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
             if torque == 0.0 || !torque.is_finite() {
                 continue;
             }

@@ -205,13 +205,15 @@ fn resisted(tube: f32, under: f32) -> (f32, f32) {
 /// 700 rad/s until the simulator stopped (random scenes 100 and 105).
 #[test]
 fn a_tube_turning_with_what_it_lies_on_is_not_braked_and_does_not_push_it() {
+    // Within 0.01 rad/s: what is left is the small torque that held the tube
+    // still while it settled (the absolute spin's brake took 1.36 rad/s).
     let (tube, under) = resisted(3.0, 3.0);
     assert!(
-        (tube - 3.0).abs() < 1e-3,
+        (tube - 3.0).abs() < 0.01,
         "the tube was braked to {tube} rad/s"
     );
     assert!(
-        (under - 3.0).abs() < 1e-3,
+        (under - 3.0).abs() < 0.01,
         "the box was pushed to {under} rad/s"
     );
     // Spinning on a box at rest, the tube is braked and the box takes the
@@ -222,6 +224,33 @@ fn a_tube_turning_with_what_it_lies_on_is_not_braked_and_does_not_push_it() {
     assert!(
         tube - under > 0.0,
         "the spin between them reversed: {tube} against {under}"
+    );
+}
+
+/// A torque a lying tube no longer needs dies away: started from the
+/// largest torque its weight allows, the tube's spin on the table is gone
+/// within a few hundred steps, not kept turning back and forth.
+#[test]
+fn a_rolling_torque_left_over_dies_away() {
+    let text = "[[objects]]\nshape = \"tube\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n";
+    let mut w = World::from_toml(text, "tube on the table").expect("a lying tube");
+    w.settle(1.0).expect("settles");
+    let body = w.objects[0].body;
+    w.physics.bodies[body].wake_up(true);
+    // The weight's torque limit: 1.0 × r × m g.
+    let tau = roll::ROLLING_RESISTANCE * 0.015 * 0.06 * 9.81;
+    w.roll.last = vec![(body, tau)];
+    let axis = w.physics.bodies[body].rotation() * Vec3::Z;
+    let mut late = 0.0f32;
+    for step in 0..600 {
+        w.step().expect("steps");
+        if step >= 400 {
+            late = late.max(w.physics.bodies[body].angvel().dot(axis).abs());
+        }
+    }
+    assert!(
+        late < 0.05,
+        "the tube still spins at {late} rad/s after 0.4 s"
     );
 }
 
