@@ -172,7 +172,7 @@ fn a_lying_tube_sent_rolling_stops_within_centimetres_and_a_can_rolls_on() {
 }
 
 /// A paste tube lying along x on a flat box on the table, settled; the
-/// world, the two bodies, and the tube's axis.
+/// world and the box's and the tube's bodies.
 fn tube_on_a_box() -> (World, RigidBodyHandle, RigidBodyHandle) {
     let text = "[[objects]]\nshape = \"box\"\nhalf_extents = [0.05, 0.05, 0.02]\nposition = [0.5, 0.0, 0.032]\nmass = 0.2\n\n[[objects]]\nshape = \"tube\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.068]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n";
     let mut w = World::from_toml(text, "tube on a box").expect("a tube on a box");
@@ -232,8 +232,7 @@ fn a_tube_turning_with_what_it_lies_on_is_not_braked_and_does_not_push_it() {
 /// within a few hundred steps, not kept turning back and forth.
 #[test]
 fn a_rolling_torque_left_over_dies_away() {
-    let text = "[[objects]]\nshape = \"tube\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n";
-    let mut w = World::from_toml(text, "tube on the table").expect("a lying tube");
+    let mut w = lying_on_the_table("tube");
     w.settle(1.0).expect("settles");
     let body = w.objects[0].body;
     w.physics.bodies[body].wake_up(true);
@@ -373,10 +372,7 @@ fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
 /// A lying tube or cylinder given `speed` (m/s) across its axis on the
 /// table, and how far it travels in 2 s (m).
 fn roll_distance(shape: &str, speed: f32) -> f32 {
-    let text = format!(
-        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n"
-    );
-    let mut w = World::from_toml(&text, "roll test").expect("a lying object");
+    let mut w = lying_on_the_table(shape);
     let start = w.object_position(0).expect("placed");
     let body = w.objects[0].body;
     // Rolling without sliding along y: v = ω × r, ω about the axis (x).
@@ -388,4 +384,13 @@ fn roll_distance(shape: &str, speed: f32) -> f32 {
     }
     let end = w.object_position(0).expect("still there");
     (end - start).truncate().length()
+}
+
+/// A 60 g `shape` (tube or cylinder) of radius 1.5 cm and length 12 cm,
+/// lying along x on the table.
+fn lying_on_the_table(shape: &str) -> World {
+    let text = format!(
+        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [0.015, 0.015, 0.06]\nposition = [0.5, 0.0, 0.026]\nrpy = [0.0, 1.5707963, 0.0]\nmass = 0.06\n"
+    );
+    World::from_toml(&text, "a lying object").expect("a lying object")
 }
