@@ -15,7 +15,8 @@
 //! torque about its axis that would stop its spin within the step is found
 //! from the last step's torque and the spin left over (as the pads' torsional
 //! friction does, `twist.rs`), and clamped to [`ROLLING_RESISTANCE`] times its
-//! radius times the contacts' normal force of the last step. It is applied
+//! radius times the contacts' normal force of the last step, that force taken
+//! as at most [`MAX_LOAD`] times the tube's weight. It is applied
 //! to the tube and, opposite, to the dynamic objects it rests on, in
 //! proportion to their share of the normal force: momentum is kept.
 //!
@@ -28,6 +29,16 @@
 //! and in the drop-off box's heap a tube spun up to 700 rad/s until the
 //! simulator stopped (random scenes 100 and 105, `results/bin_clearing.md`).
 //! Two tubes lying on each other both act, each about its own axis.
+//!
+//! The cap on the force is what keeps a heap from feeding a tube: two tubes
+//! lying across each other in the drop-off box each sent their reaction
+//! into the other about their own axis, which for the other is a tipping
+//! torque; the heap's contacts answered it with normal impulses of
+//! 0.5–0.9 N·s per step (500–900 N on 60 g tubes), a limit that followed
+//! them rose to 7–10 N·m, and the spins climbed from 35 to 580 rad/s until
+//! the simulator stopped (random scene 100 run 0, collision-aware grasps,
+//! `results/grasp_changes.md`). Such impulses are the solver pushing
+//! bodies apart, not a load the crimp's fin carries.
 //!
 //! Spin about the other axes, and sliding, are left to the contact solver: a
 //! pushed tube slides (friction 0.8 is less than the 1.0 that rolling needs)
@@ -47,6 +58,13 @@ use duqim_shared::msg::ShapeKind;
 /// wide as the tube, tips over at a torque of the weight times about one
 /// radius.
 pub(crate) const ROLLING_RESISTANCE: f32 = 1.0;
+
+/// The largest normal force a tube's rolling resistance follows, in
+/// multiples of the tube's own weight: the catalogue's heaviest object (a
+/// book of up to 0.4 kg) lying on its lightest tube (40 g) is ten times the
+/// tube's weight, and 20 leaves room for a second one on top. More than
+/// that is a contact being pushed apart.
+pub(crate) const MAX_LOAD: f32 = 20.0;
 
 /// The share of the last step's torque a tube starts the next step from.
 /// All of it made the torque an integrator of the spin left over, and that
@@ -112,7 +130,8 @@ impl Roll {
                 .iter()
                 .find(|(b, _)| *b == o.body)
                 .map_or(0.0, |&(_, tau)| tau);
-            let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * impulse / dt;
+            let load = (impulse / dt).min(MAX_LOAD * o.spec.mass * world.gravity.length());
+            let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * load;
             let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
             if torque == 0.0 || !torque.is_finite() {
                 continue;

@@ -253,6 +253,36 @@ fn a_rolling_torque_left_over_dies_away() {
     );
 }
 
+/// A contact being pushed apart does not make a tube's rolling torque
+/// follow it: the torque stays within what 20 times the tube's weight
+/// allows. When it followed the contacts, two tubes lying across each other
+/// in the drop-off heap fed each other through 500–900 N impulses until one
+/// spun at 580 rad/s and the simulator stopped (random scene 100 run 0).
+#[test]
+fn a_contact_spike_does_not_raise_a_tubes_rolling_torque_past_its_load() {
+    let (mut w, b, t) = tube_on_a_box();
+    // The box knocked up into the tube: one step of a hard contact.
+    w.physics.bodies[b].set_linvel(Vector::new(0.0, 0.0, 3.0), true);
+    w.step().expect("steps");
+    let axis = w.physics.bodies[t].rotation() * Vec3::Z;
+    w.physics.bodies[t].set_angvel(axis * 300.0, true);
+    w.roll.apply(&mut w.physics, &w.objects, DT);
+    let tau = w
+        .roll
+        .last
+        .iter()
+        .find(|(h, _)| *h == t)
+        .map(|&(_, tau)| tau)
+        .expect("the tube was resisted");
+    let cap = roll::MAX_LOAD * 0.015 * 0.06 * 9.81;
+    assert!(
+        tau.abs() <= cap * 1.0001,
+        "a torque of {tau} N·m, more than the {cap} N·m its load allows"
+    );
+    // The cap binds: a 300 rad/s spin asks for more than it.
+    assert!(tau.abs() > 0.99 * cap, "only {tau} N·m against 300 rad/s");
+}
+
 #[test]
 fn the_largest_flat_object_usually_supports_another() {
     // What a grasp-quality-only policy is drawn to (the widest flat top) should
