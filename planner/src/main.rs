@@ -223,7 +223,7 @@ fn episode(command: Command) -> Result<()> {
     };
     let score = run_episode(&cfg)?;
     println!(
-        "episode ({policy:?}): {} attempts, {} successes, {} views; grasp success {:.1} %, action efficiency {:.1} %, order error {:.1} %; cleared {}/{} ({}), spilled {}, broken {}; {:.1} s robot time, {:.1} s wall",
+        "episode ({policy:?}): {} attempts, {} successes, {} views; grasp success {:.1} %, action efficiency {:.1} %, order error {:.1} %; cleared {}/{} ({}), spilled {} ({} delivered before), broken {}; {:.1} s robot time, {:.1} s wall",
         score.grasp_attempts,
         score.grasp_successes,
         score.views_added,
@@ -234,6 +234,7 @@ fn episode(command: Command) -> Result<()> {
         score.objects,
         score.end,
         score.spilled,
+        score.spilled_delivered,
         score.broken,
         score.robot_seconds,
         score.wall_seconds

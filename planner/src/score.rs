@@ -68,6 +68,10 @@ pub struct ActionRecord {
     pub broke: u32,
     /// Objects that left the bin other than into the drop-off box during it.
     pub spilled: u32,
+    /// Of `spilled`, objects that lay in the drop-off box when the action
+    /// began: delivered before, knocked or rolled out of the box since (by
+    /// a later set-down, most often). Filled in by [`Scorer::record`].
+    pub spilled_delivered: u32,
     /// Truth ids of the objects newly broken or fallen (filled in by [`Scorer::record`]).
     pub damaged: Vec<u32>,
     /// Where the grasp's TCP or the push's fingertips were aimed (m, base
@@ -97,6 +101,7 @@ impl ActionRecord {
             failure_phase: None,
             broke: 0,
             spilled: 0,
+            spilled_delivered: 0,
             damaged: Vec::new(),
             target: None,
             quality: None,
@@ -339,6 +344,10 @@ pub struct EpisodeScore {
     pub left_in_bin: Vec<u32>,
     /// Objects that fell outside both containers during the episode.
     pub spilled: u32,
+    /// Of `spilled`, objects that had been delivered: they lay in the
+    /// drop-off box when an action began and outside both containers when
+    /// it ended (the actions' `spilled_delivered`, added up).
+    pub spilled_delivered: u32,
     /// Fragile objects broken during the episode.
     pub broken: u32,
     /// Truth ids of the objects already outside the bin (or broken) when the
@@ -391,8 +400,10 @@ impl EpisodeScore {
         {
             a.broke += late.0;
             a.spilled += late.1;
+            a.spilled_delivered += lost_from_drop_off(last, previous);
             a.damaged.extend(newly_damaged(last, Some(previous)));
         }
+        self.spilled_delivered = self.actions.iter().map(|a| a.spilled_delivered).sum();
     }
 }
 
@@ -409,6 +420,22 @@ fn newly_damaged(now: &GroundTruth, was: Option<&GroundTruth>) -> Vec<u32> {
         })
         .map(|(_, o)| o.id)
         .collect()
+}
+
+/// Objects in the drop-off box in `was` that fell outside both containers
+/// by `now`.
+fn lost_from_drop_off(now: &GroundTruth, was: &GroundTruth) -> u32 {
+    let n = now.objects().len().min(was.objects().len());
+    let lost = now.objects()[..n]
+        .iter()
+        .zip(&was.objects()[..n])
+        .filter(|(o, w)| {
+            w.flags & object_flags::CLEARED != 0
+                && w.flags & object_flags::FELL == 0
+                && o.flags & object_flags::FELL != 0
+        })
+        .count();
+    u32::try_from(lost).unwrap_or(u32::MAX)
 }
 
 fn pct(a: usize, b: usize) -> f64 {
@@ -682,6 +709,7 @@ impl Scorer {
             a.spilled = t.fell_events.saturating_sub(fell);
             if let Some(before) = &self.previous {
                 a.damaged = newly_damaged(&t, Some(before));
+                a.spilled_delivered = lost_from_drop_off(&t, before);
             }
             self.previous = Some(t);
         }
@@ -789,6 +817,11 @@ mod tests {
         assert_eq!(s.actions[0].spilled, 1);
         assert_eq!(s.actions[0].damaged, vec![1]);
         assert_eq!(s.actions.iter().map(|a| a.spilled).sum::<u32>(), s.spilled);
+        assert_eq!(
+            (s.spilled_delivered, s.actions[0].spilled_delivered),
+            (1, 1),
+            "the cup had been delivered"
+        );
         assert_eq!(s.left_in_bin, vec![0]);
         assert!(!s.completed);
     }

@@ -25,6 +25,9 @@ pub struct Episode {
     pub completed: bool,
     /// Objects spilled.
     pub spilled: f64,
+    /// Of them, objects that had been delivered and left the drop-off box
+    /// later (`None` in files written before the scorer told them apart).
+    pub spilled_delivered: Option<f64>,
     /// Objects broken.
     pub broken: f64,
 }
@@ -94,6 +97,11 @@ impl Cell {
         } else {
             self.sum(f) / self.episodes.len() as f64
         }
+    }
+    /// Spilled objects that had been delivered, over the episodes; `None`
+    /// when a file does not tell.
+    fn spilled_delivered(&self) -> Option<f64> {
+        self.episodes.iter().map(|e| e.spilled_delivered).sum()
     }
     fn pct(a: f64, b: f64) -> f64 {
         ratio(a, b).unwrap_or(0.0)
@@ -264,6 +272,7 @@ pub fn collect(dirs: &[PathBuf]) -> Result<BTreeMap<Key, Cell>> {
             push_order_errors: num("push_order_errors"),
             completed: v["completed"].as_bool().unwrap_or(false),
             spilled: num("spilled"),
+            spilled_delivered: v["spilled_delivered"].as_f64(),
             broken: num("broken"),
         });
         // Views taken since the last grasp or push: one decision's views.
@@ -371,14 +380,16 @@ interval over episodes (2000 resamples). Grasp success: grasps that put an objec
 grasp attempts. Action efficiency: those successes over grasps, pushes and views. OOE (object order error): \
 grasps and pushes of an object that supported another when the action began, over grasping and pushing \
 attempts. The object of a grasp is the one that entered the drop-off box during it, else the one the \
-gripper carried furthest, else the one under the fingers when it began.";
+gripper carried furthest, else the one under the fingers when it began. Spilled: objects that ended outside \
+both containers, over all episodes; in brackets those of them that had been delivered and left the drop-off \
+box later (–: files written before the scorer told them apart).";
 
 /// The Markdown table: per perception, our rows beside the paper's.
 pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| perception | scenario | method | grasp map | episodes | grasp att. ↓ | grasp suc. | views added | pushes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled | broken |"
+        "| perception | scenario | method | grasp map | episodes | grasp att. ↓ | grasp suc. | views added | pushes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ | cleared % | spilled (delivered) | broken |"
     );
     let _ = writeln!(
         s,
@@ -395,7 +406,7 @@ pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
         let order = c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes));
         let _ = writeln!(
             s,
-            "| {perception} | {family} | {name} | {grasps} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} | {} | {} |",
+            "| {perception} | {family} | {name} | {grasps} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} | {} ({}) | {} |",
             c.episodes.len(),
             c.per(|e| e.attempts),
             c.per(|e| e.successes),
@@ -409,6 +420,8 @@ pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
                 c.episodes.len() as f64
             ),
             c.sum(|e| e.spilled),
+            c.spilled_delivered()
+                .map_or_else(|| "–".to_owned(), |d| d.to_string()),
             c.sum(|e| e.broken)
         );
     }
@@ -448,6 +461,9 @@ pub fn json(cells: &BTreeMap<Key, Cell>) -> serde_json::Value {
                 "action_efficiency_pct": est(c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views))),
                 "order_error_pct": est(c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes))),
                 "h_max_by_views": c.h_max_by_views,
+                "spilled": c.sum(|e| e.spilled),
+                "spilled_delivered": c.spilled_delivered(),
+                "broken": c.sum(|e| e.broken),
             })
         })
         .collect();
@@ -486,6 +502,48 @@ mod tests {
             "{f}"
         );
         assert!(!f.contains("-0"), "{f}");
+    }
+
+    /// Spills that had been delivered are counted apart, and a file that
+    /// does not tell makes the cell's count unknown, not zero.
+    #[test]
+    fn spills_from_the_drop_off_box_are_counted_apart_and_unknown_when_a_file_does_not_tell() {
+        let dir = std::env::temp_dir().join(format!("duqim-table-spills-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let ep = |family: &str, spilled: u32, delivered: Option<u32>| {
+            let mut e = serde_json::json!({
+                "policy": "baseline", "labels": [format!("family={family}"), "perception=oracle"],
+                "actions": [], "grasp_attempts": 1, "grasp_successes": 1, "views_added": 0,
+                "pushes": 0, "order_errors": 0, "completed": true, "spilled": spilled, "broken": 0,
+            });
+            if let Some(d) = delivered {
+                e["spilled_delivered"] = d.into();
+            }
+            e.to_string()
+        };
+        for (name, family, spilled, delivered) in [
+            ("a", "random", 2, Some(1)),
+            ("b", "random", 1, Some(0)),
+            ("c", "hierarchy", 1, Some(1)),
+            ("d", "hierarchy", 2, None),
+        ] {
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(
+                dir.join(format!("episode-{name}.json")),
+                ep(family, spilled, delivered),
+            )
+            .unwrap();
+        }
+        let md = markdown(&collect(std::slice::from_ref(&dir)).unwrap());
+        let _ = std::fs::remove_dir_all(&dir);
+        let row = |family: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| oracle | {family} |")))
+                .unwrap_or_else(|| panic!("no {family} row in {md}"))
+                .to_owned()
+        };
+        assert!(row("random").ends_with("| 3 (1) | 0 |"), "{md}");
+        assert!(row("hierarchy").ends_with("| 3 (–) | 0 |"), "{md}");
     }
 
     #[test]
