@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """One row per folder of episode JSON: grasp attempts and successes, why the
 failed attempts failed (the scorer's `failure` field), piles cleared, and
-objects broken and spilled per episode. Compares two builds on the same seeds.
+objects broken and spilled per episode (in brackets, the spills of objects
+that had been delivered, where the files tell). Compares two builds on the
+same seeds.
 
     python3 scripts/compare_episodes.py "NAME=DIR" ["NAME=DIR" ...]
 """
@@ -37,8 +39,18 @@ def main(args):
         row += [why[f] for f in FAILURES]
         row += [f"{100 * sum(e['remaining'] == 0 for e in eps) / n:.0f}",
                 f"{sum(e['broken'] for e in eps) / n:.2f}",
-                f"{sum(e['spilled'] for e in eps) / n:.2f}"]
+                spills(eps)]
         print("| " + " | ".join(str(x) for x in row) + " |")
+
+
+def spills(eps):
+    """Spilled objects per episode; in brackets those that had been
+    delivered, when every file has the scorer's `spilled_delivered`."""
+    n = len(eps)
+    text = f"{sum(e['spilled'] for e in eps) / n:.2f}"
+    if all("spilled_delivered" in e for e in eps):
+        text += f" ({sum(e['spilled_delivered'] for e in eps) / n:.2f} delivered)"
+    return text
 
 
 if __name__ == "__main__":

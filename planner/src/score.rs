@@ -12,7 +12,7 @@
 
 use std::time::{Duration, Instant};
 
-use duqim_shared::msg::{GroundTruth, JointState, ObjectTruth, object_flags};
+use duqim_shared::msg::{GroundTruth, JointState, ObjectTruth, ShapeKind, object_flags};
 use duqim_shared::services::{self, Ipc};
 use glam::DVec3;
 use iceoryx2::port::subscriber::Subscriber;
@@ -45,6 +45,12 @@ pub struct ActionRecord {
     /// during the grasp), `carried` (the gripper held it; it moved furthest),
     /// `aimed` (the object under the fingers when the action began).
     pub attributed: Option<&'static str>,
+    /// `object`'s shape (`box`, `cylinder`, `plate`, `tube`) and whether it
+    /// is fragile (a glass bottle among the cylinders): which objects the
+    /// failures fall on.
+    pub object_shape: Option<&'static str>,
+    /// See `object_shape`.
+    pub object_fragile: Option<bool>,
     /// The object supported another when the grasp or push began.
     pub order_error: bool,
     /// The planner saw something held after the lift (gripper width).
@@ -90,6 +96,8 @@ impl ActionRecord {
             kind,
             object: None,
             attributed: None,
+            object_shape: None,
+            object_fragile: None,
             order_error: false,
             held: false,
             success: false,
@@ -146,6 +154,8 @@ impl ActionRecord {
         Self {
             object: who.object,
             attributed: who.by,
+            object_shape: who.shape,
+            object_fragile: who.fragile,
             order_error: who.order_error,
             held,
             success: who.success,
@@ -171,6 +181,8 @@ impl ActionRecord {
         Self {
             object: who.object,
             attributed: who.by,
+            object_shape: who.shape,
+            object_fragile: who.fragile,
             order_error: who.order_error,
             note,
             ..Self::new(ActionKind::Push)
@@ -476,10 +488,24 @@ pub struct Attribution {
     pub object: Option<u32>,
     /// How it was found (see [`ActionRecord::attributed`]).
     pub by: Option<&'static str>,
+    /// Its shape (see [`ActionRecord::object_shape`]).
+    pub shape: Option<&'static str>,
+    /// It is fragile.
+    pub fragile: Option<bool>,
     /// It supported another object when the action began.
     pub order_error: bool,
     /// An object entered the drop-off box during the action.
     pub success: bool,
+}
+
+/// The name of a [`ShapeKind`] code, as scene files spell it.
+fn shape_name(code: u32) -> Option<&'static str> {
+    Some(match ShapeKind::try_from(code).ok()? {
+        ShapeKind::Box => "box",
+        ShapeKind::Cylinder => "cylinder",
+        ShapeKind::Plate => "plate",
+        ShapeKind::Tube => "tube",
+    })
 }
 
 /// Distance (m) from `p` to the bounding box of `o` (0 inside).
@@ -540,6 +566,8 @@ fn attribute(
     Attribution {
         object: index.map(|i| before[i].id),
         by,
+        shape: index.and_then(|i| shape_name(before[i].shape)),
+        fragile: index.map(|i| before[i].flags & object_flags::FRAGILE != 0),
         order_error: index.is_some_and(|i| start.supports_any(i)),
         success: grasp && delivered.is_some(),
     }
@@ -691,6 +719,8 @@ impl Scorer {
             _ => Attribution {
                 object: None,
                 by: None,
+                shape: None,
+                fragile: None,
                 order_error: false,
                 success: false,
             },
@@ -782,6 +812,10 @@ mod tests {
         for o in &mut t.objects[..2] {
             o.flags = object_flags::IN_BIN;
         }
+        t.objects[0].shape = ShapeKind::Plate.code();
+        // A glass.
+        t.objects[1].shape = ShapeKind::Cylinder.code();
+        t.objects[1].flags |= object_flags::FRAGILE;
         t.support[1][0] = 1;
         t
     }
@@ -917,11 +951,13 @@ mod tests {
         now.objects[1].pose.position = [0.575, 0.0, 0.06];
         let a = attribute(&start, &now, at, true, true);
         assert_eq!((a.object, a.by), (Some(0), Some("carried")));
+        assert_eq!((a.shape, a.fragile), (Some("plate"), Some(false)));
         assert!(a.order_error && !a.success);
         // Not held: the grasp is judged on the object it aimed at, the
         // topmost under the fingers (the cup, which supports nothing).
         let a = attribute(&start, &now, at, false, true);
         assert_eq!((a.object, a.by), (Some(1), Some("aimed")));
+        assert_eq!((a.shape, a.fragile), (Some("cylinder"), Some(true)));
         assert!(!a.order_error && !a.success);
     }
 
