@@ -483,18 +483,35 @@ pub fn json(cells: &BTreeMap<Key, Cell>) -> serde_json::Value {
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_cell_without_a_failed_grasp_counts_zero_failures_not_minus_zero() {
-        let dir = std::env::temp_dir().join(format!("duqim-table-none-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let ep = serde_json::json!({
-            "policy": "baseline", "labels": ["family=hierarchy", "seed=1", "perception=oracle"],
+    /// An oracle episode of `family` by `policy` as the planner writes it:
+    /// one grasp, which succeeded, and the bin cleared. Tests change what
+    /// they need.
+    fn episode(policy: &str, family: &str) -> serde_json::Value {
+        serde_json::json!({
+            "policy": policy, "labels": [format!("family={family}"), "seed=1", "perception=oracle"],
             "actions": [{"kind": "grasp", "h_max": null, "forced": false, "success": true, "failure": null}],
             "grasp_attempts": 1, "grasp_successes": 1, "views_added": 0, "pushes": 0,
             "order_errors": 0, "completed": true, "spilled": 0, "broken": 0, "push_order_errors": 0,
-        });
-        std::fs::write(dir.join("episode-1.json"), ep.to_string()).unwrap();
+        })
+    }
+
+    /// A fresh temporary folder `name` holding `files` (path under it,
+    /// text); the caller removes it.
+    fn folder(name: &str, files: &[(&str, String)]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("duqim-table-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for (file, text) in files {
+            let path = dir.join(file);
+            std::fs::create_dir_all(path.parent().expect("a file under the folder")).unwrap();
+            std::fs::write(&path, text).unwrap();
+        }
+        dir
+    }
+
+    #[test]
+    fn a_cell_without_a_failed_grasp_counts_zero_failures_not_minus_zero() {
+        let ep = episode("baseline", "hierarchy");
+        let dir = folder("none", &[("episode-1.json", ep.to_string())]);
         let f = failures_markdown(&collect(std::slice::from_ref(&dir)).unwrap());
         let _ = std::fs::remove_dir_all(&dir);
         assert!(
@@ -508,32 +525,23 @@ mod tests {
     /// does not tell makes the cell's count unknown, not zero.
     #[test]
     fn spills_from_the_drop_off_box_are_counted_apart_and_unknown_when_a_file_does_not_tell() {
-        let dir = std::env::temp_dir().join(format!("duqim-table-spills-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
         let ep = |family: &str, spilled: u32, delivered: Option<u32>| {
-            let mut e = serde_json::json!({
-                "policy": "baseline", "labels": [format!("family={family}"), "perception=oracle"],
-                "actions": [], "grasp_attempts": 1, "grasp_successes": 1, "views_added": 0,
-                "pushes": 0, "order_errors": 0, "completed": true, "spilled": spilled, "broken": 0,
-            });
+            let mut e = episode("baseline", family);
+            e["spilled"] = spilled.into();
             if let Some(d) = delivered {
                 e["spilled_delivered"] = d.into();
             }
             e.to_string()
         };
-        for (name, family, spilled, delivered) in [
-            ("a", "random", 2, Some(1)),
-            ("b", "random", 1, Some(0)),
-            ("c", "hierarchy", 1, Some(1)),
-            ("d", "hierarchy", 2, None),
-        ] {
-            std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(
-                dir.join(format!("episode-{name}.json")),
-                ep(family, spilled, delivered),
-            )
-            .unwrap();
-        }
+        let dir = folder(
+            "spills",
+            &[
+                ("episode-a.json", ep("random", 2, Some(1))),
+                ("episode-b.json", ep("random", 1, Some(0))),
+                ("episode-c.json", ep("hierarchy", 1, Some(1))),
+                ("episode-d.json", ep("hierarchy", 2, None)),
+            ],
+        );
         let md = markdown(&collect(std::slice::from_ref(&dir)).unwrap());
         let _ = std::fs::remove_dir_all(&dir);
         let row = |family: &str| {
@@ -548,9 +556,6 @@ mod tests {
 
     #[test]
     fn cells_aggregate_over_episodes_not_over_rates() {
-        let dir = std::env::temp_dir().join(format!("duqim-table-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("a")).unwrap();
         let ep = |attempts: u32, successes: u32, views: u32, errors: u32, completed: bool| {
             let actions = if completed {
                 serde_json::json!([
@@ -562,19 +567,25 @@ mod tests {
             } else {
                 serde_json::json!([{"kind": "grasp", "h_max": 0.4, "forced": false, "success": false}])
             };
-            serde_json::json!({
-                "policy": "duqim", "labels": ["family=orderly", "seed=1", "perception=oracle"],
-                "actions": actions,
-                "grasp_attempts": attempts, "grasp_successes": successes, "views_added": views,
-                "pushes": if completed { 2 } else { 0 },
-                "order_errors": errors, "completed": completed, "spilled": 0, "broken": 0,
-                "push_order_errors": if completed { 1 } else { 0 },
-            })
-            .to_string()
+            let mut e = episode("duqim", "orderly");
+            e["actions"] = actions;
+            e["grasp_attempts"] = attempts.into();
+            e["grasp_successes"] = successes.into();
+            e["views_added"] = views.into();
+            e["pushes"] = (if completed { 2 } else { 0 }).into();
+            e["order_errors"] = errors.into();
+            e["completed"] = completed.into();
+            e["push_order_errors"] = (if completed { 1 } else { 0 }).into();
+            e.to_string()
         };
-        std::fs::write(dir.join("a/episode-1.json"), ep(4, 4, 2, 0, true)).unwrap();
-        std::fs::write(dir.join("episode-2.json"), ep(6, 3, 0, 3, false)).unwrap();
-        std::fs::write(dir.join("other.json"), "not an episode").unwrap();
+        let dir = folder(
+            "cells",
+            &[
+                ("a/episode-1.json", ep(4, 4, 2, 0, true)),
+                ("episode-2.json", ep(6, 3, 0, 3, false)),
+                ("other.json", "not an episode".into()),
+            ],
+        );
         let cells = collect(std::slice::from_ref(&dir)).unwrap();
         let c = &cells[&(
             "oracle".into(),
