@@ -498,16 +498,6 @@ pub struct Attribution {
     pub success: bool,
 }
 
-/// The name of a [`ShapeKind`] code, as scene files spell it.
-fn shape_name(code: u32) -> Option<&'static str> {
-    Some(match ShapeKind::try_from(code).ok()? {
-        ShapeKind::Box => "box",
-        ShapeKind::Cylinder => "cylinder",
-        ShapeKind::Plate => "plate",
-        ShapeKind::Tube => "tube",
-    })
-}
-
 /// Distance (m) from `p` to the bounding box of `o` (0 inside).
 fn box_distance(o: &ObjectTruth, p: DVec3) -> f64 {
     let local = o.pose.to_affine().inverse().transform_point3(p);
@@ -566,7 +556,11 @@ fn attribute(
     Attribution {
         object: index.map(|i| before[i].id),
         by,
-        shape: index.and_then(|i| shape_name(before[i].shape)),
+        shape: index.and_then(|i| {
+            ShapeKind::try_from(before[i].shape)
+                .ok()
+                .map(ShapeKind::name)
+        }),
         fragile: index.map(|i| before[i].flags & object_flags::FRAGILE != 0),
         order_error: index.is_some_and(|i| start.supports_any(i)),
         success: grasp && delivered.is_some(),

@@ -21,6 +21,21 @@ wire_enum! {
     }
 }
 
+impl ShapeKind {
+    /// Every shape, in code order.
+    pub const ALL: [Self; 4] = [Self::Box, Self::Cylinder, Self::Plate, Self::Tube];
+
+    /// The shape's name as scene files and episode records spell it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Box => "box",
+            Self::Cylinder => "cylinder",
+            Self::Plate => "plate",
+            Self::Tube => "tube",
+        }
+    }
+}
+
 /// Flags of [`ObjectTruth::flags`].
 pub mod object_flags {
     /// The object breaks or spills when hit too hard.
@@ -139,6 +154,19 @@ impl GroundTruth {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `ALL` holds every wire code once, in code order, each with its own name.
+    #[test]
+    fn every_shape_code_is_listed_once_with_its_own_name() {
+        for (i, k) in ShapeKind::ALL.into_iter().enumerate() {
+            assert_eq!(ShapeKind::try_from(i as u32 + 1).ok(), Some(k));
+        }
+        assert!(ShapeKind::try_from(ShapeKind::ALL.len() as u32 + 1).is_err());
+        let mut names: Vec<_> = ShapeKind::ALL.iter().map(|k| k.name()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), ShapeKind::ALL.len());
+    }
 
     #[test]
     fn support_queries() {

@@ -87,17 +87,18 @@ pub(crate) fn de_shape<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ShapeKi
     parse_shape(&s).map_err(serde::de::Error::custom)
 }
 
-/// Parses `box`, `cylinder`, `plate` or `tube`.
+/// Parses a shape's name (`box`, `cylinder`, `plate` or `tube`, [`ShapeKind::name`]).
 pub(crate) fn parse_shape(s: &str) -> Result<ShapeKind, String> {
-    match s {
-        "box" => Ok(ShapeKind::Box),
-        "cylinder" => Ok(ShapeKind::Cylinder),
-        "plate" => Ok(ShapeKind::Plate),
-        "tube" => Ok(ShapeKind::Tube),
-        other => Err(format!(
-            "unknown shape \"{other}\"; expected one of box, cylinder, plate, tube"
-        )),
-    }
+    ShapeKind::ALL
+        .into_iter()
+        .find(|k| k.name() == s)
+        .ok_or_else(|| {
+            let names: Vec<_> = ShapeKind::ALL.iter().map(|k| k.name()).collect();
+            format!(
+                "unknown shape \"{s}\"; expected one of {}",
+                names.join(", ")
+            )
+        })
 }
 
 /// The default catalogue: every object fits the Franka Hand's 80 mm stroke

@@ -88,6 +88,15 @@ pub(crate) struct Roll {
 }
 
 impl Roll {
+    /// The rolling torque about its axis `body` was given in the last step
+    /// (N·m), `None` if none.
+    pub(super) fn last_torque(&self, body: RigidBodyHandle) -> Option<f32> {
+        self.last
+            .iter()
+            .find(|(b, _)| *b == body)
+            .map(|&(_, tau)| tau)
+    }
+
     /// Applies this step's rolling resistance to the tubes among `objects`.
     pub(crate) fn apply(&mut self, world: &mut PhysicsWorld, objects: &[SimObject], dt: f32) {
         self.applied.clear();
@@ -125,11 +134,7 @@ impl Roll {
                 }
             }
             let spin = rb.angvel().dot(axis) - theirs;
-            let before = self
-                .last
-                .iter()
-                .find(|(b, _)| *b == o.body)
-                .map_or(0.0, |&(_, tau)| tau);
+            let before = self.last_torque(o.body).unwrap_or(0.0);
             let load = (impulse / dt).min(MAX_LOAD * o.spec.mass * world.gravity.length());
             let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * load;
             let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
