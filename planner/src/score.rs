@@ -880,6 +880,11 @@ mod tests {
         };
         assert_eq!(of(&aborted, &[held(c)]), Some(Failure::Aborted));
         assert_eq!(of(&AttemptEnd::Blocked, &[]), Some(Failure::Blocked));
+        // The phase a blocked grasp reports is only heard, never read as a grasp.
+        assert_eq!(
+            of(&AttemptEnd::Blocked, &[empty(GraspPhase::Stopped)]),
+            Some(Failure::Blocked)
+        );
         assert_eq!(of(&run, &[empty(c), empty(l)]), Some(Failure::Missed));
         // Grasped flag set but the fingers met: nothing between them.
         assert_eq!(

@@ -30,6 +30,9 @@ pub enum GraspOutcome {
 /// (the scorer), with the robot's state there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GraspPhase {
+    /// Something stopped the fingers above the grasp height on the way down
+    /// (the grasp ends [`GraspOutcome::Blocked`]).
+    Stopped,
     /// The fingers closed and squeezed, before the lift.
     Closed,
     /// Lifted above the bin.
@@ -131,6 +134,7 @@ pub fn execute_grasp(
             // Something stopped the fingers above the grasp height: do not
             // close on it, and do not open wider against it either; straight
             // back up the way down.
+            watch.reached(GraspPhase::Stopped, &reached)?;
             for q in down[..k].iter().rev() {
                 robot.move_to(q, 0.2).map_err(phase("retreat"))?;
             }
