@@ -329,3 +329,110 @@ fn a_lying_bottle_held_off_its_middle_stays_level_until_friction_gives_way() {
         "at 5 N it stayed within {loose:?}° of level, at 40 N {level:.1}°"
     );
 }
+
+/// Closes as the planner does (opened to 76 mm, a grasp towards 54 mm at
+/// 40 N) on a 39 × 46 × 36 mm box of 26 g (the catalogue's small box),
+/// turned `yaw` about the vertical from the closing direction, the
+/// fingertips 16 mm below its top; lifts 15 cm and swings joint 1 by a
+/// radian as the carry does. `None` when it was lost, else how far (m) its
+/// centre moved relative to the hand from the closed grasp to the end, and
+/// how far (degrees) it turned relative to the hand.
+fn small_box_after_carry(yaw_deg: f64) -> Option<(f64, f64)> {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let h = [0.0197, 0.023, 0.0179];
+    let text = format!(
+        "[[objects]]\nshape = \"box\"\nhalf_extents = [{}, {}, {}]\nposition = [0.5, 0.0, {}]\nrpy = [0.0, 0.0, {}]\nmass = 0.026\n",
+        h[0],
+        h[1],
+        h[2],
+        0.011 + h[2],
+        yaw_deg.to_radians()
+    );
+    let mut w = World::from_toml(&text, "box").unwrap();
+    let model = PandaModel::default();
+    let cfg = panda::IkConfig::default();
+    let top = w.object_position(0).unwrap().z as f64 + h[2];
+    let z = top - 0.016 + panda::limits::FINGERTIP_BELOW_TCP;
+    let pre = panda::solve_ik(&top_down(0.5, 0.0, z + 0.12), &READY, &cfg)
+        .unwrap()
+        .q;
+    let grasp = panda::solve_ik(&top_down(0.5, 0.0, z), &pre, &cfg)
+        .unwrap()
+        .q;
+    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z + 0.15), &grasp, &cfg)
+        .unwrap()
+        .q;
+    w.add_arm(&model, &pre).unwrap();
+    w.gripper_command(&GripperCommand::new(
+        1,
+        GripperAction::Move,
+        0.076,
+        0.1,
+        0.0,
+    ))
+    .unwrap();
+    let run = |w: &mut World, qd: &Joints, ms: usize| {
+        for _ in 0..ms {
+            let (q, dq) = w.arm_state().unwrap();
+            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
+            w.step().unwrap();
+        }
+    };
+    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| {
+        for k in 1..=ms {
+            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ms as f64).cos();
+            let qd: Joints = core::array::from_fn(|i| from[i] + s * (to[i] - from[i]));
+            run(w, &qd, 1);
+        }
+    };
+    // Where the box is in the hand's frame, and how it is turned.
+    let in_hand = |w: &mut World| {
+        let (q, _) = w.arm_state().unwrap();
+        let tcp = panda::tcp_pose(&q);
+        let o = &w.ground_truth().objects[0].pose;
+        let turn =
+            glam::DQuat::from_mat3(&tcp.matrix3).inverse() * glam::DQuat::from_array(o.orientation);
+        (
+            tcp.matrix3.transpose() * (glam::DVec3::from_array(o.position) - tcp.translation),
+            turn,
+        )
+    };
+    run(&mut w, &pre, 400);
+    go(&mut w, &pre, &grasp, 800);
+    run(&mut w, &grasp, 200);
+    let mut cmd = GripperCommand::new(2, GripperAction::Grasp, 0.054, 0.05, 40.0);
+    cmd.epsilon_inner = 0.054;
+    cmd.epsilon_outer = 0.019;
+    w.gripper_command(&cmd).unwrap();
+    run(&mut w, &grasp, 800);
+    let (p0, r0) = in_hand(&mut w);
+    go(&mut w, &grasp, &lifted, 1000);
+    let mut swung = lifted;
+    swung[0] += 1.0;
+    go(&mut w, &lifted, &swung, 1200);
+    run(&mut w, &swung, 300);
+    let (p1, r1) = in_hand(&mut w);
+    if p1.length() > 0.06 || !w.gripper_state().unwrap().1 {
+        return None;
+    }
+    Some((p1.distance(p0), r1.angle_between(r0).to_degrees()))
+}
+
+#[test]
+fn a_small_box_held_square_or_across_its_corners_stays_put_in_the_fingers() {
+    // Square to its faces and at 60° to them (the pads on two opposite
+    // vertical edges, 56 mm apart): friction at 40 N holds its 0.26 N weight
+    // many times over, and the pads' torsional friction keeps it from
+    // turning about the closing axis (`world::twist`): 1.4 mm and 3.7°, 1.9 mm
+    // and 5.9° (2026-12-24). With the whole of the last step's torque kept,
+    // the first turned 246° in the lift and fell in the swing.
+    for yaw in [90.0, 60.0] {
+        let (moved, turned) =
+            small_box_after_carry(yaw).unwrap_or_else(|| panic!("lost, closed at {yaw}°"));
+        assert!(
+            moved < 0.005 && turned < 10.0,
+            "closed at {yaw}°: moved {:.1} mm and turned {turned:.1}° in the fingers",
+            moved * 1e3
+        );
+    }
+}

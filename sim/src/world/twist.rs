@@ -14,11 +14,11 @@
 //!
 //! Each step, for each object the pads touch, the torque about the mean pad
 //! normal that would stop its spin relative to the hand within the step is
-//! found from the last step's torque and the spin left over, and clamped to
-//! [`TORSIONAL_FRICTION`] times the pads' normal force (from the solver's
-//! impulses of the last step). It is applied to the object and, opposite,
-//! to the hand: momentum is kept, and nothing beyond friction's limit holds
-//! the object.
+//! found from [`RETAINED`] of the last step's torque and the spin left over,
+//! and clamped to [`TORSIONAL_FRICTION`] times the pads' normal force (from
+//! the solver's impulses of the last step). It is applied to the object and,
+//! opposite, to the hand: momentum is kept, and nothing beyond friction's
+//! limit holds the object.
 
 use glam::Vec3;
 use rapier3d::prelude::*;
@@ -34,6 +34,25 @@ use super::environment::{self, Tag};
 /// MuJoCo's default torsional coefficient. At the 40 N grasp force the two
 /// pads resist 0.4 N·m.
 pub(crate) const TORSIONAL_FRICTION: f32 = 0.005;
+
+/// The share of the last step's torque the next step starts from.
+///
+/// All of it made the torque an integrator of the spin left over: with the
+/// spin itself the integral of the torque, the loop's poles lie on the unit
+/// circle (a six-step oscillation that neither grows nor dies), and the
+/// contact solver's own friction, acting on the same spin a step later,
+/// kept it going. A 26 g box closed on at 60° to its faces slipped out in
+/// the lift, and closed on square to its faces it turned 246° about the
+/// closing axis in the lift and fell in the swing
+/// (`a_small_box_held_square_or_across_its_corners_stays_put_in_the_fingers`).
+/// Keeping a share `r` puts the poles at radius √r. None of it (no memory)
+/// lets a steady torque through: a bottle held 4 cm off its middle turned
+/// 10° in the carry (`a_lying_bottle_held_off_its_middle_stays_level_until_friction_gives_way`),
+/// as it did at 0.9; at 0.7 and 0.5 it turned 4.4° and 4.2°, and the box
+/// held without slipping closed at every angle to its faces tried (0–90° in
+/// steps of 10°, the same motions; at 1.0, 60° and 90° were lost and 40° and
+/// 50° slipped 8–12 mm). 0.5: poles at radius 0.71, gone within ten steps.
+pub(crate) const RETAINED: f32 = 0.5;
 
 /// One object the pads touch this step.
 #[derive(Debug, Clone, Copy)]
@@ -98,7 +117,7 @@ impl Twist {
                 .find(|(b, _)| *b == t.body)
                 .map_or(0.0, |(_, tau)| tau.dot(axis));
             let limit = TORSIONAL_FRICTION * t.impulse / dt;
-            let torque = (before - spin / (inv * dt)).clamp(-limit, limit);
+            let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
             if torque == 0.0 || !torque.is_finite() {
                 continue;
             }
