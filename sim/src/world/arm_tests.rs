@@ -156,13 +156,7 @@ position = [0.5, 0.0, 0.0305]
         .unwrap()
         .q;
     w.add_arm(&model, &grasp).unwrap();
-    let run = |w: &mut World, qd: &Joints, ms: usize| {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().unwrap();
-            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
-            w.step().unwrap();
-        }
-    };
+    let run = |w: &mut World, qd: &Joints, ms: usize| hold_at(w, &model, qd, ms);
     run(&mut w, &grasp, 200);
     assert!(
         (w.object_position(0).unwrap().z as f64 - z0).abs() < 0.003,
@@ -221,6 +215,25 @@ fn gripper_moves_to_a_width_and_rejects_bad_commands() {
     assert!(w.gripper_command(&bad).is_err());
 }
 
+/// Holds the arm at `qd` for `ms` steps under joint impedance.
+fn hold_at(w: &mut World, model: &PandaModel, qd: &Joints, ms: usize) {
+    for _ in 0..ms {
+        let (q, dq) = w.arm_state().unwrap();
+        w.set_torques(&impedance(model, &q, &dq, qd)).unwrap();
+        w.step().unwrap();
+    }
+}
+
+/// A smooth (cosine) joint-space move from `from` to `to` in `ms` steps, as
+/// the trajectory generator's.
+fn glide(w: &mut World, model: &PandaModel, from: &Joints, to: &Joints, ms: usize) {
+    for k in 1..=ms {
+        let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ms as f64).cos();
+        let qd: Joints = core::array::from_fn(|i| from[i] + s * (to[i] - from[i]));
+        hold_at(w, model, &qd, 1);
+    }
+}
+
 /// Closes on a lying bottle (46 mm across, axis along x) with the fingertips
 /// `depth` below its top, lifts 15 cm and swings joint 1 by a radian as the
 /// carry does; whether it is still between the fingers.
@@ -259,21 +272,8 @@ fn lying_bottle_after_carry(depth: f64, offset: f64, force: f64) -> Option<f64> 
         0.0,
     ))
     .unwrap();
-    let run = |w: &mut World, qd: &Joints, ms: usize| {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().unwrap();
-            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
-            w.step().unwrap();
-        }
-    };
-    // Smooth (cosine) joint-space moves, as the trajectory generator's.
-    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| {
-        for k in 1..=ms {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ms as f64).cos();
-            let qd: Joints = core::array::from_fn(|i| from[i] + s * (to[i] - from[i]));
-            run(w, &qd, 1);
-        }
-    };
+    let run = |w: &mut World, qd: &Joints, ms: usize| hold_at(w, &model, qd, ms);
+    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| glide(w, &model, from, to, ms);
     run(&mut w, &pre, 400);
     go(&mut w, &pre, &grasp, 800);
     run(&mut w, &grasp, 200);
@@ -371,20 +371,8 @@ fn small_box_after_carry(yaw_deg: f64) -> Option<(f64, f64)> {
         0.0,
     ))
     .unwrap();
-    let run = |w: &mut World, qd: &Joints, ms: usize| {
-        for _ in 0..ms {
-            let (q, dq) = w.arm_state().unwrap();
-            w.set_torques(&impedance(&model, &q, &dq, qd)).unwrap();
-            w.step().unwrap();
-        }
-    };
-    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| {
-        for k in 1..=ms {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ms as f64).cos();
-            let qd: Joints = core::array::from_fn(|i| from[i] + s * (to[i] - from[i]));
-            run(w, &qd, 1);
-        }
-    };
+    let run = |w: &mut World, qd: &Joints, ms: usize| hold_at(w, &model, qd, ms);
+    let go = |w: &mut World, from: &Joints, to: &Joints, ms: usize| glide(w, &model, from, to, ms);
     // Where the box is in the hand's frame, and how it is turned.
     let in_hand = |w: &mut World| {
         let (q, _) = w.arm_state().unwrap();
