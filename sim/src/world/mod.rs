@@ -7,6 +7,7 @@ mod arm;
 mod contact;
 pub(crate) mod environment;
 mod hand;
+mod resist;
 mod roll;
 pub(crate) mod snapshot;
 mod truth;

@@ -51,6 +51,7 @@ use rapier3d::prelude::*;
 use super::SimObject;
 use super::contact;
 use super::environment::{self, Tag};
+use super::resist::{self, Memory};
 use duqim_shared::msg::ShapeKind;
 
 /// Torque that resists a lying tube's rolling per newton pressing it down
@@ -79,11 +80,9 @@ pub(crate) const RETAINED: f32 = 0.9;
 /// from (the static torque a tube resting on a slope needs).
 #[derive(Debug, Default)]
 pub(crate) struct Roll {
-    pub(super) last: Vec<(RigidBodyHandle, f32)>,
-    /// This step's torques, swapped into `last` at its end (kept to reuse
-    /// the allocation: this runs every simulated millisecond).
-    applied: Vec<(RigidBodyHandle, f32)>,
-    /// The dynamic bodies a tube presses on, with their normal impulses.
+    pub(super) torques: Memory<f32>,
+    /// The dynamic bodies a tube presses on, with their normal impulses
+    /// (kept to reuse the allocation).
     partners: Vec<(RigidBodyHandle, f32)>,
 }
 
@@ -91,15 +90,12 @@ impl Roll {
     /// The rolling torque about its axis `body` was given in the last step
     /// (N·m), `None` if none.
     pub(super) fn last_torque(&self, body: RigidBodyHandle) -> Option<f32> {
-        self.last
-            .iter()
-            .find(|(b, _)| *b == body)
-            .map(|&(_, tau)| tau)
+        self.torques.last(body)
     }
 
     /// Applies this step's rolling resistance to the tubes among `objects`.
     pub(crate) fn apply(&mut self, world: &mut PhysicsWorld, objects: &[SimObject], dt: f32) {
-        self.applied.clear();
+        self.torques.begin();
         for o in objects {
             if o.removed || o.spec.shape != ShapeKind::Tube {
                 continue;
@@ -137,7 +133,7 @@ impl Roll {
             let before = self.last_torque(o.body).unwrap_or(0.0);
             let load = (impulse / dt).min(MAX_LOAD * o.spec.mass * world.gravity.length());
             let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * load;
-            let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
+            let torque = resist::resisting(before, RETAINED, spin, inv, dt, limit);
             if torque == 0.0 || !torque.is_finite() {
                 continue;
             }
@@ -149,9 +145,9 @@ impl Roll {
                     p.apply_torque_impulse(-axis * (torque * dt * share / impulse), false);
                 }
             }
-            self.applied.push((o.body, torque));
+            self.torques.record(o.body, torque);
         }
-        core::mem::swap(&mut self.last, &mut self.applied);
+        self.torques.end();
     }
 }
 

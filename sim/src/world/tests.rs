@@ -238,7 +238,7 @@ fn a_rolling_torque_left_over_dies_away() {
     w.physics.bodies[body].wake_up(true);
     // The weight's torque limit: 1.0 × r × m g.
     let tau = roll::ROLLING_RESISTANCE * 0.015 * 0.06 * 9.81;
-    w.roll.last = vec![(body, tau)];
+    w.roll.torques.set_last(vec![(body, tau)]);
     let axis = w.physics.bodies[body].rotation() * Vec3::Z;
     let mut late = 0.0f32;
     for step in 0..600 {

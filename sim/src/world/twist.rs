@@ -25,6 +25,7 @@ use rapier3d::prelude::*;
 
 use super::contact;
 use super::environment::{self, Tag};
+use super::resist::{self, Memory};
 
 /// Torque a pad's friction resists about its normal per newton pressing it
 /// (m). A flat pad pressed on a cylinder lying across it bears on a line as
@@ -69,11 +70,8 @@ struct Touch {
 /// start the next step from (the static torque a held object needs).
 #[derive(Debug, Default)]
 pub(crate) struct Twist {
-    last: Vec<(RigidBodyHandle, Vec3)>,
-    /// This step's torques, swapped into `last` at its end (kept to reuse
-    /// the allocation: this runs every simulated millisecond).
-    applied: Vec<(RigidBodyHandle, Vec3)>,
-    /// This step's touches (reused likewise).
+    torques: Memory<Vec3>,
+    /// This step's touches (kept to reuse the allocation).
     touches: Vec<Touch>,
 }
 
@@ -93,7 +91,7 @@ impl Twist {
             .bodies
             .get(hand_body)
             .map_or(Vec3::ZERO, |b| b.angvel());
-        self.applied.clear();
+        self.torques.begin();
         let mut reaction = Vec3::ZERO;
         for &t in &self.touches {
             let Some(axis) = t.axis.try_normalize() else {
@@ -111,26 +109,22 @@ impl Twist {
                 continue;
             }
             let spin = (rb.angvel() - hand_spin).dot(axis);
-            let before = self
-                .last
-                .iter()
-                .find(|(b, _)| *b == t.body)
-                .map_or(0.0, |(_, tau)| tau.dot(axis));
+            let before = self.torques.last(t.body).map_or(0.0, |tau| tau.dot(axis));
             let limit = TORSIONAL_FRICTION * t.impulse / dt;
-            let torque = (RETAINED * before - spin / (inv * dt)).clamp(-limit, limit);
+            let torque = resist::resisting(before, RETAINED, spin, inv, dt, limit);
             if torque == 0.0 || !torque.is_finite() {
                 continue;
             }
             rb.apply_torque_impulse(axis * torque * dt, true);
             reaction -= axis * torque;
-            self.applied.push((t.body, axis * torque));
+            self.torques.record(t.body, axis * torque);
         }
         if reaction != Vec3::ZERO
             && let Some(hand) = world.bodies.get_mut(hand_body)
         {
             hand.apply_torque_impulse(reaction * dt, true);
         }
-        core::mem::swap(&mut self.last, &mut self.applied);
+        self.torques.end();
     }
 }
 
