@@ -1,7 +1,8 @@
 //! Renders a generated scene from the observe pose, as an episode's first
 //! view sees it, and prints the grasps perception offers on each object
-//! (the grasp network's, then the analytic fill-in), with the ground-truth
-//! object under each grasp centre for reading them:
+//! (the grasp network's, then the analytic fill-in), best first, each with
+//! its box's ground-truth object and what that object supports (a grasp on
+//! a support is an order error if the policy takes it):
 //! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE]`,
 //! GONE a comma-separated list of ground-truth objects taken out first (the
 //! rest then settle for up to 2 s), to look at a later view of an episode.
@@ -46,20 +47,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &MapGraspConfig::default(),
     );
     fill_in(&view, &map, &seen.boxes, &gcfg, &mut g);
-    for (i, o) in gt.objects[..gt.n_objects as usize].iter().enumerate() {
+    let n = gt.n_objects as usize;
+    // What truth object `j` carries: the objects resting directly on it.
+    let carried = |j: usize| -> Vec<usize> { (0..n).filter(|&i| gt.rests_on(i, j)).collect() };
+    for (i, o) in gt.objects[..n].iter().enumerate() {
         let p = o.pose.position;
         println!(
-            "truth {i}: ({:.3}, {:.3}, {:.3}) half extents ({:.3}, {:.3}, {:.3})",
-            p[0], p[1], p[2], o.half_extents[0], o.half_extents[1], o.half_extents[2]
+            "truth {i}: ({:.3}, {:.3}, {:.3}) half extents ({:.3}, {:.3}, {:.3}) supports {:?}",
+            p[0],
+            p[1],
+            p[2],
+            o.half_extents[0],
+            o.half_extents[1],
+            o.half_extents[2],
+            carried(i)
         );
     }
     for c in &g {
         let t = c.pose.to_affine();
         let at = t.translation;
         let cl = t.matrix3.y_axis;
+        let truth = usize::try_from(c.object)
+            .ok()
+            .and_then(|k| seen.truth_index.get(k).copied());
+        let carries = truth.map(carried).unwrap_or_default();
         println!(
-            "object {}: TCP ({:.3}, {:.3}, {:.3}) closing ({:.2}, {:.2}) width {:.3} quality {:.3}",
-            c.object, at.x, at.y, at.z, cl.x, cl.y, c.width, c.quality
+            "object {} (truth {}): TCP ({:.3}, {:.3}, {:.3}) closing ({:.2}, {:.2}) width {:.3} quality {:.3}{}",
+            c.object,
+            truth.map_or("?".to_string(), |t| t.to_string()),
+            at.x,
+            at.y,
+            at.z,
+            cl.x,
+            cl.y,
+            c.width,
+            c.quality,
+            if carries.is_empty() {
+                String::new()
+            } else {
+                format!(" (supports {carries:?})")
+            }
         );
     }
     Ok(())
