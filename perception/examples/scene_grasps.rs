@@ -6,6 +6,7 @@
 //! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE]`,
 //! GONE a comma-separated list of ground-truth objects taken out first (the
 //! rest then settle for up to 2 s), to look at a later view of an episode.
+//! Objects left without a grasp are logged with why the hand fitted none.
 
 use std::path::Path;
 
@@ -17,6 +18,7 @@ use duqim_sim::world::World;
 mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    duqim_shared::logging::init();
     let a: Vec<String> = std::env::args().collect();
     let family: Family = a.get(1).map_or("hierarchy", String::as_str).parse()?;
     let seed: u64 = a.get(2).map_or(Ok(100), |s| s.parse())?;

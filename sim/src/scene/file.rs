@@ -254,6 +254,41 @@ pub(crate) fn shape_name(shape: ShapeKind) -> &'static str {
 mod tests {
     use super::*;
 
+    /// The scene files under `dir`, recursively.
+    fn scene_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                scene_files(&path, out);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                out.push(path);
+            }
+        }
+    }
+
+    #[test]
+    fn every_committed_scene_file_loads_and_builds_inside_the_bin() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
+        let mut files = Vec::new();
+        scene_files(&root, &mut files);
+        assert!(files.len() >= 5, "{files:?}");
+        for f in &files {
+            let scene = SceneFile::load(f)
+                .and_then(|s| s.build())
+                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            assert!(!scene.objects.is_empty(), "{}", f.display());
+            let bin = scene.cell.bin;
+            for o in &scene.objects {
+                let p = o.position.as_dvec3();
+                assert!(
+                    bin.contains_xy(p, 0.0),
+                    "{}: an object at {p} outside the bin",
+                    f.display()
+                );
+            }
+        }
+    }
+
     #[test]
     fn malformed_files_give_clear_errors() {
         let e = SceneFile::parse("family = \"orderly\"\nsed = 3\n", "x.toml").unwrap_err();

@@ -80,6 +80,8 @@ pub(crate) const RETAINED: f32 = 0.9;
 /// from (the static torque a tube resting on a slope needs).
 #[derive(Debug, Default)]
 pub(crate) struct Roll {
+    /// The rolling torque about its axis each tube was given in the last
+    /// step (N·m).
     pub(super) torques: Memory<f32>,
     /// The dynamic bodies a tube presses on, with their normal impulses
     /// (kept to reuse the allocation).
@@ -87,12 +89,6 @@ pub(crate) struct Roll {
 }
 
 impl Roll {
-    /// The rolling torque about its axis `body` was given in the last step
-    /// (N·m), `None` if none.
-    pub(super) fn last_torque(&self, body: RigidBodyHandle) -> Option<f32> {
-        self.torques.last(body)
-    }
-
     /// Applies this step's rolling resistance to the tubes among `objects`.
     pub(crate) fn apply(&mut self, world: &mut PhysicsWorld, objects: &[SimObject], dt: f32) {
         self.torques.begin();
@@ -130,7 +126,7 @@ impl Roll {
                 }
             }
             let spin = rb.angvel().dot(axis) - theirs;
-            let before = self.last_torque(o.body).unwrap_or(0.0);
+            let before = self.torques.last(o.body).unwrap_or(0.0);
             let load = (impulse / dt).min(MAX_LOAD * o.spec.mass * world.gravity.length());
             let limit = ROLLING_RESISTANCE * o.spec.half_extents.x * load;
             let torque = resist::resisting(before, RETAINED, spin, inv, dt, limit);

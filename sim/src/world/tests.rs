@@ -267,7 +267,7 @@ fn a_contact_spike_does_not_raise_a_tubes_rolling_torque_past_its_load() {
     let axis = w.physics.bodies[t].rotation() * Vec3::Z;
     w.physics.bodies[t].set_angvel(axis * 300.0, true);
     w.roll.apply(&mut w.physics, &w.objects, DT);
-    let tau = w.roll.last_torque(t).expect("the tube was resisted");
+    let tau = w.roll.torques.last(t).expect("the tube was resisted");
     let cap = roll::MAX_LOAD * 0.015 * 0.06 * 9.81;
     assert!(
         tau.abs() <= cap * 1.0001,
