@@ -28,7 +28,8 @@
 # Lockstep with the planner-held clock makes every episode repeat exactly, and run
 # r of a scene sets it up again with millimetre differences (`--run r`, as a
 # person rebuilding it would) and gives the oracle its own noise seed. The table is written from whatever
-# episodes finished; finished episodes are skipped when it is run again.
+# episodes finished; finished episodes are skipped when it is run again (an
+# episode interrupted by a signal is not finished: it runs again).
 # Each episode's JSON is also kept, compacted, in results/bin_clearing/
 # (`duqim-planner table --runs results/bin_clearing` rebuilds the table).
 set -uo pipefail
@@ -112,6 +113,15 @@ episode() {
   printf 'experiment: [%d/%d] %s %s %s scene %d run %d (ETA %s)\n' "$n" "$total" "$kind" "$family" "$row" "$scene" "$r" "$eta" >&2
   bash scripts/launch.sh --bin-dir "$bin_dir" --policy "$policy" --family "$family" --seed "$scene" \
     --perception "$kind" --grasp-model "$model" --oracle-seed "$(( scene * 100 + r ))" --run "$r" --out "$dir" "${sleep[@]}" | tail -n 1 >&2
+  local status=${PIPESTATUS[0]}
+  # Stopped from outside (Ctrl-C or SIGTERM: 130; killed: 128 + the signal),
+  # the episode did not end: left unmarked, the same command runs it again.
+  # One that failed by itself (a crashed process, an unreachable pose) is
+  # done and named below as without a result.
+  if ((status >= 128)); then
+    echo "experiment: scene $scene run $r interrupted (exit $status); not marked done" >&2
+    return 0
+  fi
   touch "$dir/done"
 }
 export -f episode
