@@ -29,7 +29,8 @@
 # r of a scene sets it up again with millimetre differences (`--run r`, as a
 # person rebuilding it would) and gives the oracle its own noise seed. The table is written from whatever
 # episodes finished; finished episodes are skipped when it is run again (an
-# episode interrupted by a signal is not finished: it runs again).
+# episode interrupted by a signal is not finished: it runs again; Ctrl-C or
+# SIGTERM stops the episodes under way and exits 130, writing no table).
 # Each episode's JSON is also kept, compacted, in results/bin_clearing/
 # (`duqim-planner table --runs results/bin_clearing` rebuilds the table).
 set -uo pipefail
@@ -52,7 +53,7 @@ while [[ $# -gt 0 ]]; do
     --bin-dir) bin_dir="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
     --collect) collect=1; shift ;;
-    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
     *) echo "experiment: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -126,8 +127,31 @@ episode() {
 }
 export -f episode
 export out started pending total jobs bin_dir
-# shellcheck disable=SC2016
-((collect)) || tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _
+# Ctrl-C or SIGTERM stops the experiment cleanly: each launcher under way is
+# asked to stop (it stops its own processes and exits 130, so its episode stays
+# unmarked and runs again next time), and no table is written from a half-run
+# set. The launchers are signalled, not their processes: a process killed under
+# a live launcher would end its episode as a failure, marked done.
+interrupted=0
+descendants() { local c; for c in $(ps -o pid= --ppid "$1" 2>/dev/null); do echo "$c"; descendants "$c"; done; }
+on_signal() {
+  interrupted=1
+  echo "experiment: stopping; the episodes under way are not marked done and run again with the same command" >&2
+  local p
+  for p in $(descendants "$$"); do
+    [[ "$(ps -o args= -p "$p" 2>/dev/null)" == *scripts/launch.sh* ]] && kill -TERM "$p" 2>/dev/null
+  done
+}
+trap on_signal INT TERM
+if ((!collect)); then
+  # shellcheck disable=SC2016
+  tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _ &
+  runner=$!
+  # `wait` returns early when a trapped signal arrives; wait again until the
+  # launchers have stopped.
+  while kill -0 "$runner" 2>/dev/null; do wait "$runner"; done
+fi
+if ((interrupted)); then echo "experiment: interrupted; no table written" >&2; exit 130; fi
 python3 - "$out" "$results" <<'PY' || exit 2
 import json, pathlib, shutil, sys
 src, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
