@@ -3,16 +3,19 @@
 //! (the grasp network's, then the analytic fill-in), best first, each with
 //! its box's ground-truth object and what that object supports (a grasp on
 //! a support is an order error if the policy takes it):
-//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE]`,
+//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE] [NOISE]`
+//! (or `-- SCENE.toml - [RUN] …` for a scene file, `config/scenes/corners/` say),
 //! GONE a comma-separated list of ground-truth objects taken out first (the
-//! rest then settle for up to 2 s), to look at a later view of an episode.
+//! rest then settle for up to 2 s), to look at a later view of an episode
+//! (`-` for none), and a sixth argument NOISE the camera's noise seed (3 unless
+//! given), to see how much the grasps move with the depth noise alone.
 //! Objects left without a grasp are logged with why the hand fitted none.
 
 use std::path::Path;
 
 use duqim_perception::grasp::{GraspConfig, HeightMap, fill_in};
 use duqim_perception::grasp_net::{GraspNet, MapGraspConfig, grasps_from_maps};
-use duqim_sim::scene::{Family, default_catalogue, generate};
+use duqim_sim::scene::{Family, SceneFile, default_catalogue, generate};
 use duqim_sim::world::World;
 
 mod common;
@@ -20,20 +23,27 @@ mod common;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     duqim_shared::logging::init();
     let a: Vec<String> = std::env::args().collect();
-    let family: Family = a.get(1).map_or("hierarchy", String::as_str).parse()?;
-    let seed: u64 = a.get(2).map_or(Ok(100), |s| s.parse())?;
+    let what = a.get(1).map_or("hierarchy", String::as_str);
     let run: u64 = a.get(3).map_or(Ok(0), |s| s.parse())?;
     let model = a.get(4).map_or("models/grasp_object.onnx", String::as_str);
-    let scene = generate(family, seed, &default_catalogue(), family.default_counts())?.rebuilt(run);
+    let scene = if what.ends_with(".toml") {
+        SceneFile::load(Path::new(what))?.build()?
+    } else {
+        let family: Family = what.parse()?;
+        let seed: u64 = a.get(2).map_or(Ok(100), |s| s.parse())?;
+        generate(family, seed, &default_catalogue(), family.default_counts())?
+    }
+    .rebuilt(run);
     let mut world = World::new(&scene)?;
-    if let Some(gone) = a.get(5) {
+    if let Some(gone) = a.get(5).filter(|g| g.as_str() != "-") {
         for i in gone.split(',') {
             world.remove_object(i.trim().parse()?);
         }
         world.settle(2.0)?;
     }
     let gt = world.ground_truth();
-    let observed = common::Observed::new(&mut world)?;
+    let noise: u64 = a.get(6).map_or(Ok(3), |s| s.parse())?;
+    let observed = common::Observed::with_noise(&mut world, noise)?;
     let view = observed.view()?;
     let seen = &observed.seen;
     let gcfg = GraspConfig::default();

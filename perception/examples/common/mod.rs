@@ -20,12 +20,18 @@ pub struct Observed {
 }
 
 impl Observed {
-    /// Renders `world` from [`observation_pose`] (noise seed 3) and runs the
-    /// oracle on it.
+    /// Renders `world` from [`observation_pose`] (the camera's noise seed 3)
+    /// and runs the oracle on it.
+    #[allow(dead_code)] // not every example picks the noise
     pub fn new(world: &mut World) -> Result<Self, Box<dyn Error>> {
+        Self::with_noise(world, 3)
+    }
+
+    /// As [`Observed::new`] with the camera's noise seeded by `seed`.
+    pub fn with_noise(world: &mut World, seed: u64) -> Result<Self, Box<dyn Error>> {
         let cfg = CameraConfig::d435_like(320, 240);
         let pose = observation_pose();
-        let f = render(&world.snapshot(), &pose, &cfg, 3);
+        let f = render(&world.snapshot(), &pose, &cfg, seed);
         let header = frame_header(&cfg, 1, 0, 0, &pose);
         let truth = f.seen(world.ground_truth(), 1);
         let seen = Oracle::new(OracleConfig::default())?.estimate(&truth, &header)?;
