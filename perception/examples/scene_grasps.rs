@@ -3,12 +3,14 @@
 //! (the grasp network's, then the analytic fill-in), best first, each with
 //! its box's ground-truth object and what that object supports (a grasp on
 //! a support is an order error if the policy takes it):
-//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE] [NOISE]`
+//! `cargo run --release -p duqim-perception --example scene_grasps -- FAMILY SEED [RUN] [MODEL.onnx] [GONE] [NOISE] [OPENING]`
 //! (or `-- SCENE.toml - [RUN] …` for a scene file, `config/scenes/corners/` say),
 //! GONE a comma-separated list of ground-truth objects taken out first (the
 //! rest then settle for up to 2 s), to look at a later view of an episode
-//! (`-` for none), and a sixth argument NOISE the camera's noise seed (3 unless
-//! given), to see how much the grasps move with the depth noise alone.
+//! (`-` for none), NOISE the camera's noise seed (3 unless given), to see how
+//! much the grasps move with the depth noise alone, and OPENING the hand's
+//! (m; 0, closed, as the planner looks, unless given: 0.08 shows how its open
+//! fingers cover the image's corners).
 //! Objects left without a grasp are logged with why the hand fitted none.
 
 use std::path::Path;
@@ -43,7 +45,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let gt = world.ground_truth();
     let noise: u64 = a.get(6).map_or(Ok(3), |s| s.parse())?;
-    let observed = common::Observed::with_noise(&mut world, noise)?;
+    let opening: f64 = a.get(7).map_or(Ok(0.0), |s| s.parse())?;
+    let observed = common::Observed::with(&mut world, noise, opening)?;
     let view = observed.view()?;
     let seen = &observed.seen;
     let gcfg = GraspConfig::default();

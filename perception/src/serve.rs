@@ -175,6 +175,35 @@ pub fn estimate(
         GraspSource::Analytic => grasps(frame, &boxes[..n], grasp_cfg),
     };
     let k = g.len().min(MAX_GRASPS);
+    // What a grasp that went wrong was chosen from: the camera this frame was
+    // taken from and every grasp offered (`RUST_LOG=duqim_perception::serve=debug`).
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        let (p, o) = (h.camera_pose.position, h.camera_pose.orientation);
+        tracing::debug!(
+            "frame {}: camera at ({:.4}, {:.4}, {:.4}) rotation [{:.4}, {:.4}, {:.4}, {:.4}], {n} objects, {} grasps",
+            h.seq,
+            p[0],
+            p[1],
+            p[2],
+            o[0],
+            o[1],
+            o[2],
+            o[3],
+            g.len()
+        );
+        for c in &g[..k] {
+            let t = c.pose.position;
+            tracing::debug!(
+                "  object {}: TCP ({:.3}, {:.3}, {:.3}) width {:.3} quality {:.3}",
+                c.object,
+                t[0],
+                t[1],
+                t[2],
+                c.width,
+                c.quality
+            );
+        }
+    }
     out.grasps[..k].copy_from_slice(&g[..k]);
     out.n_grasps = k as u32;
     out.validate()?;

@@ -6,6 +6,7 @@ use std::error::Error;
 use duqim_perception::frame::FrameView;
 use duqim_perception::oracle::{Oracle, OracleConfig, OracleView};
 use duqim_shared::msg::CameraFrameHeader;
+use duqim_shared::panda::{self, IkConfig, PandaModel};
 use duqim_sim::camera::{CameraConfig, frame_header, observation_pose, render};
 use duqim_sim::world::World;
 
@@ -20,17 +21,30 @@ pub struct Observed {
 }
 
 impl Observed {
-    /// Renders `world` from [`observation_pose`] (the camera's noise seed 3)
-    /// and runs the oracle on it.
-    #[allow(dead_code)] // not every example picks the noise
+    /// Renders `world` from [`observation_pose`] (the camera's noise seed 3,
+    /// the hand closed) and runs the oracle on it.
+    #[allow(dead_code)] // not every example picks the noise and the hand
     pub fn new(world: &mut World) -> Result<Self, Box<dyn Error>> {
-        Self::with_noise(world, 3)
+        Self::with(world, 3, 0.0)
     }
 
-    /// As [`Observed::new`] with the camera's noise seeded by `seed`.
-    pub fn with_noise(world: &mut World, seed: u64) -> Result<Self, Box<dyn Error>> {
+    /// As [`Observed::new`] with the camera's noise seeded by `seed` and the
+    /// hand open to `opening` (m) if the world has no arm yet.
+    pub fn with(world: &mut World, seed: u64, opening: f64) -> Result<Self, Box<dyn Error>> {
         let cfg = CameraConfig::d435_like(320, 240);
         let pose = observation_pose();
+        // The hand that carries the camera, where the planner's observation
+        // pose puts it: its housing and fingers are in the image's edge, as in
+        // an episode's views (the planner looks with the fingers closed).
+        if world.arm_state().is_none() {
+            let tcp = pose * panda::flange_to_camera().inverse() * panda::flange_to_tcp();
+            let ik = IkConfig {
+                limit_margin: 0.05,
+                ..IkConfig::default()
+            };
+            let q = panda::solve_ik(&tcp, &panda::READY, &ik)?.q;
+            world.add_arm_opened(&PandaModel::default(), &q, opening)?;
+        }
         let f = render(&world.snapshot(), &pose, &cfg, seed);
         let header = frame_header(&cfg, 1, 0, 0, &pose);
         let truth = f.seen(world.ground_truth(), 1);

@@ -19,6 +19,7 @@ pub use truth::SUPPORT_NORMAL_MIN_Z;
 
 use duqim_shared::MAX_OBJECTS;
 use duqim_shared::msg::{GroundTruth, ObjectTruth, Pose, object_flags};
+use duqim_shared::panda::limits::GRIPPER_MAX_WIDTH;
 use duqim_shared::panda::{JOINTS, Joints, PandaModel};
 use glam::{DQuat, Vec3};
 use rapier3d::prelude::*;
@@ -256,16 +257,32 @@ impl World {
             .fold(self.bin.centre.z, f32::max)
     }
 
-    /// Adds the Panda at joint positions `q0`, with `model`'s inertias.
+    /// Adds the Panda at joint positions `q0`, with `model`'s inertias and
+    /// the hand wide open.
     pub fn add_arm(&mut self, model: &PandaModel, q0: &Joints) -> Result<()> {
+        self.add_arm_opened(model, q0, GRIPPER_MAX_WIDTH)
+    }
+
+    /// As [`World::add_arm`] with the hand open to `opening` (m), 0 up to
+    /// `GRIPPER_MAX_WIDTH`: a view from the hand camera as a planner takes it.
+    pub fn add_arm_opened(&mut self, model: &PandaModel, q0: &Joints, opening: f64) -> Result<()> {
         duqim_shared::panda::limits::check_position(q0)?;
+        if !(0.0..=GRIPPER_MAX_WIDTH).contains(&opening) {
+            return Err(SimError::ImpossibleScene(format!(
+                "a hand opening of {opening} m: give 0 to {GRIPPER_MAX_WIDTH} m"
+            )));
+        }
         if self.arm.is_some() {
             return Err(SimError::ImpossibleScene(
                 "the world already has an arm".into(),
             ));
         }
         let arm = arm::Arm::new(&mut self.physics, model, q0)?;
-        self.hand = Some(hand::Hand::new(&mut self.physics, arm.hand_body(), 0.08)?);
+        self.hand = Some(hand::Hand::new(
+            &mut self.physics,
+            arm.hand_body(),
+            opening as f32,
+        )?);
         self.arm = Some(arm);
         Ok(())
     }

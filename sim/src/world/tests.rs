@@ -418,3 +418,27 @@ fn lying_on_the_table(shape: &str) -> World {
     );
     World::from_toml(&text, "a lying object").expect("a lying object")
 }
+
+#[test]
+fn a_hand_opening_outside_the_stroke_is_refused_and_a_given_one_is_kept() {
+    let q = duqim_shared::panda::READY;
+    for bad in [-0.001, 0.081, f64::NAN, f64::INFINITY] {
+        let mut world = stack_world();
+        let err = world
+            .add_arm_opened(&PandaModel::default(), &q, bad)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("give 0 to 0.08 m"), "{bad}: {err}");
+    }
+    for opening in [0.0, 0.03] {
+        let mut world = stack_world();
+        world
+            .add_arm_opened(&PandaModel::default(), &q, opening)
+            .unwrap();
+        let [a, b] = world.finger_openings().unwrap();
+        assert!(
+            (f64::from(a + b) - opening).abs() < 1e-4,
+            "{opening}: fingers at {a} and {b}"
+        );
+    }
+}
