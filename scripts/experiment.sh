@@ -127,29 +127,38 @@ episode() {
 }
 export -f episode
 export out started pending total jobs bin_dir
-# Ctrl-C or SIGTERM stops the experiment cleanly: each launcher under way is
-# asked to stop (it stops its own processes and exits 130, so its episode stays
+# Ctrl-C or SIGTERM stops the experiment cleanly: xargs is stopped first (so
+# that it starts no further episode), then each launcher under way is asked to
+# stop (it stops its own processes and exits 130, so its episode stays
 # unmarked and runs again next time), and no table is written from a half-run
 # set. The launchers are signalled, not their processes: a process killed under
 # a live launcher would end its episode as a failure, marked done.
 interrupted=0
+launchers=()
 descendants() { local c; for c in $(ps -o pid= --ppid "$1" 2>/dev/null); do echo "$c"; descendants "$c"; done; }
 on_signal() {
+  ((interrupted)) && return
   interrupted=1
   echo "experiment: stopping; the episodes under way are not marked done and run again with the same command" >&2
   local p
+  # Found before xargs goes: its children then belong to init, not to us.
   for p in $(descendants "$$"); do
-    [[ "$(ps -o args= -p "$p" 2>/dev/null)" == *scripts/launch.sh* ]] && kill -TERM "$p" 2>/dev/null
+    [[ "$(ps -o args= -p "$p" 2>/dev/null)" == *scripts/launch.sh* ]] && launchers+=("$p")
   done
+  [[ -n "${runner:-}" ]] && kill -TERM "$runner" 2>/dev/null
+  for p in "${launchers[@]}"; do kill -TERM "$p" 2>/dev/null; done
 }
 trap on_signal INT TERM
 if ((!collect)); then
   # shellcheck disable=SC2016
   tr '\t' '\n' < "$todo" | xargs -d '\n' -n 9 -P "$jobs" bash -c 'episode "$@"' _ &
   runner=$!
-  # `wait` returns early when a trapped signal arrives; wait again until the
-  # launchers have stopped.
+  # `wait` returns early when a trapped signal arrives; wait again until xargs
+  # has gone, then (after a signal) until the launchers have stopped.
   while kill -0 "$runner" 2>/dev/null; do wait "$runner"; done
+  for p in "${launchers[@]}"; do
+    while kill -0 "$p" 2>/dev/null; do sleep 0.2; done
+  done
 fi
 if ((interrupted)); then echo "experiment: interrupted; no table written" >&2; exit 130; fi
 python3 - "$out" "$results" <<'PY' || exit 2
