@@ -5,8 +5,10 @@ use glam::{DAffine3, DVec3};
 
 use crate::error::{PerceptionError, Result};
 
-/// Depth (m) within which the eye-in-hand camera sees only its own hand: the
-/// fingertips are 13–17 cm in front of it (`panda::CAMERA_IN_TCP`).
+/// Depth (m) within which the eye-in-hand camera could see only its own hand:
+/// the fingertips are 13–17 cm in front of it. The standard mount
+/// (`panda::CAMERA_IN_TCP`) keeps the hand out of view; a mount that sees it
+/// gets no reading from it.
 pub const SELF_RANGE: f64 = 0.2;
 
 /// A validated view of one RGB-D frame; nothing is copied.

@@ -58,7 +58,14 @@ pub(crate) fn dh_step(i: usize, s: f64, c: f64) -> DAffine3 {
 /// Where the eye-in-hand camera's optical frame sits in the TCP frame (m): to
 /// the side of the fingers (along TCP x, across the closing direction) and
 /// behind them, looking along the approach (optical axes = TCP axes).
-pub const CAMERA_IN_TCP: [f64; 3] = [0.065, 0.0, -0.13];
+///
+/// 8.5 cm to the side, so that neither the hand's housing nor its fingers,
+/// at any opening, enter the image (the D435-like camera's 55° across): the
+/// networks learned from views without the robot, and at 6.5 cm the housing
+/// filled the image's edge on that side and the fingers its two corners there,
+/// over the tops of tall objects by the bin's wall (`results/grasp_changes.md`,
+/// "The hand out of its camera's view").
+pub const CAMERA_IN_TCP: [f64; 3] = [0.085, 0.0, -0.13];
 
 /// `flange_T_optical` of the eye-in-hand camera.
 pub fn flange_to_camera() -> DAffine3 {

@@ -140,3 +140,42 @@ fn a_frame_rendered_into_a_loan_is_byte_for_byte_the_rendered_frame() {
     let mut short = vec![core::mem::MaybeUninit::new(0u8); layout.len() - 1];
     assert!(render_into(&w.snapshot(), &pose, &cfg, 5, &mut short).is_none());
 }
+
+/// The hand camera's mount (`panda::CAMERA_IN_TCP`) keeps the robot out of
+/// its images: the depth with the arm at the pose that puts the camera there
+/// is the depth without it, at every opening of the hand, from above and
+/// from a slanted view like the planner's ring.
+#[test]
+fn the_robot_stays_out_of_its_hand_cameras_view_at_any_opening() {
+    use duqim_shared::panda::{self, IkConfig, PandaModel};
+    let cfg = CameraConfig::d435_like(320, 240);
+    let ik = IkConfig {
+        limit_margin: 0.05,
+        ..IkConfig::default()
+    };
+    for pose in [
+        observation_pose(),
+        look_at(DVec3::new(0.32, -0.2, 0.42), DVec3::new(0.5, 0.0, 0.03)),
+    ] {
+        let tcp = pose * panda::flange_to_camera().inverse() * panda::flange_to_tcp();
+        let q = panda::solve_ik(&tcp, &panda::READY, &ik).unwrap().q;
+        let bare = render(&world().snapshot(), &pose, &cfg, 1);
+        for opening in [0.0, 0.04, 0.08] {
+            let mut w = world();
+            w.add_arm_opened(&PandaModel::default(), &q, opening)
+                .unwrap();
+            let f = render(&w.snapshot(), &pose, &cfg, 1);
+            let changed = f
+                .depth
+                .iter()
+                .zip(&bare.depth)
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(
+                changed, 0,
+                "camera at {:?}, hand open {opening} m: the robot is in {changed} pixels",
+                pose.translation
+            );
+        }
+    }
+}
