@@ -191,6 +191,12 @@ pub fn execute_grasp(
         low.translation += DVec3::new(dx, dy, 0.0);
         low.translation.z = low_z;
         let q_low = solve_tcp(&low, &poses.drop).ok();
+        tracing::debug!(
+            "set down: standoff {:.3}, TCP from z {:.3} to {low_z:.3} (reachable: {})",
+            g.standoff,
+            high.translation.z,
+            q_low.is_some()
+        );
         if let Some(q) = &q_low {
             // Slowly: a tilted object may reach lower than `standoff` and touch
             // down early; the controller's tracking guard then stops the arm,
