@@ -134,6 +134,39 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
     );
 }
 
+#[test]
+fn a_cup_on_a_support_it_hides_is_set_down_not_dropped() {
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("cup-on-package");
+    let result = launch(
+        &out,
+        &[
+            "--scene",
+            "planner/tests/cup_on_package.toml",
+            "--grasp-model",
+            "models/grasp_object.onnx",
+            "--max-actions",
+            "4",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        result.status.success(),
+        "launcher failed: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let v = episode_json(&out);
+    // Let go where the pads' view of the floor put it (at 9de26c5), the cup
+    // fell 5.8 cm onto the drop-off floor and broke (1.06 m/s, survives 0.6).
+    let cup = &v["actions"][0];
+    assert_eq!(cup["object"], 1, "the cup first: {v}");
+    assert_eq!(cup["success"], true, "{v}");
+    assert_eq!(cup["damaged"], serde_json::json!([]), "{v}");
+    assert_eq!(v["broken"], 0, "{v}");
+    assert_eq!(v["cleared"], 2, "{v}");
+}
+
 /// The episode JSON that `launch` left in `out`, parsed.
 fn episode_json(out: &Path) -> serde_json::Value {
     let json = std::fs::read_dir(out)

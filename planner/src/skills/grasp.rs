@@ -212,7 +212,7 @@ pub fn execute_grasp(
                         100.0 * (z - low_z)
                     );
                 }
-                Ok(_) => {}
+                Ok(_) => lower_until_touch(robot, &low, q, floor)?,
             }
         }
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
@@ -231,4 +231,68 @@ pub fn execute_grasp(
     } else {
         GraspOutcome::Empty
     })
+}
+/// Steps of the set-down's guarded descent below its planned end (m).
+const TOUCH_STEP: f64 = 0.005;
+/// How much higher than commanded (m) the hand must stand, beyond what it
+/// stood at the planned end, for the object to be on something.
+const TOUCH_LAG: f64 = 0.002;
+
+/// Lowers the hand from `at` (reached, joints `q`) in [`TOUCH_STEP`]s until
+/// the held object stands on something, at most until the fingertips are
+/// 5 mm above the drop-off floor `floor`.
+///
+/// The planned end trusts `standoff`, the reach of the object below the TCP
+/// as the pads saw its surroundings; an object standing on a support hidden
+/// under it reaches less (a cup on the end of a package, both pads over the
+/// bin floor: it reached 3.7 cm, not 8.3, and fell 5.8 cm and broke). The
+/// arm is stiff but not rigid: standing on something, it stops short of
+/// where it is sent, and the held weight no longer pulls it down; that
+/// shows as the TCP higher than commanded. Only the robot's own joint
+/// readings decide.
+fn lower_until_touch(
+    robot: &mut Robot,
+    at: &glam::DAffine3,
+    q: &duqim_shared::panda::Joints,
+    floor: f64,
+) -> Result<()> {
+    let lag = |s: &JointState, z: f64| duqim_shared::panda::tcp_pose(&s.q).translation.z - z;
+    let start = robot.pause(50_000_000)?;
+    let lag0 = lag(&start, at.translation.z);
+    // Higher than commanded already: it touched down on the way (it reaches
+    // further than `standoff`), and the tracking guard did not trip.
+    let deepest = if lag0 > TOUCH_LAG {
+        f64::INFINITY
+    } else {
+        floor + FINGERTIP_BELOW_TCP + 0.005
+    };
+    let (mut target, mut seed) = (*at, *q);
+    let (mut steps, mut lifted) = (0, 0.0);
+    while target.translation.z - TOUCH_STEP >= deepest {
+        target.translation.z -= TOUCH_STEP;
+        let Ok(next) = solve_tcp(&target, &seed) else {
+            break;
+        };
+        match robot.move_to(&next, 0.3) {
+            Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
+            // The tracking guard: pressed on something.
+            Err(_) => break,
+            Ok(_) => {}
+        }
+        steps += 1;
+        let s = robot.pause(50_000_000)?;
+        lifted = lag(&s, target.translation.z) - lag0;
+        if lifted > TOUCH_LAG {
+            break;
+        }
+        seed = next;
+    }
+    tracing::debug!(
+        "set down: {steps} step(s) of {:.0} mm further, TCP at z {:.3}, {:.1} mm above it ({:.1} mm at the planned end)",
+        1000.0 * TOUCH_STEP,
+        target.translation.z,
+        1000.0 * lifted,
+        1000.0 * lag0
+    );
+    Ok(())
 }
