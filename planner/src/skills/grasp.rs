@@ -216,8 +216,22 @@ pub fn execute_grasp(
             }
         }
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
-        robot.pause(300_000_000)?;
+        let released = robot.pause(300_000_000)?;
         if q_low.is_some() {
+            // Straight up out of the box first: a joint-space move back to
+            // the drop pose, up to 8 cm aside, swept the open fingers through
+            // the object just let go (a cup knocked over at 0.4 m/s broke).
+            let from = duqim_shared::panda::tcp_pose(&released.q).translation;
+            let up = straight_path(
+                from,
+                DVec3::new(from.x, from.y, high.translation.z),
+                high.matrix3.y_axis,
+                LEAVE_STEP,
+                &released.q,
+            );
+            for q in up.iter().flatten() {
+                robot.move_to(q, speed.min(0.4)).map_err(phase("leave"))?;
+            }
             robot.move_to(&poses.drop, speed).map_err(phase("leave"))?;
         }
     } else {
@@ -232,6 +246,10 @@ pub fn execute_grasp(
         GraspOutcome::Empty
     })
 }
+/// Waypoints of the straight way up from a set-down (m): vertical moves
+/// bow less than the sideways ones [`STRAIGHT_STEP`] is for, and the open
+/// fingers clear an object let go by 2 cm or more.
+const LEAVE_STEP: f64 = 0.05;
 /// Steps of the set-down's guarded descent below its planned end (m).
 const TOUCH_STEP: f64 = 0.005;
 /// How much higher than commanded (m) the hand must stand, beyond what it
