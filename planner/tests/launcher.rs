@@ -37,6 +37,18 @@ fn launch(out: &Path, extra: &[&str]) -> Command {
     c
 }
 
+/// Runs the launcher to the end with `extra`, and fails the test with its
+/// stderr if it did not succeed.
+fn launch_ok(out: &Path, extra: &[&str]) -> std::process::Output {
+    let result = launch(out, extra).output().unwrap();
+    assert!(
+        result.status.success(),
+        "launcher failed: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    result
+}
+
 /// Every process the launcher named as started (`... (pid N)` in its log)
 /// has ended.
 fn assert_started_gone<'a>(launcher_log: impl Iterator<Item = &'a str>) {
@@ -138,7 +150,7 @@ fn an_episode_clears_a_stack_in_order_and_everything_stops_cleanly() {
 fn a_cup_on_a_support_it_hides_is_set_down_not_dropped() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("cup-on-package");
-    let result = launch(
+    launch_ok(
         &out,
         &[
             "--scene",
@@ -148,13 +160,6 @@ fn a_cup_on_a_support_it_hides_is_set_down_not_dropped() {
             "--max-actions",
             "4",
         ],
-    )
-    .output()
-    .unwrap();
-    assert!(
-        result.status.success(),
-        "launcher failed: {}",
-        String::from_utf8_lossy(&result.stderr)
     );
     let v = episode_json(&out);
     // Let go where the pads' view of the floor put it (at 9de26c5), the cup
@@ -662,7 +667,7 @@ fn a_failed_start_stops_what_it_started_and_calls_none_of_its_files_stale() {
 fn each_of_several_episodes_keeps_its_own_process_logs() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("two");
-    let result = launch(
+    launch_ok(
         &out,
         &[
             "--family",
@@ -674,13 +679,6 @@ fn each_of_several_episodes_keeps_its_own_process_logs() {
             "--episodes",
             "2",
         ],
-    )
-    .output()
-    .unwrap();
-    assert!(
-        result.status.success(),
-        "launcher failed: {}",
-        String::from_utf8_lossy(&result.stderr)
     );
     let mut episodes: Vec<PathBuf> = std::fs::read_dir(&out)
         .unwrap()

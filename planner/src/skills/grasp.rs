@@ -229,6 +229,7 @@ pub fn execute_grasp(
                 LEAVE_STEP,
                 &released.q,
             );
+            // Where no straight way up solves, the joint-space move alone, as before.
             for q in up.iter().flatten() {
                 robot.move_to(q, speed.min(0.4)).map_err(phase("leave"))?;
             }
