@@ -567,6 +567,45 @@ fn attribute(
     }
 }
 
+/// For reading an action afterwards (RUST_LOG=duqim_planner::score=debug):
+/// how each object that began within [`NEAR_HAND`] of where the action was
+/// aimed moved, and how its axis turned (a push that left an object in place,
+/// or rolled it back).
+fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
+    let axis = |o: &ObjectTruth| {
+        (glam::DQuat::from_array(o.pose.orientation) * DVec3::Z)
+            .z
+            .abs()
+            .min(1.0)
+            .acos()
+            .to_degrees()
+    };
+    for o in start.objects() {
+        let p0 = DVec3::from_array(o.pose.position);
+        if (p0 - at).length() >= NEAR_HAND {
+            continue;
+        }
+        let Some(n) = now.objects().iter().find(|n| n.id == o.id) else {
+            continue;
+        };
+        let p1 = DVec3::from_array(n.pose.position);
+        tracing::debug!(
+            "object {} ({:?}) from ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}), moved {:.1} mm, its axis {:.0}° then {:.0}° from vertical",
+            o.id,
+            o.half_extents,
+            p0.x,
+            p0.y,
+            p0.z,
+            p1.x,
+            p1.y,
+            p1.z,
+            (p1 - p0).length() * 1e3,
+            axis(o),
+            axis(n)
+        );
+    }
+}
+
 impl GraspWatch for Scorer {
     fn reached(&mut self, phase: GraspPhase, state: &JointState) -> Result<()> {
         let truth = self.refresh()?.copied();
@@ -708,6 +747,9 @@ impl Scorer {
     pub fn action_ended(&mut self, held: bool, grasp: bool) -> Result<Attribution> {
         let began = self.began.take();
         let now = self.refresh()?.copied();
+        if let (Some((start, at)), Some(now)) = (&began, &now) {
+            log_moved(start, now, *at);
+        }
         Ok(match (began, now) {
             (Some((start, at)), Some(now)) => attribute(&start, &now, at, held, grasp),
             _ => Attribution {

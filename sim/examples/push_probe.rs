@@ -6,7 +6,10 @@
 //! `cargo run --release -p duqim-sim --example push_probe -- [R] [HALF_LEN] [PRESS_MM] [BEHIND_MM] [SHAPE]`
 //! (SHAPE `cylinder` or `box`; a box is a package lying against the wall).
 //! `TRACE=1` prints the TCP and the object every 10 mm of the slide;
-//! `RAMP=MM` raises the fingertips by that much over the slide's second half.
+//! `STROKES=N`, `STROKE_MM`, `ADVANCE_MM`: N shorter drags, each starting
+//! further on (see below).
+//! `RAMP=MM` raises the fingertips by that much over the slide's second half;
+//! `GAP=MM` leaves that much between the can and the wall (0.5 unless set).
 
 use duqim_shared::msg::{GripperAction, GripperCommand};
 use duqim_shared::panda::{self, Joints, PandaModel, READY, limits::FINGERTIP_BELOW_TCP};
@@ -23,8 +26,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let shape = a.get(5).map_or("cylinder", String::as_str).to_string();
     let floor = BIN.centre.z;
     let wall_x = BIN.centre.x - BIN.half_inner[0];
-    // Lying along base y, touching the near wall (x min) with 0.5 mm to spare.
-    let (x0, y0) = (wall_x + r + 0.0005, 0.05);
+    // Lying along base y, touching the near wall (x min) with 0.5 mm to spare
+    // unless GAP says otherwise.
+    let gap: f64 = std::env::var("GAP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.5)
+        * 1e-3;
+    let (x0, y0) = (wall_x + r + gap, 0.05);
     let (rpy, he) = if shape == "box" {
         ([0.0, 0.0, 0.0], [r, hl, r])
     } else {
@@ -57,59 +66,74 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     hold(&mut w, &model, &pre, 800)?;
     // Down, then along +x, then up: each a straight line of IK points 1 mm
     // apart, 20 ms per mm down (5 cm/s), 10 ms per mm along (10 cm/s).
-    let mut q = pre;
-    let steps = ((high - tcp_z) * 1e3) as usize;
-    for k in 1..=steps {
-        q = ik(sx, high - k as f64 * 1e-3, &q)?;
-        hold(&mut w, &model, &q, 20)?;
-    }
-    q = ik(sx, tcp_z, &q)?;
-    hold(&mut w, &model, &q, 300)?;
-    if std::env::var("TRACE").is_ok() {
-        let (qa, _) = w.arm_state().ok_or("no arm")?;
-        let t = panda::tcp_pose(&qa).translation;
-        let c = w.object_position(0).ok_or("lost")?;
-        eprintln!(
-            "pressed: tcp x {:.4} z {:.4} (tip {:.4}, commanded {:.4}); can x {:.4} z {:.4}",
-            t.x,
-            t.z,
-            t.z - FINGERTIP_BELOW_TCP,
-            tcp_z - FINGERTIP_BELOW_TCP,
-            c.x,
-            c.z
-        );
-    }
+    // STROKES=N repeats that N times, each STROKE_MM long (70 unless set),
+    // each starting ADVANCE_MM (half the stroke unless set) further on: the
+    // distance a rolling can's top gives way to fingertips dragged over it.
+    let env = |k: &str, d: f64| -> f64 {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
     let trace = std::env::var("TRACE").is_ok();
+    let strokes = env("STROKES", 1.0) as usize;
+    let stroke_mm = env("STROKE_MM", 70.0) as usize;
+    let advance = env("ADVANCE_MM", 0.5 * stroke_mm as f64) * 1e-3;
     // RAMP: over the last half of the slide the fingertips rise this far (mm).
-    let ramp: f64 = std::env::var("RAMP")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.0)
-        * 1e-3;
-    for k in 1..=70 {
-        let rise = ramp * ((k as f64 - 35.0) / 35.0).max(0.0);
-        q = ik(sx + k as f64 * 1e-3, tcp_z + rise, &q)?;
-        hold(&mut w, &model, &q, 10)?;
-        if trace && k % 10 == 0 {
+    let ramp = env("RAMP", 0.0) * 1e-3;
+    let where_now = |w: &World, what: &str| -> Result<(), Box<dyn std::error::Error>> {
+        if trace {
             let (qa, _) = w.arm_state().ok_or("no arm")?;
             let t = panda::tcp_pose(&qa).translation;
             let c = w.object_position(0).ok_or("lost")?;
             eprintln!(
-                "drag {k} mm: tcp x {:.4} z {:.4} (tip {:.4}); can x {:.4} z {:.4}",
+                "{what}: tcp x {:.4}, tip z {:.4} (commanded {:.4}); can x {:.4} z {:.4}",
                 t.x,
-                t.z,
                 t.z - FINGERTIP_BELOW_TCP,
+                tcp_z - FINGERTIP_BELOW_TCP,
                 c.x,
                 c.z
             );
         }
+        Ok(())
+    };
+    let mut q = pre;
+    let steps = ((high - tcp_z) * 1e3) as usize;
+    for n in 0..strokes {
+        let x0 = sx + n as f64 * advance;
+        q = ik(x0, high, &q)?;
+        hold(&mut w, &model, &q, 300)?;
+        for k in 1..=steps {
+            q = ik(x0, high - k as f64 * 1e-3, &q)?;
+            hold(&mut w, &model, &q, 20)?;
+        }
+        q = ik(x0, tcp_z, &q)?;
+        hold(&mut w, &model, &q, 300)?;
+        where_now(&w, &format!("stroke {n} pressed"))?;
+        let half = 0.5 * stroke_mm as f64;
+        for k in 1..=stroke_mm {
+            let rise = ramp * ((k as f64 - half) / half).max(0.0);
+            q = ik(x0 + k as f64 * 1e-3, tcp_z + rise, &q)?;
+            hold(&mut w, &model, &q, 10)?;
+            if k % 10 == 0 {
+                where_now(&w, &format!("drag {k} mm"))?;
+            }
+        }
+        hold(&mut w, &model, &q, 300)?;
+        where_now(&w, "held")?;
+        let x1 = x0 + stroke_mm as f64 * 1e-3;
+        for k in 1..=steps {
+            q = ik(x1, tcp_z + ramp + k as f64 * 1e-3, &q)?;
+            hold(&mut w, &model, &q, 5)?;
+            if k % 10 == 0 {
+                where_now(&w, &format!("up {k} mm"))?;
+            }
+        }
     }
-    hold(&mut w, &model, &q, 300)?;
-    for k in 1..=steps {
-        q = ik(sx + 0.07, tcp_z + ramp + k as f64 * 1e-3, &q)?;
-        hold(&mut w, &model, &q, 5)?;
+    for k in 0..5 {
+        hold(&mut w, &model, &q, 200)?;
+        where_now(&w, &format!("after {} ms", 200 * (k + 1)))?;
     }
-    hold(&mut w, &model, &q, 1000)?;
     let p = w.object_position(0).ok_or("lost")?.as_dvec3();
     println!(
         "start x {:.3} (wall gap {:.1} mm), fingertip x {:.3} z {:.3}; end x {:.3} y {:.3} z {:.3}: moved {:.1} mm away from the wall",
