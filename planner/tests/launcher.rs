@@ -225,12 +225,7 @@ fn a_lockstep_episode_repeats_exactly_on_a_loaded_machine() {
         let out = out_dir(name);
         let mut args = vec!["--scene", "planner/tests/stack.toml", "--max-actions", "12"];
         args.extend_from_slice(extra);
-        let result = launch(&out, &args).output().unwrap();
-        assert!(
-            result.status.success(),
-            "launcher failed: {}",
-            String::from_utf8_lossy(&result.stderr)
-        );
+        launch_ok(&out, &args);
         let mut v = episode_json(&out);
         let wall = v["wall_seconds"].as_f64().unwrap();
         // The one figure of wall time; everything else is the robot's.
@@ -320,7 +315,7 @@ fn a_crashed_child_stops_everything_with_exit_code_3() {
 fn the_latency_probe_times_every_frame_in_realtime_and_refuses_lockstep() {
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("latency");
-    let result = launch(
+    let result = launch_ok(
         &out,
         &[
             "--scene",
@@ -328,11 +323,7 @@ fn the_latency_probe_times_every_frame_in_realtime_and_refuses_lockstep() {
             "--latency-frames",
             "20",
         ],
-    )
-    .output()
-    .unwrap();
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert!(result.status.success(), "latency run failed: {stderr}");
+    );
     let stdout = String::from_utf8_lossy(&result.stdout);
     let total = stdout
         .lines()
