@@ -572,14 +572,8 @@ fn attribute(
 /// aimed moved, and how its axis turned (a push that left an object in place,
 /// or rolled it back).
 fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
-    let axis = |o: &ObjectTruth| {
-        (glam::DQuat::from_array(o.pose.orientation) * DVec3::Z)
-            .z
-            .abs()
-            .min(1.0)
-            .acos()
-            .to_degrees()
-    };
+    let axis = |o: &ObjectTruth| glam::DQuat::from_array(o.pose.orientation) * DVec3::Z;
+    let tilt = |a: DVec3| a.z.abs().min(1.0).acos().to_degrees();
     for o in start.objects() {
         let p0 = DVec3::from_array(o.pose.position);
         if (p0 - at).length() >= NEAR_HAND {
@@ -590,7 +584,7 @@ fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
         };
         let p1 = DVec3::from_array(n.pose.position);
         tracing::debug!(
-            "object {} ({:?}) from ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}), moved {:.1} mm, its axis {:.0}° then {:.0}° from vertical",
+            "object {} ({:?}) from ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}), moved {:.1} mm, its axis {:.0}° then {:.0}° from vertical, ({:.3}, {:.3}, {:.3}) then ({:.3}, {:.3}, {:.3})",
             o.id,
             o.half_extents,
             p0.x,
@@ -600,8 +594,14 @@ fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
             p1.y,
             p1.z,
             (p1 - p0).length() * 1e3,
-            axis(o),
-            axis(n)
+            tilt(axis(o)),
+            tilt(axis(n)),
+            axis(o).x,
+            axis(o).y,
+            axis(o).z,
+            axis(n).x,
+            axis(n).y,
+            axis(n).z
         );
     }
 }

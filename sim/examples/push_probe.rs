@@ -25,7 +25,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let behind: f64 = a.get(4).map_or(Ok(10.0), |s| s.parse())? * 1e-3;
     let shape = a.get(5).map_or("cylinder", String::as_str).to_string();
     let floor = BIN.centre.z;
-    let wall_x = BIN.centre.x - BIN.half_inner[0];
+    // WALL=y: the same against the right-hand wall (y min), the can lying
+    // along x at x = 0.57, pushed along +y with the hand turned a quarter.
+    // Below, "x" is the coordinate along the push either way.
+    let along_y = std::env::var("WALL").is_ok_and(|w| w == "y");
+    let wall_x = if along_y {
+        BIN.centre.y - BIN.half_inner[1]
+    } else {
+        BIN.centre.x - BIN.half_inner[0]
+    };
+    let u = |p: glam::Vec3| f64::from(if along_y { p.y } else { p.x });
     // Lying along base y, touching the near wall (x min) with 0.5 mm to spare
     // unless GAP says otherwise.
     let gap: f64 = std::env::var("GAP")
@@ -33,14 +42,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.5)
         * 1e-3;
-    let (x0, y0) = (wall_x + r + gap, 0.05);
-    let (rpy, he) = if shape == "box" {
-        ([0.0, 0.0, 0.0], [r, hl, r])
-    } else {
-        ([std::f64::consts::FRAC_PI_2, 0.0, 0.0], [r, r, hl])
+    let (x0, y0) = (wall_x + r + gap, if along_y { 0.57 } else { 0.05 });
+    let (rpy, he) = match (shape == "box", along_y) {
+        (true, false) => ([0.0, 0.0, 0.0], [r, hl, r]),
+        (true, true) => ([0.0, 0.0, 0.0], [hl, r, r]),
+        (false, false) => ([std::f64::consts::FRAC_PI_2, 0.0, 0.0], [r, r, hl]),
+        (false, true) => ([0.0, std::f64::consts::FRAC_PI_2, 0.0], [r, r, hl]),
     };
+    let (px, py) = if along_y { (y0, x0) } else { (x0, y0) };
+    // MASS (kg): 0.15 unless set.
+    let mass: f64 = std::env::var("MASS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.15);
     let text = format!(
-        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [{}, {}, {}]\nposition = [{x0}, {y0}, {}]\nrpy = [{}, {}, {}]\nmass = 0.15\n",
+        "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [{}, {}, {}]\nposition = [{px}, {py}, {}]\nrpy = [{}, {}, {}]\nmass = {mass}\n",
         he[0],
         he[1],
         he[2],
@@ -54,16 +70,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut w = World::from_toml(&text, "probe")?;
     let p0 = w.object_position(0).ok_or("no object")?.as_dvec3();
     let top = floor + 2.0 * r;
-    let sx = p0.x - behind;
+    let p0x = u(p0.as_vec3());
+    let sx = p0x - behind;
     let tcp_z = top - press + FINGERTIP_BELOW_TCP;
     let high = BIN.rim_z() + 0.08;
     let ik = |x: f64, z: f64, seed: &Joints| -> Result<Joints, Box<dyn std::error::Error>> {
-        Ok(panda::solve_ik(&top_down(x, y0, z), seed, &cfg)?.q)
+        let pose = if along_y {
+            // Fingers closing along x.
+            glam::DAffine3 {
+                matrix3: glam::DMat3::from_cols(
+                    glam::DVec3::Y,
+                    glam::DVec3::X,
+                    glam::DVec3::NEG_Z,
+                ),
+                translation: glam::DVec3::new(y0, x, z),
+            }
+        } else {
+            top_down(x, y0, z)
+        };
+        Ok(panda::solve_ik(&pose, seed, &cfg)?.q)
     };
     let pre = ik(sx, high, &READY)?;
     w.add_arm(&model, &pre)?;
     w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0))?;
-    hold(&mut w, &model, &pre, 800)?;
+    // SETTLE_MS: how long the arm waits above before it goes down (800 ms
+    // unless set; long enough and the can is asleep, as in a pile left still).
+    let settle = std::env::var("SETTLE_MS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(800);
+    hold(&mut w, &model, &pre, settle)?;
     // Down, then along +x, then up: each a straight line of IK points 1 mm
     // apart, 20 ms per mm down (5 cm/s), 10 ms per mm along (10 cm/s).
     // STROKES=N repeats that N times, each STROKE_MM long (70 unless set),
@@ -88,10 +124,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let c = w.object_position(0).ok_or("lost")?;
             eprintln!(
                 "{what}: tcp x {:.4}, tip z {:.4} (commanded {:.4}); can x {:.4} z {:.4}",
-                t.x,
+                u(t.as_vec3()),
                 t.z - FINGERTIP_BELOW_TCP,
                 tcp_z - FINGERTIP_BELOW_TCP,
-                c.x,
+                u(c),
                 c.z
             );
         }
@@ -137,14 +173,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let p = w.object_position(0).ok_or("lost")?.as_dvec3();
     println!(
         "start x {:.3} (wall gap {:.1} mm), fingertip x {:.3} z {:.3}; end x {:.3} y {:.3} z {:.3}: moved {:.1} mm away from the wall",
-        p0.x,
-        (p0.x - r - wall_x) * 1e3,
+        p0x,
+        (p0x - r - wall_x) * 1e3,
         sx,
         tcp_z - FINGERTIP_BELOW_TCP,
-        p.x,
+        u(p.as_vec3()),
         p.y,
         p.z,
-        (p.x - p0.x) * 1e3
+        (u(p.as_vec3()) - p0x) * 1e3
     );
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! or, with none near a wall, away from the neighbour it lies against.
 
 use duqim_shared::msg::GripperAction;
+use duqim_shared::panda::Joints;
 use duqim_shared::panda::limits::{
     FINGERTIP_BELOW_TCP, GRIPPER_MAX_WIDTH, HAND_BODY_ABOVE_TCP, HAND_BODY_HALF_WIDTH,
 };
@@ -274,20 +275,43 @@ pub fn execute_push(
     };
     robot.hand(GripperAction::Move, 0.0, 0.0, EPS)?;
     robot.move_to(&q_pre, speed).map_err(phase("push: above"))?;
-    for q in &down {
-        robot.move_to(q, 0.2).map_err(phase("push: down"))?;
-    }
-    for q in &drag {
-        robot.move_to(q, 0.1).map_err(phase("push: slide"))?;
-    }
-    for q in &up {
-        robot.move_to(q, 0.3).map_err(phase("push: up"))?;
+    for (name, path, speed) in [
+        ("push: down", &down, 0.2),
+        ("push: slide", &drag, 0.1),
+        ("push: up", &up, 0.3),
+    ] {
+        for q in path {
+            robot.move_to(q, speed).map_err(phase(name))?;
+        }
+        if let Some(last) = path.last() {
+            log_reached(robot, name, last)?;
+        }
     }
     robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     robot
         .move_to(&poses.observe, speed)
         .map_err(phase("push: return"))?;
     Ok(None)
+}
+
+/// For reading a push afterwards (RUST_LOG=duqim_planner::skills=debug):
+/// where the TCP stopped at the end of a phase against where it was sent,
+/// and the joints (a fingertip left short above an object is pressing on it;
+/// one that reached its target through the slide lost the object).
+fn log_reached(robot: &mut Robot, name: &str, aimed: &Joints) -> Result<()> {
+    let q = robot.state()?.q;
+    let reached = duqim_shared::panda::tcp_pose(&q).translation;
+    let aimed = duqim_shared::panda::tcp_pose(aimed).translation;
+    tracing::debug!(
+        "{name}: the TCP at ({:.3}, {:.3}, {:.3}), aimed at ({:.3}, {:.3}, {:.3}), joints {q:.2?}",
+        reached.x,
+        reached.y,
+        reached.z,
+        aimed.x,
+        aimed.y,
+        aimed.z
+    );
+    Ok(())
 }
 
 #[cfg(test)]
