@@ -78,11 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let pose = if along_y {
             // Fingers closing along x.
             glam::DAffine3 {
-                matrix3: glam::DMat3::from_cols(
-                    glam::DVec3::Y,
-                    glam::DVec3::X,
-                    glam::DVec3::NEG_Z,
-                ),
+                matrix3: glam::DMat3::from_cols(glam::DVec3::Y, glam::DVec3::X, glam::DVec3::NEG_Z),
                 translation: glam::DVec3::new(y0, x, z),
             }
         } else {
