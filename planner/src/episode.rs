@@ -18,7 +18,7 @@ use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
 use crate::score::{ActionRecord, AttemptEnd, Attribution, EpisodeScore, Scorer};
 use crate::skills::{
-    DropOff, EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, Push, before_weak_grasp, execute_grasp,
+    EPS, GraspOutcome, MAX_PUSHES, PUSH_DISTANCE, Push, before_weak_grasp, execute_grasp,
     execute_push, push_target, recover,
 };
 use crate::views::{Viewpoint, best_view, candidate_views};
@@ -162,8 +162,8 @@ struct Episode<'a> {
     empty: usize,
     /// Consecutive rounds without a grasp or a push.
     no_grasp: usize,
-    /// The drop-off box as the set-downs so far found it.
-    drop_off: DropOff,
+    /// Objects carried to the drop-off box so far (as the gripper saw it).
+    delivered: usize,
     /// Recent failed grasps (position, closing direction).
     failed: Vec<(DVec3, DVec3)>,
     /// Where objects were pushed from.
@@ -198,7 +198,7 @@ impl<'a> Episode<'a> {
             actions: 0,
             empty: 0,
             no_grasp: 0,
-            drop_off: DropOff::new(),
+            delivered: 0,
             failed: Vec::new(),
             pushed: Vec::new(),
         })
@@ -358,7 +358,7 @@ impl<'a> Episode<'a> {
             &self.poses,
             &grasp,
             cfg.speed,
-            &mut self.drop_off,
+            self.delivered,
             &mut self.scorer,
         ) {
             Ok(o) => {
@@ -405,6 +405,7 @@ impl<'a> Episode<'a> {
             who.by
         );
         if held {
+            self.delivered += 1;
             self.failures = 0;
         } else {
             self.failures += 1;

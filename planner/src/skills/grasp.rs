@@ -8,7 +8,6 @@ use duqim_shared::panda::limits::{
 };
 use glam::{DVec2, DVec3};
 
-use super::dropoff::{DropOff, MAX_SLOT_TRIES};
 use super::{EPS, STRAIGHT_STEP, phase, straight_path};
 use crate::error::{PlannerError, Result};
 use crate::robot::Robot;
@@ -56,7 +55,21 @@ impl GraspWatch for () {
     }
 }
 
-pub use super::dropoff::DROP_SLOTS;
+/// Where the `k`-th delivered object is set down, relative to the drop-off
+/// box's centre: six spots over the box, each next one far from the last,
+/// so that objects do not heap on one spot (on a heap a set-down touches
+/// early and the object rolls off it). Off-centre by 3 cm only in x: the
+/// drop pose closes the fingers along y, so a long object, held across its
+/// narrow side, lies along x and, held near one end, reaches 10 cm or more
+/// from the fingers.
+pub const DROP_SLOTS: [(f64, f64); 6] = [
+    (-0.03, -0.08),
+    (0.03, 0.08),
+    (0.03, -0.08),
+    (-0.03, 0.08),
+    (-0.03, 0.0),
+    (0.03, 0.0),
+];
 
 /// The Franka Hand's grasp force (N), within the 70 N it holds continuously
 /// (`GRIPPER_MAX_FORCE`). 60 N did not hold better: on dev seeds more grasps
@@ -64,16 +77,15 @@ pub use super::dropoff::DROP_SLOTS;
 pub const GRASP_FORCE: f64 = 40.0;
 const _: () = assert!(GRASP_FORCE > 0.0 && GRASP_FORCE <= GRIPPER_MAX_FORCE);
 
-/// Picks `g` and sets it down in the drop-off box where `drop_off` says it
-/// stands lowest; returns with the hand open above the bin. `watch` hears
-/// each phase reached.
+/// Picks `g` and sets it down in slot `slot` of the drop-off box; returns
+/// with the hand open above the bin. `watch` hears each phase reached.
 pub fn execute_grasp(
     robot: &mut Robot,
     cell: &Workcell,
     poses: &Poses,
     g: &GraspCandidate,
     speed: f64,
-    drop_off: &mut DropOff,
+    slot: usize,
     watch: &mut dyn GraspWatch,
 ) -> Result<GraspOutcome> {
     let pose = g.pose.to_affine();
@@ -168,7 +180,61 @@ pub fn execute_grasp(
             .move_to(&poses.drop, speed.min(0.4))
             .map_err(phase("carry"))?;
         watch.reached(GraspPhase::AtDropOff, &carried)?;
-        set_down(robot, cell, poses, g, speed, drop_off)?;
+        // Set it down: the object reaches at most `standoff` below the TCP, so
+        // this leaves it at most 1.2 cm above the drop-off floor (a fall of
+        // 0.49 m/s; fragile objects break above 0.6).
+        let high = duqim_shared::panda::tcp_pose(&poses.drop);
+        let floor = cell.drop_off.centre.z;
+        let low_z = (floor + f64::from(g.standoff) + 0.012).min(high.translation.z);
+        let (dx, dy) = DROP_SLOTS[slot % DROP_SLOTS.len()];
+        let mut low = high;
+        low.translation += DVec3::new(dx, dy, 0.0);
+        low.translation.z = low_z;
+        let q_low = solve_tcp(&low, &poses.drop).ok();
+        tracing::debug!(
+            "set down: standoff {:.3}, TCP from z {:.3} to {low_z:.3} (reachable: {})",
+            g.standoff,
+            high.translation.z,
+            q_low.is_some()
+        );
+        if let Some(q) = &q_low {
+            // Slowly: a tilted object may reach lower than `standoff` and touch
+            // down early; the controller's tracking guard then stops the arm,
+            // which is as good as arriving.
+            match robot.move_to(q, 0.1) {
+                Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
+                Err(e) => {
+                    let z = duqim_shared::panda::tcp_pose(&robot.state()?.q)
+                        .translation
+                        .z;
+                    tracing::warn!(
+                        "set down stopped early, {:.1} cm above its end: {e}",
+                        100.0 * (z - low_z)
+                    );
+                }
+                Ok(_) => lower_until_touch(robot, &low, q, floor)?,
+            }
+        }
+        robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
+        let released = robot.pause(300_000_000)?;
+        if q_low.is_some() {
+            // Straight up out of the box first: a joint-space move back to
+            // the drop pose, up to 8 cm aside, swept the open fingers through
+            // the object just let go (a cup knocked over at 0.4 m/s broke).
+            let from = duqim_shared::panda::tcp_pose(&released.q).translation;
+            let up = straight_path(
+                from,
+                DVec3::new(from.x, from.y, high.translation.z),
+                high.matrix3.y_axis,
+                LEAVE_STEP,
+                &released.q,
+            );
+            // Where no straight way up solves, the joint-space move alone, as before.
+            for q in up.iter().flatten() {
+                robot.move_to(q, speed.min(0.4)).map_err(phase("leave"))?;
+            }
+            robot.move_to(&poses.drop, speed).map_err(phase("leave"))?;
+        }
     } else {
         robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
     }
@@ -181,124 +247,6 @@ pub fn execute_grasp(
         GraspOutcome::Empty
     })
 }
-/// The object's bottom is planned this far (m) above the drop-off floor.
-const SET_DOWN_CLEARANCE: f64 = 0.012;
-/// How far (m) below the top of the drop-off box's walls an object must be
-/// let go: a lying can (radius 2-3 cm) that rolls off what it was set on
-/// stays in the box.
-const BELOW_RIM: f64 = 0.03;
-
-/// Sets the held object down in the drop-off box, lets go and leaves
-/// straight up to the drop pose. Tries up to [`MAX_SLOT_TRIES`] slots, best
-/// first by `drop_off`: one where the hand stands so high above its planned
-/// end that the object's bottom is less than [`BELOW_RIM`] under the walls'
-/// top (it rests on what is already there) is left, object still held, for
-/// the next; the last one tried takes it however high.
-fn set_down(
-    robot: &mut Robot,
-    cell: &Workcell,
-    poses: &Poses,
-    g: &GraspCandidate,
-    speed: f64,
-    drop_off: &mut DropOff,
-) -> Result<()> {
-    // The object reaches at most `standoff` below the TCP, so the planned end
-    // leaves it at most 1.2 cm above the drop-off floor (a fall of 0.49 m/s;
-    // fragile objects break above 0.6).
-    let high = duqim_shared::panda::tcp_pose(&poses.drop);
-    let floor = cell.drop_off.centre.z;
-    let low_z = (floor + f64::from(g.standoff) + SET_DOWN_CLEARANCE).min(high.translation.z);
-    let max_stand = DropOff::max_stand(cell.drop_off.wall_height, SET_DOWN_CLEARANCE, BELOW_RIM);
-    let mut tries = drop_off
-        .order()
-        .into_iter()
-        .filter_map(|slot| {
-            let (dx, dy) = DROP_SLOTS[slot];
-            let mut low = high;
-            low.translation += DVec3::new(dx, dy, 0.0);
-            low.translation.z = low_z;
-            let q = solve_tcp(&low, &poses.drop).ok()?;
-            Some((slot, low, q))
-        })
-        .take(MAX_SLOT_TRIES)
-        .peekable();
-    // Where no slot solves, it is let go at the drop pose.
-    let mut lowered = false;
-    while let Some((slot, low, q)) = tries.next() {
-        let last = tries.peek().is_none();
-        tracing::debug!(
-            "set down in slot {slot}: standoff {:.3}, TCP from z {:.3} to {low_z:.3}",
-            g.standoff,
-            high.translation.z
-        );
-        // Slowly: a tilted object may reach lower than `standoff` and touch
-        // down early; the controller's tracking guard then stops the arm,
-        // which is as good as arriving.
-        let stopped = match robot.move_to(&q, 0.1) {
-            Err(PlannerError::Interrupted) => return Err(PlannerError::Interrupted),
-            Err(e) => Some(e),
-            Ok(_) => None,
-        };
-        let at = robot.pause(50_000_000)?;
-        let stood = duqim_shared::panda::tcp_pose(&at.q).translation.z - low_z;
-        drop_off.record(slot, stood);
-        if let Some(e) = &stopped {
-            tracing::warn!(
-                "set down stopped early, {:.1} cm above its end: {e}",
-                100.0 * stood
-            );
-        }
-        if stood > max_stand && !last {
-            tracing::debug!(
-                "set down: slot {slot} stands {:.1} mm above its end (at most {:.1}): up, and the next slot",
-                1000.0 * stood,
-                1000.0 * max_stand
-            );
-            leave_up(robot, &at, &high, poses, speed)?;
-            continue;
-        }
-        if stopped.is_none() {
-            lower_until_touch(robot, &low, &q, floor, &at)?;
-        }
-        lowered = true;
-        break;
-    }
-    robot.hand(GripperAction::Move, GRIPPER_MAX_WIDTH, 0.0, EPS)?;
-    let released = robot.pause(300_000_000)?;
-    if lowered {
-        leave_up(robot, &released, &high, poses, speed)?;
-    }
-    drop_off.set_down();
-    Ok(())
-}
-
-/// From a set-down back to the drop pose, straight up out of the box first:
-/// a joint-space move back to the drop pose, up to 8 cm aside, swept the
-/// open fingers through the object just let go (a cup knocked over at
-/// 0.4 m/s broke).
-fn leave_up(
-    robot: &mut Robot,
-    from: &JointState,
-    high: &glam::DAffine3,
-    poses: &Poses,
-    speed: f64,
-) -> Result<()> {
-    let tcp = duqim_shared::panda::tcp_pose(&from.q).translation;
-    let up = straight_path(
-        tcp,
-        DVec3::new(tcp.x, tcp.y, high.translation.z),
-        high.matrix3.y_axis,
-        LEAVE_STEP,
-        &from.q,
-    );
-    // Where no straight way up solves, the joint-space move alone.
-    for q in up.iter().flatten() {
-        robot.move_to(q, speed.min(0.4)).map_err(phase("leave"))?;
-    }
-    robot.move_to(&poses.drop, speed).map_err(phase("leave"))?;
-    Ok(())
-}
-
 /// Waypoints of the straight way up from a set-down (m): vertical moves
 /// bow less than the sideways ones [`STRAIGHT_STEP`] is for, and the open
 /// fingers clear an object let go by 2 cm or more.
@@ -326,10 +274,10 @@ fn lower_until_touch(
     at: &glam::DAffine3,
     q: &duqim_shared::panda::Joints,
     floor: f64,
-    start: &JointState,
 ) -> Result<()> {
     let lag = |s: &JointState, z: f64| duqim_shared::panda::tcp_pose(&s.q).translation.z - z;
-    let lag0 = lag(start, at.translation.z);
+    let start = robot.pause(50_000_000)?;
+    let lag0 = lag(&start, at.translation.z);
     // Higher than commanded already: it touched down on the way (it reaches
     // further than `standoff`), and the tracking guard did not trip.
     let deepest = if lag0 > TOUCH_LAG {

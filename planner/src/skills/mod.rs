@@ -1,8 +1,8 @@
 //! What the arm does in an episode, one skill per file: [`grasp`] (pick and
-//! set down in the drop-off box, in the slot [`dropoff`] picks), [`push`]
-//! (slide an object off a wall) and [`recover`] (back to the observation
-//! pose after a failed motion). Each takes the robot and the cell and returns
-//! what it saw; the episode loop in [`crate::episode`] decides which to run.
+//! set down in the drop-off box), [`push`] (slide an object off a wall) and
+//! [`recover`] (back to the observation pose after a failed motion). Each
+//! takes the robot and the cell and returns what it saw; the episode loop in
+//! [`crate::episode`] decides which to run.
 
 use duqim_shared::panda::Joints;
 use glam::DVec3;
@@ -10,12 +10,10 @@ use glam::DVec3;
 use crate::error::{PlannerError, Result};
 use crate::workcell::{solve_tcp, top_down};
 
-pub mod dropoff;
 pub mod grasp;
 pub mod push;
 pub mod recover;
 
-pub use dropoff::DropOff;
 pub use grasp::{GraspOutcome, GraspPhase, GraspWatch, execute_grasp};
 pub use push::{MAX_PUSHES, PUSH_DISTANCE, Push, before_weak_grasp, execute_push, push_target};
 pub use recover::recover;
