@@ -572,6 +572,9 @@ fn attribute(
 /// aimed moved, and how its axis turned (a push that left an object in place,
 /// or rolled it back).
 fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
+    if !tracing::enabled!(tracing::Level::DEBUG) {
+        return;
+    }
     let axis = |o: &ObjectTruth| glam::DQuat::from_array(o.pose.orientation) * DVec3::Z;
     let tilt = |a: DVec3| a.z.abs().min(1.0).acos().to_degrees();
     for o in start.objects() {
@@ -583,6 +586,7 @@ fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
             continue;
         };
         let p1 = DVec3::from_array(n.pose.position);
+        let (a0, a1) = (axis(o), axis(n));
         tracing::debug!(
             "object {} ({:?}) from ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}), moved {:.1} mm, its axis {:.0}° then {:.0}° from vertical, ({:.3}, {:.3}, {:.3}) then ({:.3}, {:.3}, {:.3})",
             o.id,
@@ -594,14 +598,14 @@ fn log_moved(start: &GroundTruth, now: &GroundTruth, at: DVec3) {
             p1.y,
             p1.z,
             (p1 - p0).length() * 1e3,
-            tilt(axis(o)),
-            tilt(axis(n)),
-            axis(o).x,
-            axis(o).y,
-            axis(o).z,
-            axis(n).x,
-            axis(n).y,
-            axis(n).z
+            tilt(a0),
+            tilt(a1),
+            a0.x,
+            a0.y,
+            a0.z,
+            a1.x,
+            a1.y,
+            a1.z
         );
     }
 }

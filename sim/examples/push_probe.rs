@@ -25,6 +25,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let behind: f64 = a.get(4).map_or(Ok(10.0), |s| s.parse())? * 1e-3;
     let shape = a.get(5).map_or("cylinder", String::as_str).to_string();
     let floor = BIN.centre.z;
+    // Settings from the environment (a number, or `d` where unset or not one).
+    let env = |k: &str, d: f64| -> f64 {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
     // WALL=y: the same against the right-hand wall (y min), the can lying
     // along x at x = 0.57, pushed along +y with the hand turned a quarter.
     // Below, "x" is the coordinate along the push either way.
@@ -37,11 +44,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let u = |p: glam::Vec3| f64::from(if along_y { p.y } else { p.x });
     // Lying along base y, touching the near wall (x min) with 0.5 mm to spare
     // unless GAP says otherwise.
-    let gap: f64 = std::env::var("GAP")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.5)
-        * 1e-3;
+    let gap = env("GAP", 0.5) * 1e-3;
     let (x0, y0) = (wall_x + r + gap, if along_y { 0.57 } else { 0.05 });
     let (rpy, he) = match (shape == "box", along_y) {
         (true, false) => ([0.0, 0.0, 0.0], [r, hl, r]),
@@ -51,10 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let (px, py) = if along_y { (y0, x0) } else { (x0, y0) };
     // MASS (kg): 0.15 unless set.
-    let mass: f64 = std::env::var("MASS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.15);
+    let mass = env("MASS", 0.15);
     let text = format!(
         "[[objects]]\nshape = \"{shape}\"\nhalf_extents = [{}, {}, {}]\nposition = [{px}, {py}, {}]\nrpy = [{}, {}, {}]\nmass = {mass}\n",
         he[0],
@@ -91,22 +91,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     w.gripper_command(&GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0))?;
     // SETTLE_MS: how long the arm waits above before it goes down (800 ms
     // unless set; long enough and the can is asleep, as in a pile left still).
-    let settle = std::env::var("SETTLE_MS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(800);
+    let settle = env("SETTLE_MS", 800.0) as usize;
     hold(&mut w, &model, &pre, settle)?;
     // Down, then along +x, then up: each a straight line of IK points 1 mm
     // apart, 20 ms per mm down (5 cm/s), 10 ms per mm along (10 cm/s).
     // STROKES=N repeats that N times, each STROKE_MM long (70 unless set),
     // each starting ADVANCE_MM (half the stroke unless set) further on: the
     // distance a rolling can's top gives way to fingertips dragged over it.
-    let env = |k: &str, d: f64| -> f64 {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(d)
-    };
     let trace = std::env::var("TRACE").is_ok();
     let strokes = env("STROKES", 1.0) as usize;
     let stroke_mm = env("STROKE_MM", 70.0) as usize;

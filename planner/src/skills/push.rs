@@ -299,6 +299,10 @@ pub fn execute_push(
 /// and the joints (a fingertip left short above an object is pressing on it;
 /// one that reached its target through the slide lost the object).
 fn log_reached(robot: &mut Robot, name: &str, aimed: &Joints) -> Result<()> {
+    // Not even a state read unless the line is wanted.
+    if !tracing::enabled!(tracing::Level::DEBUG) {
+        return Ok(());
+    }
     let q = robot.state()?.q;
     let reached = duqim_shared::panda::tcp_pose(&q).translation;
     let aimed = duqim_shared::panda::tcp_pose(aimed).translation;
