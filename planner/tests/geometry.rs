@@ -191,6 +191,13 @@ fn every_drop_slot_keeps_the_longest_object_inside_the_drop_off_box_and_is_reach
             "slot ({dx}, {dy}): a {longest} m half-length reaches a wall"
         );
         assert!(dy.abs() + 0.5 * limits::GRIPPER_MAX_WIDTH < box_.half_inner[1]);
+        // The housing spans the closing direction (y here): inside the walls,
+        // a set-down as low as the floor never lands it on a wall's top.
+        assert!(
+            dy.abs() + limits::HAND_BODY_HALF_LENGTH <= box_.half_inner[1],
+            "slot ({dx}, {dy}): the hand's housing reaches over a wall"
+        );
+        assert!(dx.abs() + limits::HAND_BODY_HALF_WIDTH < box_.half_inner[0]);
         let mut low = high;
         low.translation += DVec3::new(dx, dy, 0.0);
         low.translation.z = box_.centre.z + 0.03;
@@ -198,5 +205,11 @@ fn every_drop_slot_keeps_the_longest_object_inside_the_drop_off_box_and_is_reach
             solve_tcp(&low, &poses.drop).is_ok(),
             "slot ({dx}, {dy}) out of reach"
         );
+    }
+    // No two spots alike: each takes its own object.
+    for (i, a) in DROP_SLOTS.iter().enumerate() {
+        for b in &DROP_SLOTS[i + 1..] {
+            assert!((a.0 - b.0).hypot(a.1 - b.1) > 0.05, "{a:?} and {b:?}");
+        }
     }
 }

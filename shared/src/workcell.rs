@@ -83,14 +83,15 @@ pub const BIN: Container = Container {
     thickness: 0.01,
 };
 
-/// The drop-off box cleared objects go to, to the robot's left: a 32 × 28 cm
-/// tote, large enough for a whole pile (a 24 × 20 cm box filled to its rim
-/// before a random pile was cleared, and objects set down on that heap
-/// rolled out). Its near wall stays 35 cm from the robot's x axis, out of
-/// the observation camera's view.
+/// The drop-off box cleared objects go to, to the robot's left: a 38 × 34 cm
+/// tote, large enough for a whole pile. Smaller ones filled above their
+/// walls before a random pile was cleared, and objects let go on that heap
+/// rolled out (a 24 × 20 cm box; then a 32 × 28 cm one, whose set-down spots
+/// all lay within 6 × 16 cm of its centre). Its near wall stays 35 cm from
+/// the robot's x axis, out of the observation camera's view.
 pub const DROP_OFF: Container = Container {
-    centre: DVec3::new(0.25, 0.49, 0.01),
-    half_inner: [0.16, 0.14],
+    centre: DVec3::new(0.24, 0.53, 0.01),
+    half_inner: [0.19, 0.17],
     wall_height: 0.08,
     thickness: 0.01,
 };

@@ -56,19 +56,24 @@ impl GraspWatch for () {
 }
 
 /// Where the `k`-th delivered object is set down, relative to the drop-off
-/// box's centre: six spots over the box, each next one far from the last,
-/// so that objects do not heap on one spot (on a heap a set-down touches
-/// early and the object rolls off it). Off-centre by 3 cm only in x: the
-/// drop pose closes the fingers along y, so a long object, held across its
-/// narrow side, lies along x and, held near one end, reaches 10 cm or more
-/// from the fingers.
-pub const DROP_SLOTS: [(f64, f64); 6] = [
-    (-0.03, -0.08),
-    (0.03, 0.08),
-    (0.03, -0.08),
-    (-0.03, 0.08),
-    (-0.03, 0.0),
-    (0.03, 0.0),
+/// box's centre: a 3 × 3 grid over the box, each next spot far from the
+/// last, so that a pile's objects lie side by side rather than heap (on a
+/// heap a set-down touches early and the object, let go above the walls,
+/// rolls out). In x at most 6 cm off-centre: the drop pose closes the
+/// fingers along y, so a long object, held across its narrow side, lies
+/// along x and, held near one end, reaches 10 cm or more from the fingers.
+/// In y at most 7 cm: the hand's 20 cm housing stays inside the walls
+/// however low the set-down goes.
+pub const DROP_SLOTS: [(f64, f64); 9] = [
+    (-0.06, -0.07),
+    (0.06, 0.07),
+    (0.06, -0.07),
+    (-0.06, 0.07),
+    (0.0, -0.07),
+    (0.0, 0.07),
+    (-0.06, 0.0),
+    (0.06, 0.0),
+    (0.0, 0.0),
 ];
 
 /// The Franka Hand's grasp force (N), within the 70 N it holds continuously
