@@ -73,7 +73,11 @@ impl Poses {
         let c = cell.bin.centre;
         let observe = camera_joints(c + DVec3::new(-0.05, 0.0, 0.52), c, &READY)?;
         let d = cell.drop_off.centre + DVec3::new(0.0, 0.0, cell.drop_off.wall_height + 0.15);
-        let drop = solve_tcp(&top_down(d, DVec3::Y), &READY)?;
+        // Seeded from where every carry starts, over the bin: seeded from
+        // READY, a 38 × 34 cm tote's drop pose fell on the other wrist branch
+        // and each carry turned joint 7 by 3.4 rad, swinging the object out
+        // of the fingers (drops in the carry 1 -> 6 in 20 dev episodes).
+        let drop = solve_tcp(&top_down(d, DVec3::Y), &observe)?;
         Ok(Self { observe, drop })
     }
 }

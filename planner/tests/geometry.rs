@@ -172,6 +172,22 @@ fn fusing_two_uncertain_but_right_views_after_association_gives_a_certain_poster
 }
 
 #[test]
+fn the_carry_from_the_bin_to_the_drop_pose_stays_on_one_arm_branch() {
+    use duqim_planner::workcell::Poses;
+    // The carry is one joint-space move from above the bin; a joint that
+    // turns by more than a quarter turn on the way (the wrist flipping to
+    // the other IK branch) swings a held object out of the fingers.
+    let poses = Poses::new(&Workcell::default()).unwrap();
+    for (i, (o, d)) in poses.observe.iter().zip(&poses.drop).enumerate() {
+        assert!(
+            (o - d).abs() < core::f64::consts::FRAC_PI_2,
+            "joint {} turns {o:.2} -> {d:.2} rad on the carry",
+            i + 1
+        );
+    }
+}
+
+#[test]
 fn every_drop_slot_keeps_the_longest_object_inside_the_drop_off_box_and_is_reachable() {
     use duqim_planner::skills::grasp::DROP_SLOTS;
     use duqim_planner::workcell::{Poses, solve_tcp};
