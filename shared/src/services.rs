@@ -463,12 +463,13 @@ pub enum Peer {
 /// `prefix`, in order. Reads the node registry: call it when a wait drags on,
 /// not in a loop that must be fast.
 ///
-/// A dead node of `prefix` (its process killed or crashed) is reported
+/// A dead node of one of `processes` (killed or crashed) is reported
 /// [`Peer::Dead`] and its stale resources are removed on the way (its node
 /// files, and its ports in every service; a service only it held goes too),
 /// so that the process that notices a dead peer is also the one that cleans
 /// up after it, and a killed process leaves nothing behind once a peer has
-/// looked. Nodes of other prefixes are left alone.
+/// looked. Other dead nodes, and nodes of other prefixes, are left alone for
+/// the peers that ask after them.
 pub fn peers(prefix: &str, processes: &[&str]) -> Result<Vec<Peer>> {
     Ok(registry(prefix, processes, true)?
         .into_iter()
@@ -488,11 +489,10 @@ pub fn alive_pids(prefix: &str, processes: &[&str]) -> Result<Vec<Option<u32>>> 
 }
 
 /// One walk of the node registry: each of `processes`' state and, when
-/// alive, its PID; with `clean`, dead nodes of `prefix` lose their stale
+/// alive, its PID; with `clean`, the dead ones among them lose their stale
 /// resources on the way (see [`peers`]).
 fn registry(prefix: &str, processes: &[&str], clean: bool) -> Result<Vec<(Peer, Option<u32>)>> {
     let names: Vec<String> = processes.iter().map(|p| format!("{p}@{prefix}")).collect();
-    let ours = format!("@{prefix}");
     let mut out = vec![(Peer::Absent, None); processes.len()];
     Node::<Ipc>::list(&Config::default(), |state| {
         let (name, seen, pid) = match &state {
@@ -520,9 +520,13 @@ fn registry(prefix: &str, processes: &[&str], clean: bool) -> Result<Vec<(Peer, 
                 *slot = (seen, pid);
             }
         }
+        // Only the dead nodes asked about: a process that removed every dead
+        // node of its prefix (the simulator asking after the planner) left
+        // the next one to look (the planner asking after a killed controller)
+        // an absent node, and it reported a kill as a clean stop.
         if clean
             && let NodeState::Dead(view) = state
-            && name.ends_with(&ours)
+            && names.contains(&name)
         {
             // It fails only while another process cleans the same node up.
             let _ = view.try_remove_stale_resources();
