@@ -5,6 +5,7 @@
 
 use duqim_shared::msg::look_at;
 use duqim_shared::panda::{self, IkConfig, Joints, READY};
+use duqim_shared::workcell::CARRY_ABOVE_WALLS;
 use glam::{DAffine3, DMat3, DVec3};
 
 use crate::error::{PlannerError, Result};
@@ -72,7 +73,8 @@ impl Poses {
     pub fn new(cell: &Workcell) -> Result<Self> {
         let c = cell.bin.centre;
         let observe = camera_joints(c + DVec3::new(-0.05, 0.0, 0.52), c, &READY)?;
-        let d = cell.drop_off.centre + DVec3::new(0.0, 0.0, cell.drop_off.wall_height + 0.15);
+        let d = cell.drop_off.centre
+            + DVec3::new(0.0, 0.0, cell.drop_off.wall_height + CARRY_ABOVE_WALLS);
         // Seeded from where every carry starts, over the bin: seeded from
         // READY, a 38 × 34 cm tote's drop pose fell on the other wrist branch
         // and each carry turned joint 7 by 3.4 rad, swinging the object out

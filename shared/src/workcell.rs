@@ -96,6 +96,12 @@ pub const DROP_OFF: Container = Container {
     thickness: 0.01,
 };
 
+/// Height (m) of the TCP over the drop-off box's walls at the drop pose, so
+/// the whole carry passes this far over the rim. The planner solves its drop
+/// pose there; the simulator's tests drop a glass bottle from it (it breaks,
+/// which is why objects are set down, not let go, at the end of a carry).
+pub const CARRY_ABOVE_WALLS: f64 = 0.15;
+
 /// The whole cell: where the objects are and where grasped objects go.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workcell {

@@ -379,7 +379,7 @@ fn breaks_when_dropped(name: &str, height: f32) -> bool {
 #[test]
 fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
     // The carry passes 15 cm over the drop-off rim: 21 cm over its floor.
-    let carry = DROP_OFF.wall_height + 0.15;
+    let carry = DROP_OFF.wall_height + duqim_shared::workcell::CARRY_ABOVE_WALLS as f32;
     assert!(
         breaks_when_dropped("bottle", carry),
         "a bottle from {carry} m"
