@@ -139,14 +139,16 @@ fn table(runs: &[PathBuf], markdown: Option<&Path>, json: Option<&Path>) -> Resu
     let results = table::markdown(&cells);
     let decisions = table::decisions_markdown(&cells, h_th);
     let failures = table::failures_markdown(&cells);
+    let scenes = table::scenes_markdown(&cells);
+    let scene_note = table::SCENE_DEFINITIONS;
     // A closed pipe (`| head`) ends the listing, not the process with a panic.
     let _ = std::io::Write::write_all(
         &mut std::io::stdout(),
-        format!("{results}\n{decisions}\n{failures}").as_bytes(),
+        format!("{results}\n{scenes}\n{scene_note}\n\n{decisions}\n{failures}").as_bytes(),
     );
     if let Some(path) = markdown {
         let doc = format!(
-            "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}\n## Why grasps failed\n\nOne reason per failed attempt, the first that applies in this order: aborted (a guard stopped the motion), blocked (the fingers met something above the grasp height), missed (closed on nothing), neighbour lifted (two or more objects rose in the lift), slipped in lift, dropped in carry, outside box (held to the drop-off pose, nothing entered the box). The scorer labels them from the gripper and ground truth; no decision reads them.\n\n{failures}",
+            "# Bin clearing in the simulator (Table III layout)\n\nRegenerate: `bash scripts/experiment.sh` \\\n(episodes under `{}`).\n\n{results}\n## How sure, over scenes\n\n{scenes}\n{scene_note}\n\n## DUQIM-Net's decisions (H_th {h_th:.2})\n\n{decisions}\n## Why grasps failed\n\nOne reason per failed attempt, the first that applies in this order: aborted (a guard stopped the motion), blocked (the fingers met something above the grasp height), missed (closed on nothing), neighbour lifted (two or more objects rose in the lift), slipped in lift, dropped in carry, outside box (held to the drop-off pose, nothing entered the box). The scorer labels them from the gripper and ground truth; no decision reads them.\n\n{failures}",
             runs.iter()
                 .map(|r| r.display().to_string())
                 .collect::<Vec<_>>()

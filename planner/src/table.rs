@@ -30,6 +30,8 @@ pub struct Episode {
     pub spilled_delivered: Option<f64>,
     /// Objects broken.
     pub broken: f64,
+    /// The scene's seed (the `seed=` label; `None` in files without it).
+    pub scene: Option<u64>,
 }
 
 impl Episode {
@@ -65,6 +67,13 @@ pub struct Estimate {
     pub pooled: f64,
     /// 95 % interval of the pooled figure.
     pub pooled_ci: (f64, f64),
+    /// 95 % interval of the mean when whole scenes are resampled, each with
+    /// all its runs; `None` with fewer than two scenes or a file without its
+    /// seed. A lockstep episode repeats nearly exactly when its scene is run
+    /// again, so runs of one scene are not independent draws: the interval
+    /// over episodes says how sure the figure is for these scenes, this one
+    /// what another set of scenes of the family could give.
+    pub mean_ci_scenes: Option<(f64, f64)>,
 }
 
 /// Bootstrap resamples per interval; fixed seed, so the table is a function of the files.
@@ -163,6 +172,31 @@ impl Cell {
                 pools.push(p);
             }
         }
+        // Whole scenes resampled: as many draws of a scene as there are
+        // scenes, each bringing every run of it.
+        let scenes: Option<Vec<u64>> = self.episodes.iter().map(|e| e.scene).collect();
+        let clusters: Vec<Vec<usize>> = scenes.map_or_else(Vec::new, |seeds| {
+            let mut by: BTreeMap<u64, Vec<usize>> = BTreeMap::new();
+            for (i, seed) in seeds.into_iter().enumerate() {
+                by.entry(seed).or_default().push(i);
+            }
+            by.into_values().collect()
+        });
+        let mut scene_means = Vec::new();
+        if clusters.len() >= 2 {
+            for _ in 0..RESAMPLES {
+                let (mut sum, mut n) = (0.0, 0usize);
+                for _ in 0..clusters.len() {
+                    for &i in &clusters[rng.random_range(0..clusters.len())] {
+                        if let Some(r) = ratio(rows[i].0, rows[i].1) {
+                            sum += r;
+                            n += 1;
+                        }
+                    }
+                }
+                scene_means.push(if n == 0 { 0.0 } else { sum / n as f64 });
+            }
+        }
         let interval = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
             let at = |q: f64| {
@@ -176,6 +210,7 @@ impl Cell {
             mean_ci: interval(means),
             pooled,
             pooled_ci: interval(pools),
+            mean_ci_scenes: (!scene_means.is_empty()).then(|| interval(scene_means)),
         }
     }
     /// The median H_max over decisions (`None` without any).
@@ -274,6 +309,7 @@ pub fn collect(dirs: &[PathBuf]) -> Result<BTreeMap<Key, Cell>> {
             spilled: num("spilled"),
             spilled_delivered: v["spilled_delivered"].as_f64(),
             broken: num("broken"),
+            scene: label("seed").and_then(|s| s.parse().ok()),
         });
         // Views taken since the last grasp or push: one decision's views.
         let mut round_views = 0u32;
@@ -357,6 +393,43 @@ pub fn failures_markdown(cells: &BTreeMap<Key, Cell>) -> String {
     }
     s
 }
+
+/// How sure each row's means are for another set of scenes of its family:
+/// the mean over episodes, as in [`markdown`], with the 95 % interval over
+/// resampled scenes ([`Estimate::mean_ci_scenes`]).
+pub fn scenes_markdown(cells: &BTreeMap<Key, Cell>) -> String {
+    let text = |e: Estimate| match e.mean_ci_scenes {
+        Some((lo, hi)) => format!("{:.1} [{lo:.1}, {hi:.1}]", e.mean),
+        None => format!("{:.1} –", e.mean),
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| perception | scenario | method | grasp map | scenes | episodes | grasp suc. % ↑ | action eff. % ↑ | OOE % ↓ |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for ((perception, family, policy, grasps), c) in cells {
+        let scenes: std::collections::BTreeSet<u64> =
+            c.episodes.iter().filter_map(|e| e.scene).collect();
+        let _ = writeln!(
+            s,
+            "| {perception} | {family} | {policy} | {grasps} | {} | {} | {} | {} | {} |",
+            scenes.len(),
+            c.episodes.len(),
+            text(c.estimate(|e| (e.successes, e.attempts))),
+            text(c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views))),
+            text(c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes)))
+        );
+    }
+    s
+}
+
+/// What the intervals over scenes mean; printed under their table.
+pub const SCENE_DEFINITIONS: &str = "Means over episodes, as in the first table, with their 95 % bootstrap \
+interval over scenes: each resample draws as many scenes as the row has, with replacement, and takes every \
+run of each (2000 resamples). In lockstep a scene's runs repeat nearly exactly, so they are not independent \
+draws: the first table's intervals say how sure a figure is for these scenes, these how far another set of \
+scenes of the family could move it (–: fewer than two scenes, or files without their seed).";
 
 /// The paper's Table III rows: (family, policy) → (attempts, successes, views, success %, efficiency %, OOE %).
 const PAPER: [(&str, &str, [f64; 6]); 4] = [
@@ -449,6 +522,7 @@ pub fn json(cells: &BTreeMap<Key, Cell>) -> serde_json::Value {
         serde_json::json!({
             "mean": e.mean, "mean_ci": [e.mean_ci.0, e.mean_ci.1],
             "pooled": e.pooled, "pooled_ci": [e.pooled_ci.0, e.pooled_ci.1],
+            "mean_ci_scenes": e.mean_ci_scenes.map(|(lo, hi)| [lo, hi]),
         })
     };
     let rows: Vec<serde_json::Value> = cells
@@ -661,5 +735,76 @@ mod tests {
         let _ = std::fs::remove_dir_all(&twice);
         let _ = std::fs::remove_dir_all(&dir);
         assert!(collect(std::slice::from_ref(&dir)).is_err());
+    }
+
+    #[test]
+    fn intervals_over_scenes_take_every_run_of_a_scene_together() {
+        // Six scenes run five times each; every run of a scene repeats its
+        // figure exactly, as lockstep episodes nearly do: half the scenes
+        // 0 % order errors, half 50 %.
+        let mut files = Vec::new();
+        for scene in 0..6u32 {
+            for run in 0..5 {
+                let mut e = episode("baseline", "hierarchy");
+                e["labels"] = serde_json::json!([
+                    "perception=oracle",
+                    "family=hierarchy",
+                    format!("seed={}", 100 + scene)
+                ]);
+                e["grasp_attempts"] = 4.into();
+                e["grasp_successes"] = 4.into();
+                e["order_errors"] = (if scene % 2 == 0 { 0 } else { 2 }).into();
+                files.push((format!("episode-{scene}-{run}.json"), e.to_string()));
+            }
+        }
+        let named: Vec<(&str, String)> =
+            files.iter().map(|(n, t)| (n.as_str(), t.clone())).collect();
+        let dir = folder("scenes", &named);
+        let cells = collect(std::slice::from_ref(&dir)).unwrap();
+        let c = cells.values().next().unwrap();
+        assert_eq!(
+            c.episodes.iter().filter(|e| e.scene == Some(103)).count(),
+            5
+        );
+        let order = c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes));
+        assert!((order.mean - 25.0).abs() < 1e-9, "{order:?}");
+        let (lo, hi) = order.mean_ci_scenes.expect("six scenes with seeds");
+        // Over 30 episodes as if independent the interval is narrow; over six
+        // scenes it is wider, and still holds the mean.
+        assert!(lo < order.mean && order.mean < hi, "{order:?}");
+        assert!(
+            hi - lo > order.mean_ci.1 - order.mean_ci.0 + 5.0,
+            "{order:?}"
+        );
+        // Whole scenes only: every resample's mean is a multiple of 50 / 6.
+        assert!(
+            ((lo * 6.0 / 50.0) - (lo * 6.0 / 50.0).round()).abs() < 1e-9,
+            "{lo}"
+        );
+        let md = scenes_markdown(&cells);
+        assert!(
+            md.contains("| oracle | hierarchy | baseline | – | 6 | 30 | 100.0 ["),
+            "{md}"
+        );
+        assert!(md.contains(&format!("| 25.0 [{lo:.1}, {hi:.1}] |")), "{md}");
+        let j = json(&cells);
+        assert_eq!(
+            j["rows"][0]["order_error_pct"]["mean_ci_scenes"]
+                .as_array()
+                .map(Vec::len),
+            Some(2)
+        );
+        // A file without its seed leaves the row without an interval over scenes.
+        let mut bare = episode("baseline", "hierarchy");
+        bare["labels"] = serde_json::json!(["perception=oracle", "family=hierarchy"]);
+        std::fs::write(dir.join("episode-bare.json"), bare.to_string()).unwrap();
+        let cells = collect(std::slice::from_ref(&dir)).unwrap();
+        let c = cells.values().next().unwrap();
+        assert_eq!(
+            c.estimate(|e| (e.successes, e.attempts)).mean_ci_scenes,
+            None
+        );
+        assert!(scenes_markdown(&cells).contains("| 100.0 – |"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
