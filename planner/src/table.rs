@@ -142,10 +142,11 @@ impl Cell {
     pub fn estimate(&self, rate: impl Fn(&Episode) -> (f64, f64)) -> Estimate {
         use rand::{Rng, SeedableRng};
         let rows: Vec<(f64, f64)> = self.episodes.iter().map(&rate).collect();
-        let figures = |pick: &mut dyn FnMut() -> usize| {
+        // Mean and pooled figure of the episodes `picks` names (with repeats).
+        let figures = |picks: &mut dyn Iterator<Item = usize>| {
             let (mut num, mut den, mut sum, mut n) = (0.0, 0.0, 0.0, 0usize);
-            for _ in 0..rows.len() {
-                let (a, b) = rows[pick()];
+            for i in picks {
+                let (a, b) = rows[i];
                 num += a;
                 den += b;
                 if let Some(r) = ratio(a, b) {
@@ -158,16 +159,13 @@ impl Cell {
                 Self::pct(num, den),
             )
         };
-        let mut k = 0;
-        let (mean, pooled) = figures(&mut || {
-            k += 1;
-            k - 1
-        });
+        let (mean, pooled) = figures(&mut (0..rows.len()));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let (mut means, mut pools) = (Vec::new(), Vec::new());
         if !rows.is_empty() {
             for _ in 0..RESAMPLES {
-                let (m, p) = figures(&mut || rng.random_range(0..rows.len()));
+                let n = rows.len();
+                let (m, p) = figures(&mut (0..n).map(|_| rng.random_range(0..n)));
                 means.push(m);
                 pools.push(p);
             }
@@ -184,17 +182,11 @@ impl Cell {
         });
         let mut scene_means = Vec::new();
         if clusters.len() >= 2 {
+            let k = clusters.len();
             for _ in 0..RESAMPLES {
-                let (mut sum, mut n) = (0.0, 0usize);
-                for _ in 0..clusters.len() {
-                    for &i in &clusters[rng.random_range(0..clusters.len())] {
-                        if let Some(r) = ratio(rows[i].0, rows[i].1) {
-                            sum += r;
-                            n += 1;
-                        }
-                    }
-                }
-                scene_means.push(if n == 0 { 0.0 } else { sum / n as f64 });
+                let mut picks =
+                    (0..k).flat_map(|_| clusters[rng.random_range(0..k)].iter().copied());
+                scene_means.push(figures(&mut picks).0);
             }
         }
         let interval = |mut v: Vec<f64>| {
@@ -212,6 +204,15 @@ impl Cell {
             pooled_ci: interval(pools),
             mean_ci_scenes: (!scene_means.is_empty()).then(|| interval(scene_means)),
         }
+    }
+    /// The table's three percentages: grasp success, action efficiency and
+    /// order error, each as [`Cell::estimate`] gives it.
+    pub fn rates(&self) -> [Estimate; 3] {
+        [
+            self.estimate(|e| (e.successes, e.attempts)),
+            self.estimate(|e| (e.successes, e.attempts + e.pushes + e.views)),
+            self.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes)),
+        ]
     }
     /// The median H_max over decisions (`None` without any).
     pub fn median_h_max(&self) -> Option<f64> {
@@ -411,14 +412,15 @@ pub fn scenes_markdown(cells: &BTreeMap<Key, Cell>) -> String {
     for ((perception, family, policy, grasps), c) in cells {
         let scenes: std::collections::BTreeSet<u64> =
             c.episodes.iter().filter_map(|e| e.scene).collect();
+        let [success, efficiency, order] = c.rates();
         let _ = writeln!(
             s,
             "| {perception} | {family} | {policy} | {grasps} | {} | {} | {} | {} | {} |",
             scenes.len(),
             c.episodes.len(),
-            text(c.estimate(|e| (e.successes, e.attempts))),
-            text(c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views))),
-            text(c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes)))
+            text(success),
+            text(efficiency),
+            text(order)
         );
     }
     s
@@ -474,9 +476,7 @@ pub fn markdown(cells: &BTreeMap<Key, Cell>) -> String {
             "duqim-target" => "DUQIM-Net, target rule (ours)",
             _ => "grasp quality only",
         };
-        let success = c.estimate(|e| (e.successes, e.attempts));
-        let efficiency = c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views));
-        let order = c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes));
+        let [success, efficiency, order] = c.rates();
         let _ = writeln!(
             s,
             "| {perception} | {family} | {name} | {grasps} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} | {} ({}) | {} |",
@@ -528,12 +528,13 @@ pub fn json(cells: &BTreeMap<Key, Cell>) -> serde_json::Value {
     let rows: Vec<serde_json::Value> = cells
         .iter()
         .map(|((perception, family, policy, grasps), c)| {
+            let [success, efficiency, order] = c.rates();
             serde_json::json!({
                 "perception": perception, "family": family, "policy": policy, "grasp_model": grasps,
                 "episodes": c.episodes.len(),
-                "grasp_success_pct": est(c.estimate(|e| (e.successes, e.attempts))),
-                "action_efficiency_pct": est(c.estimate(|e| (e.successes, e.attempts + e.pushes + e.views))),
-                "order_error_pct": est(c.estimate(|e| (e.order_errors + e.push_order_errors, e.attempts + e.pushes))),
+                "grasp_success_pct": est(success),
+                "action_efficiency_pct": est(efficiency),
+                "order_error_pct": est(order),
                 "h_max_by_views": c.h_max_by_views,
                 "spilled": c.sum(|e| e.spilled),
                 "spilled_delivered": c.spilled_delivered(),

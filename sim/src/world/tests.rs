@@ -378,7 +378,8 @@ fn breaks_when_dropped(name: &str, height: f32) -> bool {
 
 #[test]
 fn a_drop_from_the_carry_height_breaks_a_glass_bottle_and_nothing_else() {
-    // The carry passes 15 cm over the drop-off rim: 21 cm over its floor.
+    // The carry passes CARRY_ABOVE_WALLS over the drop-off rim: an object let go
+    // there falls that and the wall height to the box floor.
     let carry = DROP_OFF.wall_height + duqim_shared::workcell::CARRY_ABOVE_WALLS as f32;
     assert!(
         breaks_when_dropped("bottle", carry),
