@@ -158,7 +158,7 @@ impl Arm {
     ///
     /// Not from the links' angular velocities: rapier copies the multibody's
     /// velocities onto its link bodies at the start of each substep but not
-    /// after the last one, so a body's velocity is one substep old (0.25 ms at
+    /// after the last one, so a body's velocity is one substep old (0.5 ms at
     /// [`super::SUBSTEPS`]), and how old would change with the substep count.
     pub(crate) fn joint_state(&self, world: &PhysicsWorld) -> (Joints, Joints) {
         let mut q = [0.0; JOINTS];

@@ -303,10 +303,20 @@ fn lying_bottle_after_carry(depth: f64, offset: f64, force: f64) -> Option<f64> 
 fn a_lying_bottle_holds_closed_at_its_widest_section_and_slips_from_its_shoulder() {
     // Fingertips 1 mm below the axis: the pads press on vertical surface.
     assert!(lying_bottle_held_after_carry(0.024), "closed at the axis");
-    // 13 mm above the axis the pads press down on the shoulder and the
-    // bottle is squeezed out (perception's `grasp::contact` avoids this).
+    // 9 mm above it the pads' edges meet the surface 23° off vertical:
+    // friction (0.9) holds what the squeeze wedges down (tan 23° = 0.42).
     assert!(
-        !lying_bottle_held_after_carry(0.010),
+        lying_bottle_held_after_carry(0.014),
+        "closed 9 mm above the axis"
+    );
+    // 19 mm above it, 56° off vertical (tan 56° = 1.47 > 0.9), the pads press
+    // down on the shoulder and squeeze the bottle out (perception's
+    // `grasp::contact` keeps the fingertips within 2 mm of the widest section).
+    // Coulomb puts the edge at 15 mm (42°); the solver lets go 11–13 mm above
+    // the axis at 4 substeps of one pass, 13–15 mm at 2 of two, so the test
+    // stays clear of it on both sides.
+    assert!(
+        !lying_bottle_held_after_carry(0.004),
         "closed on the shoulder"
     );
 }

@@ -31,16 +31,21 @@ use crate::scene::{BinGeometry, ObjectSpec, Scene};
 /// Simulation step (s).
 pub const DT: f32 = 0.001;
 
-/// Solver substeps per step (rapier's default).
+/// Solver substeps per step.
 ///
 /// Each substep rebuilds the arm's 9 × 9 joint-space mass matrix, most of a
-/// step's cost with the pile asleep, and two substeps would nearly halve the
-/// step (`cargo bench -p duqim-benches --bench sim` times both). They are not
-/// taken because they change how grasps hold: on 40 random dev episodes
-/// (seeds 300–319, two runs) slips in the lift and drops in the carry fell
-/// from 32 to 15 and misses rose from 15 to 21 (`results/sim_substeps.md`),
-/// a coarser friction solve, not a better hand.
-pub const SUBSTEPS: usize = 4;
+/// step's cost with the pile asleep. Rapier's default is 4 substeps of one
+/// Gauss–Seidel pass; 2 substeps of 2 passes ([`SOLVER_PASSES`]) converge the
+/// contacts as often per step for half the mass matrices, and cost 0.5–0.6 of
+/// the step (`cargo bench -p duqim-benches --bench sim` times both). Two
+/// substeps of one pass were not enough: on 40 random dev episodes slips in
+/// the lift and drops in the carry fell from 32 to 15 and misses rose from
+/// 15 to 21, a coarser friction solve (`results/sim_substeps.md`).
+pub const SUBSTEPS: usize = 2;
+/// Gauss–Seidel passes of the contact solver within each substep (rapier's
+/// default is 1): the passes that [`SUBSTEPS`] gives up, kept where they do
+/// not rebuild the arm's mass matrix.
+pub const SOLVER_PASSES: usize = 2;
 /// More substeps than this buy no accuracy a 1 ms step can use.
 const MAX_SUBSTEPS: usize = 16;
 
@@ -118,6 +123,7 @@ impl World {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = DT;
         physics.integration_parameters.num_solver_iterations = SUBSTEPS;
+        physics.integration_parameters.num_internal_pgs_iterations = SOLVER_PASSES;
         // Stiffer contacts than rapier's 30 Hz default: a light finger pad
         // squeezing a light object with 20 N would otherwise sink centimetres in.
         physics
@@ -455,6 +461,21 @@ impl World {
             )));
         }
         self.physics.integration_parameters.num_solver_iterations = n;
+        Ok(())
+    }
+
+    /// Sets the contact solver's Gauss–Seidel passes within each substep
+    /// (default [`SOLVER_PASSES`]). Unlike a substep, a pass does not rebuild
+    /// the arm's mass matrix; a bench or a study sets another count.
+    pub fn set_solver_passes(&mut self, n: usize) -> Result<()> {
+        if !(1..=MAX_SUBSTEPS).contains(&n) {
+            return Err(SimError::Config(format!(
+                "{n} solver passes per substep: give 1 to {MAX_SUBSTEPS} (default {SOLVER_PASSES})"
+            )));
+        }
+        self.physics
+            .integration_parameters
+            .num_internal_pgs_iterations = n;
         Ok(())
     }
 

@@ -164,6 +164,31 @@ fn a_substep_count_outside_one_to_sixteen_is_refused_and_says_what_it_takes() {
 }
 
 #[test]
+fn a_solver_pass_count_outside_one_to_sixteen_is_refused_and_says_what_it_takes() {
+    let mut world = stack_world();
+    assert_eq!(
+        world
+            .physics
+            .integration_parameters
+            .num_internal_pgs_iterations,
+        SOLVER_PASSES
+    );
+    for bad in [0, MAX_SUBSTEPS + 1] {
+        let err = world.set_solver_passes(bad).unwrap_err().to_string();
+        assert!(err.contains("give 1 to 16"), "{err}");
+    }
+    world.set_solver_passes(1).unwrap();
+    assert_eq!(
+        world
+            .physics
+            .integration_parameters
+            .num_internal_pgs_iterations,
+        1
+    );
+    world.step().unwrap();
+}
+
+#[test]
 fn a_lying_tube_sent_rolling_stops_within_centimetres_and_a_can_rolls_on() {
     let tube = roll_distance("tube", 0.3);
     let can = roll_distance("cylinder", 0.3);
