@@ -103,6 +103,18 @@ pub struct World {
 /// Largest start-up interpenetration of two objects accepted (m).
 const OVERLAP: f32 = 0.002;
 
+/// `n` if it is a count of solver substeps or passes the step can use
+/// (1 to [`MAX_SUBSTEPS`]), else an error naming `what` and its `default`.
+fn solver_count(n: usize, what: &str, default: usize) -> Result<usize> {
+    if (1..=MAX_SUBSTEPS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(SimError::Config(format!(
+            "{n} {what}: give 1 to {MAX_SUBSTEPS} (default {default})"
+        )))
+    }
+}
+
 impl World {
     /// The world of a scene in the TOML scene format (`origin` names it in
     /// errors), settled.
@@ -455,12 +467,8 @@ impl World {
     /// Sets the solver substeps per step (default [`SUBSTEPS`]), so that a
     /// bench or a study can set today's count beside another in one run.
     pub fn set_substeps(&mut self, n: usize) -> Result<()> {
-        if !(1..=MAX_SUBSTEPS).contains(&n) {
-            return Err(SimError::Config(format!(
-                "{n} solver substeps per step: give 1 to {MAX_SUBSTEPS} (default {SUBSTEPS})"
-            )));
-        }
-        self.physics.integration_parameters.num_solver_iterations = n;
+        self.physics.integration_parameters.num_solver_iterations =
+            solver_count(n, "solver substeps per step", SUBSTEPS)?;
         Ok(())
     }
 
@@ -468,14 +476,10 @@ impl World {
     /// (default [`SOLVER_PASSES`]). Unlike a substep, a pass does not rebuild
     /// the arm's mass matrix; a bench or a study sets another count.
     pub fn set_solver_passes(&mut self, n: usize) -> Result<()> {
-        if !(1..=MAX_SUBSTEPS).contains(&n) {
-            return Err(SimError::Config(format!(
-                "{n} solver passes per substep: give 1 to {MAX_SUBSTEPS} (default {SOLVER_PASSES})"
-            )));
-        }
         self.physics
             .integration_parameters
-            .num_internal_pgs_iterations = n;
+            .num_internal_pgs_iterations =
+            solver_count(n, "solver passes per substep", SOLVER_PASSES)?;
         Ok(())
     }
 
