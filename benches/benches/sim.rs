@@ -16,21 +16,22 @@ fn pile(n: usize) -> World {
 fn physics(c: &mut Criterion) {
     // The Panda (7 links + 2 fingers) over 20 objects settled in the bin,
     // under gravity compensation from the shared model; at the simulator's
-    // solver settings (`duqim_sim::world::{SUBSTEPS, SOLVER_PASSES}`) and,
-    // beside them in the same run, at rapier's default 4 substeps of one
-    // pass, the settings before, and at 2 of one, which changed how grasps hold.
-    for (substeps, passes, suffix) in [
-        (
-            duqim_sim::world::SUBSTEPS,
-            duqim_sim::world::SOLVER_PASSES,
-            "",
-        ),
-        (4, 1, "_4_substeps_1_pass"),
-        (2, 1, "_2_substeps_1_pass"),
+    // solver settings (`duqim_sim::world::{SUBSTEPS, SOLVER_PASSES}`, joint
+    // limits solved only near them) and, beside them in the same run, with
+    // every joint limit solved in every substep as rapier builds them (the
+    // simulator before), at rapier's default 4 substeps of one pass, and at 2
+    // of one, which changed how grasps hold.
+    let (s, p) = (duqim_sim::world::SUBSTEPS, duqim_sim::world::SOLVER_PASSES);
+    for (substeps, passes, gating, suffix) in [
+        (s, p, true, ""),
+        (s, p, false, "_every_limit"),
+        (4, 1, false, "_4_substeps_1_pass"),
+        (2, 1, false, "_2_substeps_1_pass"),
     ] {
         let mut world = pile(20);
         world.set_substeps(substeps).unwrap();
         world.set_solver_passes(passes).unwrap();
+        world.set_limit_gating(gating);
         let model = PandaModel::default();
         world.add_arm(&model, &READY).unwrap();
         world.set_torques(&model.gravity(&READY)).unwrap();

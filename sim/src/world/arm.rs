@@ -201,6 +201,15 @@ impl Arm {
         }
     }
 
+    /// Hands the solver only the joint limits the arm is near (`limits.rs`);
+    /// all of them when `gating` is false.
+    pub(crate) fn gate_limits(&self, world: &mut PhysicsWorld, gating: bool) {
+        let (q, _) = self.joint_state(world);
+        for (i, &q) in q.iter().enumerate() {
+            super::limits::gate(world, self.bodies[i + 1], JointAxis::AngX, q as f32, gating);
+        }
+    }
+
     /// Link 7, which carries the hand.
     pub(crate) fn hand_body(&self) -> RigidBodyHandle {
         self.bodies[JOINTS]

@@ -434,3 +434,82 @@ fn a_small_box_held_square_or_across_its_corners_stays_put_in_the_fingers() {
         );
     }
 }
+
+/// Whether the solver gets the limit of arm joint `i` (0-based) this step.
+fn arm_limit_enabled(w: &World, i: usize) -> bool {
+    let body = w.arm.as_ref().unwrap().bodies()[i + 1];
+    let id = *w.physics.multibody_joints.rigid_body_link(body).unwrap();
+    let mb = w
+        .physics
+        .multibody_joints
+        .get_multibody(id.multibody)
+        .unwrap();
+    let link = mb.link(id.id).unwrap();
+    link.joint.data.limit_axes.contains(JointAxis::AngX.into())
+}
+
+#[test]
+fn limits_handed_to_the_solver_only_near_them_give_the_same_motion() {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let model = PandaModel::default();
+    // Joint 4 driven 0.27 rad past its upper limit and joint 1 past its
+    // lower one while the fingers close onto their stop, then back to ready
+    // while they open onto the other stop: every limit is met once.
+    let mut past = READY;
+    past[3] = panda::limits::Q_MAX[3] + 0.2;
+    past[0] = panda::limits::Q_MIN[0] - 0.2;
+    let mut worlds = [arm_world(), arm_world()];
+    worlds[1].set_limit_gating(false);
+    let close = GripperCommand::new(1, GripperAction::Move, 0.0, 0.1, 0.0);
+    let open = GripperCommand::new(2, GripperAction::Move, 0.08, 0.1, 0.0);
+    let mut worst = 0.0f64;
+    let (mut highest_q4, mut lowest_q1) = (f64::MIN, f64::MAX);
+    let mut gated_at_ready = false;
+    for (phase, target, cmd) in [(0, past, close), (1, READY, open)] {
+        for w in &mut worlds {
+            w.gripper_command(&cmd).unwrap();
+        }
+        for ms in 0..1500 {
+            for w in &mut worlds {
+                hold_at(w, &model, &target, 1);
+            }
+            let (qa, _) = worlds[0].arm_state().unwrap();
+            let (qb, _) = worlds[1].arm_state().unwrap();
+            let (fa, fb) = (
+                worlds[0].finger_openings().unwrap(),
+                worlds[1].finger_openings().unwrap(),
+            );
+            for i in 0..JOINTS {
+                worst = worst.max((qa[i] - qb[i]).abs());
+            }
+            for k in 0..2 {
+                worst = worst.max(f64::from((fa[k] - fb[k]).abs()));
+            }
+            highest_q4 = highest_q4.max(qa[3]);
+            lowest_q1 = lowest_q1.min(qa[0]);
+            if phase == 1 && ms == 1499 {
+                // Back at ready, far from every arm limit: none is solved.
+                gated_at_ready = (0..JOINTS).all(|i| !arm_limit_enabled(&worlds[0], i))
+                    && (0..JOINTS).all(|i| arm_limit_enabled(&worlds[1], i));
+            }
+        }
+    }
+    // The limits acted: the joints stopped at them, not at their targets.
+    assert!(
+        (highest_q4 - panda::limits::Q_MAX[3]).abs() < 0.02,
+        "joint 4 reached {highest_q4}, its limit is {}",
+        panda::limits::Q_MAX[3]
+    );
+    assert!(
+        (lowest_q1 - panda::limits::Q_MIN[0]).abs() < 0.02,
+        "joint 1 reached {lowest_q1}, its limit is {}",
+        panda::limits::Q_MIN[0]
+    );
+    assert!(gated_at_ready, "at ready the arm's limits must be left out");
+    // Bit for bit: a limit the joint is inside of has impulse bounds [0, 0]
+    // in rapier's solver, so leaving it out changes no other constraint.
+    assert!(
+        worst == 0.0,
+        "gated and ungated limits moved the arm apart by {worst}"
+    );
+}

@@ -188,6 +188,20 @@ impl Hand {
             .sum()
     }
 
+    /// Hands the solver a finger's travel limits only near them (`limits.rs`);
+    /// always when `gating` is false.
+    pub(crate) fn gate_limits(
+        &self,
+        world: &mut PhysicsWorld,
+        hand_body: RigidBodyHandle,
+        gating: bool,
+    ) {
+        let s = self.openings(world, hand_body);
+        for (k, &s) in s.iter().enumerate() {
+            super::limits::gate(world, self.fingers[k], JointAxis::LinX, s, gating);
+        }
+    }
+
     /// Whether an object is held within the grasp tolerances.
     pub(crate) fn grasped(&self) -> bool {
         self.grasped

@@ -7,6 +7,7 @@ mod arm;
 mod contact;
 pub(crate) mod environment;
 mod hand;
+mod limits;
 mod resist;
 mod roll;
 pub(crate) mod snapshot;
@@ -95,6 +96,8 @@ pub struct World {
     settling: bool,
     /// Joint torques applied every step until replaced (N·m).
     tau: Joints,
+    /// Joint limits handed to the solver only near them (`limits.rs`).
+    limit_gating: bool,
     /// The bin and the drop-off box, as the scene's cell describes them.
     bin: BinGeometry,
     drop_off: BinGeometry,
@@ -166,6 +169,7 @@ impl World {
             roll: roll::Roll::default(),
             settling: true,
             tau: [0.0; JOINTS],
+            limit_gating: true,
             bin,
             drop_off,
         };
@@ -352,8 +356,10 @@ impl World {
         if let Some(arm) = &self.arm {
             // Joint torques first: they reset the links' torques; the hand adds after.
             arm.apply_torques(&mut self.physics, &self.tau);
+            arm.gate_limits(&mut self.physics, self.limit_gating);
             if let Some(hand) = &mut self.hand {
                 hand.apply(&mut self.physics, arm.hand_body(), DT);
+                hand.gate_limits(&mut self.physics, arm.hand_body(), self.limit_gating);
                 self.twist
                     .apply(&mut self.physics, hand.finger_bodies(), arm.hand_body(), DT);
             }
@@ -481,6 +487,13 @@ impl World {
             .num_internal_pgs_iterations =
             solver_count(n, "solver passes per substep", SOLVER_PASSES)?;
         Ok(())
+    }
+
+    /// Whether the solver gets a joint's limits only near them (the default:
+    /// the same motion for less work, `limits.rs`) or always, as rapier
+    /// builds them; for the bench's baseline and the test that compares both.
+    pub fn set_limit_gating(&mut self, on: bool) {
+        self.limit_gating = on;
     }
 
     /// Wakes every body (sleeping bodies cost almost nothing to step).
