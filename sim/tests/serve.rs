@@ -294,9 +294,13 @@ fn realtime_brakes_when_commands_stop_and_moves_again_when_they_return() {
     };
     let began = tick_after("no torque command for 21 ticks in a row at tick ");
     let ended = tick_after("commands back at tick ");
+    // Not necessarily after `last`: when this test was descheduled its last
+    // answers came late, and the simulator counts from the last on-time one
+    // (a loaded host failed `began > last.seq`).
     assert!(
-        began > last.seq && began < at,
-        "reflex logged at {began}, seen at {at}"
+        began < at && at - began < 200,
+        "reflex logged at {began}, seen at {at} (last answered {})",
+        last.seq
     );
     assert!(
         ended >= at && ended < back.seq,
