@@ -7,7 +7,9 @@ Only the ONNX file is committed; the PyTorch checkpoint that made it lives on th
 The export keeps most parameters by name; the rest are anonymous (`onnx::MatMul_…`) because the exporter
 transposed them, split the attention projections into q, k and v, or folded batch norm into the convolutions.
 Those are taken in the order the traced graph uses them, which follows `AdjNet.forward`, and the result is
-accepted only if it reproduces the ONNX graph's outputs (max |diff| ≤ 1e-4) on the given images.
+accepted only if it reproduces the ONNX graph's outputs on the given images: max |diff| ≤ 1e-4 for each output,
+relative to the output's own scale where that exceeds 1 (a confident model's class logits reach 6–10, and
+float32 rounding alone differs by 1.5e-4 there; a wrong weight order differs by 0.5 and more).
 
 Folded batch norm: the ONNX convolution computes y = W'x + b' with W' = W·γ/σ. In training mode batch norm
 normalises y by the batch's own statistics, so a plain copy would lose the scale. The running mean m and
@@ -131,7 +133,8 @@ def onnx_diff(model: AdjNet, path: Path, images: torch.Tensor) -> float:
     with torch.no_grad():
         ref = model.eval()(images)
     got = sess.run(["class_logits", "boxes", "adjacency"], {"image": images.numpy()})
-    return max(float(np.abs(a.numpy() - b).max()) for a, b in zip(ref, got))
+    # Relative to the output's scale above 1: float32 rounding grows with the logits' size.
+    return max(float(np.abs(a.numpy() - b).max()) / max(1.0, float(np.abs(b).max())) for a, b in zip(ref, got))
 
 
 def calibrate_batch_norm(model: AdjNet, images: torch.Tensor) -> None:
@@ -154,7 +157,7 @@ def calibrate_batch_norm(model: AdjNet, images: torch.Tensor) -> None:
 
 def recover(path: Path, images: torch.Tensor, config: dict | None = None) -> tuple[AdjNet, float]:
     """The trainable model behind the ONNX file at `path` (built with `AdjNet(**config)`), and its max
-    |diff| from onnxruntime on `images`."""
+    |diff| from onnxruntime on `images` (relative to each output's scale above 1, `onnx_diff`)."""
     model = AdjNet(**(config or {}))
     base = _anonymous_targets(model)
     # f1 and f2 have equal shapes, so their order in the graph is told apart by the outputs.
@@ -207,7 +210,8 @@ def main(argv=None) -> int:
         return 1
     args.out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({"model": model.state_dict(), "config": model.config, "source": str(args.onnx)}, args.out)
-    print(f"wrote {args.out} from {args.onnx}; max |diff| against onnxruntime {err:.2e} on {len(images)} images")
+    print(f"wrote {args.out} from {args.onnx}; max |diff| against onnxruntime {err:.2e} (relative to scales "
+          f"above 1) on {len(images)} images")
     return 0
 
 
