@@ -513,3 +513,51 @@ fn limits_handed_to_the_solver_only_near_them_give_the_same_motion() {
         "gated and ungated limits moved the arm apart by {worst}"
     );
 }
+
+#[test]
+fn limits_handed_to_the_solver_only_near_them_hold_and_lift_a_box_the_same() {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    // Contacts between the fingers and a box, the fingers starting at their
+    // opening stop and leaving it: the box's path is the same bit for bit.
+    let text = r#"
+[[objects]]
+shape = "box"
+half_extents = [0.025, 0.02, 0.02]
+position = [0.5, 0.0, 0.0305]
+"#;
+    let model = PandaModel::default();
+    let cfg = panda::IkConfig::default();
+    let mut paths = Vec::new();
+    for gating in [true, false] {
+        let mut w = World::from_toml(text, "box").unwrap();
+        w.set_limit_gating(gating);
+        let z0 = w.object_position(0).unwrap().z as f64;
+        let grasp = panda::solve_ik(&top_down(0.5, 0.0, z0), &READY, &cfg)
+            .unwrap()
+            .q;
+        let lifted = panda::solve_ik(&top_down(0.5, 0.0, z0 + 0.1), &grasp, &cfg)
+            .unwrap()
+            .q;
+        w.add_arm(&model, &grasp).unwrap();
+        hold_at(&mut w, &model, &grasp, 100);
+        let cmd = GripperCommand::new(1, GripperAction::Grasp, 0.04, 0.05, 20.0);
+        w.gripper_command(&cmd).unwrap();
+        hold_at(&mut w, &model, &grasp, 1000);
+        let mut path = Vec::new();
+        for k in 1..=800 {
+            let a = k as f64 / 800.0;
+            let qd: Joints = core::array::from_fn(|i| grasp[i] + a * (lifted[i] - grasp[i]));
+            hold_at(&mut w, &model, &qd, 1);
+            path.push(w.object_position(0).unwrap());
+        }
+        assert!(
+            path.last().unwrap().z as f64 > z0 + 0.08,
+            "the box must be lifted"
+        );
+        paths.push(path);
+    }
+    assert!(
+        paths[0] == paths[1],
+        "the box moved differently with gated limits"
+    );
+}
