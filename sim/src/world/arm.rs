@@ -161,23 +161,23 @@ impl Arm {
     /// after the last one, so a body's velocity is one substep old (0.5 ms at
     /// [`super::SUBSTEPS`]), and how old would change with the substep count.
     pub(crate) fn joint_state(&self, world: &PhysicsWorld) -> (Joints, Joints) {
-        let mut q = [0.0; JOINTS];
-        let mut dq = [0.0; JOINTS];
-        for i in 0..JOINTS {
+        let dq = core::array::from_fn(|i| {
+            f64::from(super::coordinate_velocity(world, self.bodies[i + 1]))
+        });
+        (self.joint_positions(world), dq)
+    }
+
+    /// Joint positions from the link bodies, wrapped into (−π, π].
+    fn joint_positions(&self, world: &PhysicsWorld) -> Joints {
+        core::array::from_fn(|i| {
             let parent = &world.bodies[self.bodies[i]];
             let child = &world.bodies[self.bodies[i + 1]];
             let jp = *parent.position() * self.frame_parent[i];
             let jc = *child.position() * self.frame_child;
             let rel = (jp.rotation.inverse() * jc.rotation).normalize();
-            q[i] = f64::from(2.0 * rel.x.atan2(rel.w));
-            dq[i] = f64::from(super::coordinate_velocity(world, self.bodies[i + 1]));
-        }
-        for v in &mut q {
-            // Wrap into (−π, π].
-            *v = (*v + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU)
-                - core::f64::consts::PI;
-        }
-        (q, dq)
+            let q = f64::from(2.0 * rel.x.atan2(rel.w));
+            (q + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU) - core::f64::consts::PI
+        })
     }
 
     /// Applies joint torques for the next step, replacing every force and
@@ -204,8 +204,7 @@ impl Arm {
     /// Hands the solver only the joint limits the arm is near (`limits.rs`);
     /// all of them when `gating` is false.
     pub(crate) fn gate_limits(&self, world: &mut PhysicsWorld, gating: bool) {
-        let (q, _) = self.joint_state(world);
-        for (i, &q) in q.iter().enumerate() {
+        for (i, q) in self.joint_positions(world).into_iter().enumerate() {
             super::limits::gate(world, self.bodies[i + 1], JointAxis::AngX, q as f32, gating);
         }
     }

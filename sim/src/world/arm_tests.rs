@@ -136,25 +136,34 @@ fn nan_torques_are_rejected() {
     assert!(w2.add_arm(&PandaModel::default(), &bad).is_err());
 }
 
-#[test]
-fn a_parallel_grasp_lifts_a_box_and_holds_it_while_the_arm_moves() {
-    use duqim_shared::msg::{GripperAction, GripperCommand};
-    let text = r#"
+/// A 5 × 4 × 4 cm box on the table at x = 0.5 m.
+const BOX_ON_TABLE: &str = r#"
 [[objects]]
 shape = "box"
 half_extents = [0.025, 0.02, 0.02]
 position = [0.5, 0.0, 0.0305]
 "#;
-    let mut w = World::from_toml(text, "box").unwrap();
-    let model = PandaModel::default();
+
+/// The world with [`BOX_ON_TABLE`], the box's height, and the top-down
+/// grasp on it with the pose `lift` above it (IK from ready).
+fn box_grasp(lift: f64) -> (World, f64, Joints, Joints) {
+    let w = World::from_toml(BOX_ON_TABLE, "box").unwrap();
     let cfg = panda::IkConfig::default();
     let z0 = w.object_position(0).unwrap().z as f64;
     let grasp = panda::solve_ik(&top_down(0.5, 0.0, z0), &READY, &cfg)
         .unwrap()
         .q;
-    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z0 + 0.15), &grasp, &cfg)
+    let lifted = panda::solve_ik(&top_down(0.5, 0.0, z0 + lift), &grasp, &cfg)
         .unwrap()
         .q;
+    (w, z0, grasp, lifted)
+}
+
+#[test]
+fn a_parallel_grasp_lifts_a_box_and_holds_it_while_the_arm_moves() {
+    use duqim_shared::msg::{GripperAction, GripperCommand};
+    let (mut w, z0, grasp, lifted) = box_grasp(0.15);
+    let model = PandaModel::default();
     w.add_arm(&model, &grasp).unwrap();
     let run = |w: &mut World, qd: &Joints, ms: usize| hold_at(w, &model, qd, ms);
     run(&mut w, &grasp, 200);
@@ -519,25 +528,11 @@ fn limits_handed_to_the_solver_only_near_them_hold_and_lift_a_box_the_same() {
     use duqim_shared::msg::{GripperAction, GripperCommand};
     // Contacts between the fingers and a box, the fingers starting at their
     // opening stop and leaving it: the box's path is the same bit for bit.
-    let text = r#"
-[[objects]]
-shape = "box"
-half_extents = [0.025, 0.02, 0.02]
-position = [0.5, 0.0, 0.0305]
-"#;
     let model = PandaModel::default();
-    let cfg = panda::IkConfig::default();
     let mut paths = Vec::new();
     for gating in [true, false] {
-        let mut w = World::from_toml(text, "box").unwrap();
+        let (mut w, z0, grasp, lifted) = box_grasp(0.1);
         w.set_limit_gating(gating);
-        let z0 = w.object_position(0).unwrap().z as f64;
-        let grasp = panda::solve_ik(&top_down(0.5, 0.0, z0), &READY, &cfg)
-            .unwrap()
-            .q;
-        let lifted = panda::solve_ik(&top_down(0.5, 0.0, z0 + 0.1), &grasp, &cfg)
-            .unwrap()
-            .q;
         w.add_arm(&model, &grasp).unwrap();
         hold_at(&mut w, &model, &grasp, 100);
         let cmd = GripperCommand::new(1, GripperAction::Grasp, 0.04, 0.05, 20.0);
